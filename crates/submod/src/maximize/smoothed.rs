@@ -1,0 +1,649 @@
+//! Smoothed greedy: the differentiable, randomised greedy of Sakaue (2021), the paper's Algorithm 1.
+
+use rand::{Rng, RngExt};
+
+use super::check_sizes;
+use crate::constraint::Constraint;
+use crate::error::{Error, Result, check_selection};
+use crate::objective::{LinearObjective, Objective};
+
+/// The largest number of sequences [`SmoothedGreedy::distribution`] will enumerate:
+/// `n (n − 1) ⋯ (n − r + 1)` must not exceed it.
+pub const DISTRIBUTION_LIMIT: u128 = 2_000_000;
+
+/// The regulariser `Ω` of each step's probability vector `p = argmax_{p∈Δ} ⟨m, p⟩ − Ω(p)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Regularizer {
+    /// `Ω(p) = ε Σ p ln p`, giving `p = softmax(m / ε)`; every candidate has positive probability.
+    /// The smoothing costs at most `δ = ε ln n` per step (Sakaue's Theorem 1).
+    Entropy,
+    /// `Ω(p) = (ε/2) ‖p‖²`, giving `p = sparsemax(m / ε)`: candidates far below the best get
+    /// probability exactly 0. The smoothing costs at most `δ = ε/2` per step.
+    Quadratic,
+}
+
+/// The smoothed greedy algorithm (the paper's Algorithm 1).
+///
+/// At each step `k` it computes the marginal gains `m_k` of the feasible unselected items
+/// (`U_k`, in increasing index order), turns them into probabilities
+/// `p_k = argmax_{p∈Δ} ⟨m_k, p⟩ − Ω(p)` and samples one item; it stops when no item can be added.
+/// The output distribution `p(S; w) = Π_k p_k(s_k)` is differentiable in the objective's weights,
+/// and [`sample_with_gradient`](Self::sample_with_gradient) returns `∇_w ln p(S; w)` in closed form:
+///
+/// - entropy: `∇_w ln p(S) = (1/ε) Σ_k (Δ_k(s_k) − Σ_{u∈U_k} p_k(u) Δ_k(u))`;
+/// - quadratic: `∇_w ln p(S) = Σ_k (1/(ε p_k(s_k))) (Δ_k(s_k) − mean_{v∈A_k} Δ_k(v))`, with `A_k` the
+///   support of `p_k` (sparsemax's Jacobian);
+///
+/// where `Δ_k(u)` is the gain-feature vector of `u` at step `k` ([`LinearObjective`]).
+///
+/// In expectation, `E[f(S)] ≥ (1 − 1/e) f(OPT) − δ k` under a cardinality constraint `k`
+/// (`δ = ε ln n` for entropy, `ε/2` for quadratic); as `ε → 0` it becomes the greedy.
+///
+/// Complexity per sample: `O(r · n)` gain evaluations (and as many gain-feature accumulations with
+/// the gradient), `r` = the rank of the constraint.
+///
+/// # Example
+/// ```
+/// use dol_submod::{Cardinality, DecayFamily, Regularizer, SmoothedGreedy};
+/// use rand::SeedableRng;
+///
+/// let family = DecayFamily::new(&[vec![3, 0], vec![0, 2], vec![1, 1]], &[0.5, 1.0])?;
+/// let w = [1.0, 0.2, 0.8, 0.1];
+/// let f = family.with_weights(&w)?;
+/// let sg = SmoothedGreedy::new(Regularizer::Entropy, 0.1)?;
+/// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+/// let s = sg.sample_with_gradient(&f, &Cardinality::new(3, 2)?, &mut rng)?;
+/// assert_eq!(s.items.len(), 2);
+/// assert_eq!(s.grad_ln_prob.len(), 4);
+/// assert!(s.ln_prob <= 0.0);
+/// # Ok::<(), dol_submod::Error>(())
+/// ```
+///
+/// ## References
+/// Sakaue (2021), "Differentiable greedy algorithm for monotone submodular maximization:
+/// guarantees, gradient estimators, and applications", AISTATS. Martins & Astudillo (2016),
+/// "From softmax to sparsemax".
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmoothedGreedy {
+    regularizer: Regularizer,
+    epsilon: f64,
+}
+
+/// A selection drawn by [`SmoothedGreedy::sample`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// The selected items, in the order drawn.
+    pub items: Vec<usize>,
+    /// `ln p(items)` under the smoothed greedy's output distribution.
+    pub ln_prob: f64,
+}
+
+/// A selection drawn by [`SmoothedGreedy::sample_with_gradient`], with its score and features.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GradSample {
+    /// The selected items, in the order drawn.
+    pub items: Vec<usize>,
+    /// `ln p(items; w)`.
+    pub ln_prob: f64,
+    /// `∇_w ln p(items; w)`.
+    pub grad_ln_prob: Vec<f64>,
+    /// `φ(items)`, so that `f(items, w') = w' · φ(items)` for any weights `w'` of the same family.
+    pub features: Vec<f64>,
+}
+
+/// One possible output of the smoothed greedy and its probability.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The sequence of items.
+    pub items: Vec<usize>,
+    /// Its probability.
+    pub prob: f64,
+}
+
+/// Reusable buffers for the sampler's hot loop; one per thread.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    candidates: Vec<usize>,
+    gains: Vec<f64>,
+    probs: Vec<f64>,
+    sorted: Vec<f64>,
+    chosen: Vec<bool>,
+    expected: Vec<f64>,
+    first_candidates: Vec<usize>,
+    first_probs: Vec<f64>,
+}
+
+impl Scratch {
+    /// Empty buffers; they grow to the instance size on first use.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// One step's distribution: `probs` over `candidates`, and for the entropy case the log-normaliser
+/// so that `ln p_i = (m_i − m_max)/ε − log_norm`.
+struct StepDist {
+    log_norm: f64,
+    m_max: f64,
+}
+
+impl SmoothedGreedy {
+    /// A smoothed greedy with the given regulariser and smoothing strength `ε > 0`.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `epsilon` if it is not finite and positive.
+    pub fn new(regularizer: Regularizer, epsilon: f64) -> Result<Self> {
+        if !(epsilon > 0.0 && epsilon.is_finite()) {
+            return Err(Error::Parameter {
+                what: "epsilon",
+                value: epsilon,
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(Self {
+            regularizer,
+            epsilon,
+        })
+    }
+
+    /// The regulariser.
+    #[must_use]
+    pub fn regularizer(&self) -> Regularizer {
+        self.regularizer
+    }
+
+    /// The smoothing strength `ε`.
+    #[must_use]
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// Fills `probs` from `gains` (same length, ≥ 1).
+    fn probabilities(
+        &self,
+        gains: &[f64],
+        probs: &mut Vec<f64>,
+        sorted: &mut Vec<f64>,
+    ) -> StepDist {
+        let m_max = gains.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let inv_eps = 1.0 / self.epsilon;
+        probs.clear();
+        match self.regularizer {
+            Regularizer::Entropy => {
+                // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows.
+                let mut total = 0.0;
+                for &m in gains {
+                    let e = ((m - m_max) * inv_eps).exp();
+                    total += e;
+                    probs.push(e);
+                }
+                let inv_total = 1.0 / total;
+                for p in probs.iter_mut() {
+                    *p *= inv_total;
+                }
+                StepDist {
+                    log_norm: total.ln(),
+                    m_max,
+                }
+            }
+            Regularizer::Quadratic => {
+                // sparsemax(z) with z = (m − m_max)/ε (shift-invariant): τ from the sorted z.
+                sorted.clear();
+                sorted.extend(gains.iter().map(|&m| (m - m_max) * inv_eps));
+                sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+                let (mut cum, mut tau) = (0.0, 0.0);
+                for (i, &z) in sorted.iter().enumerate() {
+                    let k = (i + 1) as f64;
+                    if 1.0 + k * z > cum + z {
+                        cum += z;
+                        tau = (cum - 1.0) / k;
+                    } else {
+                        break;
+                    }
+                }
+                probs.extend(
+                    gains
+                        .iter()
+                        .map(|&m| ((m - m_max) * inv_eps - tau).max(0.0)),
+                );
+                StepDist {
+                    log_norm: f64::NAN,
+                    m_max,
+                }
+            }
+        }
+    }
+
+    /// `ln p_i` of candidate `i` of a step.
+    fn ln_p(&self, dist: &StepDist, gain: f64, prob: f64) -> f64 {
+        match self.regularizer {
+            Regularizer::Entropy => (gain - dist.m_max) / self.epsilon - dist.log_norm,
+            Regularizer::Quadratic => prob.ln(),
+        }
+    }
+
+    /// Draws a candidate position from `probs` with one uniform draw.
+    fn draw<R: Rng + ?Sized>(probs: &[f64], rng: &mut R) -> usize {
+        let r: f64 = rng.random();
+        let mut cum = 0.0;
+        let mut last_positive = 0;
+        for (i, &p) in probs.iter().enumerate() {
+            if p > 0.0 {
+                cum += p;
+                last_positive = i;
+                if r < cum {
+                    return i;
+                }
+            }
+        }
+        // Rounding left the total just below r: the last candidate with positive probability.
+        last_positive
+    }
+
+    /// Fills `scratch.candidates` and `scratch.gains` for the current step; returns false when no
+    /// item can be added.
+    fn candidates<O, C>(
+        obj: &O,
+        cons: &C,
+        state: &O::State,
+        cstate: &C::State,
+        scratch: &mut Scratch,
+    ) -> bool
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        scratch.candidates.clear();
+        scratch.gains.clear();
+        for item in 0..scratch.chosen.len() {
+            if !scratch.chosen[item] && cons.can_insert(cstate, item) {
+                scratch.candidates.push(item);
+                scratch.gains.push(obj.gain(state, item));
+            }
+        }
+        !scratch.candidates.is_empty()
+    }
+
+    /// Draws one selection and its log-probability.
+    ///
+    /// # Errors
+    /// [`Error::SizeMismatch`] if the objective and the constraint have different ground sets.
+    pub fn sample<O, C, R>(&self, obj: &O, cons: &C, rng: &mut R) -> Result<Sample>
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+        R: Rng + ?Sized,
+    {
+        let n = check_sizes(obj, cons)?;
+        let mut scratch = Scratch::new();
+        scratch.chosen.clear();
+        scratch.chosen.resize(n, false);
+        let (mut state, mut cstate) = (obj.empty_state(), cons.empty_state());
+        let mut out = Sample {
+            items: Vec::with_capacity(cons.max_size()),
+            ln_prob: 0.0,
+        };
+        while Self::candidates(obj, cons, &state, &cstate, &mut scratch) {
+            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            let pos = Self::draw(&scratch.probs, rng);
+            out.ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
+            let item = scratch.candidates[pos];
+            scratch.chosen[item] = true;
+            obj.insert(&mut state, item);
+            cons.insert(&mut cstate, item);
+            out.items.push(item);
+        }
+        Ok(out)
+    }
+
+    /// Draws one selection with `ln p`, `∇_w ln p` and `φ(S)`.
+    ///
+    /// # Errors
+    /// As [`sample`](Self::sample).
+    pub fn sample_with_gradient<O, C, R>(
+        &self,
+        obj: &O,
+        cons: &C,
+        rng: &mut R,
+    ) -> Result<GradSample>
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+        R: Rng + ?Sized,
+    {
+        let mut out = vec![GradSample::default()];
+        self.sample_many_with_gradient(obj, cons, rng, &mut Scratch::new(), &mut out)?;
+        Ok(out.pop().unwrap_or_default())
+    }
+
+    /// Draws `out.len()` independent selections, each with `ln p`, `∇_w ln p` and `φ(S)`, reusing the
+    /// buffers of `out` and `scratch`.
+    ///
+    /// The first step's distribution does not depend on the sample, so it is computed once for all
+    /// of them: for a rank-`r` constraint this saves a fraction `1/r` of the work. The random stream
+    /// is consumed exactly as by repeated [`sample_with_gradient`](Self::sample_with_gradient) calls.
+    ///
+    /// # Errors
+    /// As [`sample`](Self::sample).
+    pub fn sample_many_with_gradient<O, C, R>(
+        &self,
+        obj: &O,
+        cons: &C,
+        rng: &mut R,
+        scratch: &mut Scratch,
+        out: &mut [GradSample],
+    ) -> Result<()>
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+        R: Rng + ?Sized,
+    {
+        let n = check_sizes(obj, cons)?;
+        let dim = obj.weights().len();
+        scratch.chosen.clear();
+        scratch.chosen.resize(n, false);
+        let empty = obj.empty_state();
+        let cempty = cons.empty_state();
+
+        // Step 1, shared by all samples: candidates, probabilities and E_1 = Σ_u c_u Δ_1(u), with
+        // c_u = p_u (entropy) or 1/|A| on the support A (quadratic).
+        if !Self::candidates(obj, cons, &empty, &cempty, scratch) {
+            for s in out.iter_mut() {
+                s.items.clear();
+                s.ln_prob = 0.0;
+                s.grad_ln_prob.clear();
+                s.grad_ln_prob.resize(dim, 0.0);
+                s.features.clone_from(&s.grad_ln_prob);
+            }
+            return Ok(());
+        }
+        let first = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+        let first_ln: Vec<f64> = (0..scratch.candidates.len())
+            .map(|i| self.ln_p(&first, scratch.gains[i], scratch.probs[i]))
+            .collect();
+        scratch.expected.clear();
+        scratch.expected.resize(dim, 0.0);
+        let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
+        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
+            if p > 0.0 {
+                let c = match self.regularizer {
+                    Regularizer::Entropy => p,
+                    Regularizer::Quadratic => 1.0 / support,
+                };
+                obj.add_gain_features(&empty, u, c, &mut scratch.expected);
+            }
+        }
+        std::mem::swap(&mut scratch.first_candidates, &mut scratch.candidates);
+        std::mem::swap(&mut scratch.first_probs, &mut scratch.probs);
+
+        for s in out.iter_mut() {
+            s.items.clear();
+            s.grad_ln_prob.clear();
+            s.grad_ln_prob.resize(dim, 0.0);
+            s.features.clear();
+            s.features.resize(dim, 0.0);
+            scratch.chosen.iter_mut().for_each(|c| *c = false);
+            let mut state = empty.clone();
+            let mut cstate = cempty.clone();
+
+            let pos = Self::draw(&scratch.first_probs, rng);
+            let item = scratch.first_candidates[pos];
+            let coef = self.step_coefficient(scratch.first_probs[pos]);
+            s.ln_prob = first_ln[pos];
+            obj.add_gain_features(&state, item, 1.0, &mut s.features);
+            for (g, (&phi, &e)) in s
+                .grad_ln_prob
+                .iter_mut()
+                .zip(s.features.iter().zip(&scratch.expected))
+            {
+                *g = coef * (phi - e);
+            }
+            self.commit(obj, cons, &mut state, &mut cstate, scratch, s, item);
+
+            while Self::candidates(obj, cons, &state, &cstate, scratch) {
+                let dist =
+                    self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+                let pos = Self::draw(&scratch.probs, rng);
+                let item = scratch.candidates[pos];
+                let p_s = scratch.probs[pos];
+                s.ln_prob += self.ln_p(&dist, scratch.gains[pos], p_s);
+                let coef = self.step_coefficient(p_s);
+                match self.regularizer {
+                    Regularizer::Entropy => {
+                        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
+                            if p > 0.0 {
+                                obj.add_gain_features(&state, u, -coef * p, &mut s.grad_ln_prob);
+                            }
+                        }
+                    }
+                    Regularizer::Quadratic => {
+                        let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
+                        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
+                            if p > 0.0 {
+                                obj.add_gain_features(
+                                    &state,
+                                    u,
+                                    -coef / support,
+                                    &mut s.grad_ln_prob,
+                                );
+                            }
+                        }
+                    }
+                }
+                obj.add_gain_features(&state, item, coef, &mut s.grad_ln_prob);
+                obj.add_gain_features(&state, item, 1.0, &mut s.features);
+                self.commit(obj, cons, &mut state, &mut cstate, scratch, s, item);
+            }
+        }
+        Ok(())
+    }
+
+    /// `∂ ln p_k(s) / ∂ m` scale: `1/ε` (entropy) or `1/(ε p_s)` (quadratic).
+    fn step_coefficient(&self, p_s: f64) -> f64 {
+        match self.regularizer {
+            Regularizer::Entropy => 1.0 / self.epsilon,
+            Regularizer::Quadratic => 1.0 / (self.epsilon * p_s),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn commit<O, C>(
+        &self,
+        obj: &O,
+        cons: &C,
+        state: &mut O::State,
+        cstate: &mut C::State,
+        scratch: &mut Scratch,
+        s: &mut GradSample,
+        item: usize,
+    ) where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        scratch.chosen[item] = true;
+        obj.insert(state, item);
+        cons.insert(cstate, item);
+        s.items.push(item);
+    }
+
+    /// Replays `items` through the algorithm: for each step, the position of the chosen item among
+    /// the candidates (or an error if it was not a candidate), its `ln p_k` and the step's state.
+    fn replay<O, C>(
+        &self,
+        obj: &O,
+        cons: &C,
+        items: &[usize],
+        mut on_step: impl FnMut(&O::State, &Scratch, usize, &StepDist),
+    ) -> Result<f64>
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let n = check_sizes(obj, cons)?;
+        check_selection(items, n)?;
+        let mut scratch = Scratch::new();
+        scratch.chosen.resize(n, false);
+        let (mut state, mut cstate) = (obj.empty_state(), cons.empty_state());
+        let mut ln_prob = 0.0;
+        for &item in items {
+            Self::candidates(obj, cons, &state, &cstate, &mut scratch);
+            let Some(pos) = scratch.candidates.iter().position(|&c| c == item) else {
+                return Err(Error::Item {
+                    item,
+                    n_items: n,
+                    reason: "not feasible at its step of the sequence",
+                });
+            };
+            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
+            on_step(&state, &scratch, pos, &dist);
+            scratch.chosen[item] = true;
+            obj.insert(&mut state, item);
+            cons.insert(&mut cstate, item);
+        }
+        Ok(ln_prob)
+    }
+
+    /// `ln p(items; w)`: the log-probability that the algorithm's first `items.len()` draws are
+    /// `items` (for a complete output, the probability of that output); `−∞` if a draw has
+    /// probability 0 (quadratic regulariser).
+    ///
+    /// # Errors
+    /// [`Error::Item`] if an item is out of range, repeated, or infeasible at its step.
+    pub fn ln_prob<O, C>(&self, obj: &O, cons: &C, items: &[usize]) -> Result<f64>
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        self.replay(obj, cons, items, |_, _, _, _| {})
+    }
+
+    /// `∇_w ln p(items; w)` for a given sequence, computed in closed form as in
+    /// [`sample_with_gradient`](Self::sample_with_gradient) (zero contribution from a step of
+    /// probability 0).
+    ///
+    /// # Errors
+    /// As [`ln_prob`](Self::ln_prob).
+    pub fn grad_ln_prob<O, C>(&self, obj: &O, cons: &C, items: &[usize]) -> Result<Vec<f64>>
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let mut grad = vec![0.0; obj.weights().len()];
+        self.replay(obj, cons, items, |state, scratch, pos, _| {
+            let p_s = scratch.probs[pos];
+            if p_s <= 0.0 {
+                return;
+            }
+            let coef = self.step_coefficient(p_s);
+            let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
+            for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
+                if p > 0.0 {
+                    let c = match self.regularizer {
+                        Regularizer::Entropy => p,
+                        Regularizer::Quadratic => 1.0 / support,
+                    };
+                    obj.add_gain_features(state, u, -coef * c, &mut grad);
+                }
+            }
+            obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
+        })?;
+        Ok(grad)
+    }
+
+    /// The exact output distribution, by enumerating every sequence of positive probability
+    /// (depth-first, candidates in increasing index order). Probabilities sum to 1.
+    ///
+    /// # Errors
+    /// [`Error::TooLarge`] if `n (n−1) ⋯ (n−r+1) >` [`DISTRIBUTION_LIMIT`] (`r` = `max_size`);
+    /// [`Error::SizeMismatch`].
+    pub fn distribution<O, C>(&self, obj: &O, cons: &C) -> Result<Vec<Outcome>>
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let n = check_sizes(obj, cons)?;
+        let r = cons.max_size().min(n);
+        let mut count: u128 = 1;
+        for i in 0..r {
+            count = count.saturating_mul((n - i) as u128);
+            if count > DISTRIBUTION_LIMIT {
+                return Err(Error::TooLarge {
+                    what: "smoothed-greedy distribution",
+                    count,
+                    limit: DISTRIBUTION_LIMIT,
+                });
+            }
+        }
+        let mut outcomes = Vec::new();
+        let mut chosen = vec![false; n];
+        let mut prefix = Vec::with_capacity(r);
+        self.enumerate(
+            obj,
+            cons,
+            &obj.empty_state(),
+            &cons.empty_state(),
+            &mut chosen,
+            &mut prefix,
+            0.0,
+            &mut outcomes,
+        );
+        Ok(outcomes)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn enumerate<O, C>(
+        &self,
+        obj: &O,
+        cons: &C,
+        state: &O::State,
+        cstate: &C::State,
+        chosen: &mut Vec<bool>,
+        prefix: &mut Vec<usize>,
+        ln_prob: f64,
+        outcomes: &mut Vec<Outcome>,
+    ) where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let mut scratch = Scratch::new();
+        std::mem::swap(&mut scratch.chosen, chosen);
+        let any = Self::candidates(obj, cons, state, cstate, &mut scratch);
+        std::mem::swap(&mut scratch.chosen, chosen);
+        if !any {
+            outcomes.push(Outcome {
+                items: prefix.clone(),
+                prob: ln_prob.exp(),
+            });
+            return;
+        }
+        let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+        for pos in 0..scratch.candidates.len() {
+            let p = scratch.probs[pos];
+            if p <= 0.0 {
+                continue;
+            }
+            let item = scratch.candidates[pos];
+            let mut next = state.clone();
+            obj.insert(&mut next, item);
+            let mut cnext = cstate.clone();
+            cons.insert(&mut cnext, item);
+            chosen[item] = true;
+            prefix.push(item);
+            let ln_p = self.ln_p(&dist, scratch.gains[pos], p);
+            self.enumerate(
+                obj,
+                cons,
+                &next,
+                &cnext,
+                chosen,
+                prefix,
+                ln_prob + ln_p,
+                outcomes,
+            );
+            prefix.pop();
+            chosen[item] = false;
+        }
+    }
+}

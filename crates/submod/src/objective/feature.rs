@@ -1,0 +1,220 @@
+//! Feature-based objectives `Σ_d w_d h_d(Σ_{i∈S} x_id)`.
+
+use super::decay::geometric_basis;
+use super::{LinearObjective, Objective};
+use crate::error::{Error, Result, check_len, check_nonnegative};
+
+/// A concave, nondecreasing `h : [0, ∞) → [0, ∞)` with `h(0) = 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Concave {
+    /// `h(x) = (1 − γ^x)/(1 − γ)` (`x` for `γ = 1`): the paper's basis, `Σ_{a=1..x} γ^(a−1)` at
+    /// integer `x`. `γ ∈ (0, 1]`.
+    Geometric(f64),
+    /// `h(x) = √x`.
+    Sqrt,
+    /// `h(x) = ln(1 + x)`.
+    Log1p,
+    /// `h(x) = x` (a modular objective).
+    Linear,
+    /// `h(x) = min(x, c)` for a cap `c > 0`.
+    Saturate(f64),
+}
+
+impl Concave {
+    /// `h(x)`.
+    #[inline]
+    #[must_use]
+    pub fn eval(self, x: f64) -> f64 {
+        match self {
+            Self::Geometric(gamma) => geometric_basis(gamma, x),
+            Self::Sqrt => x.sqrt(),
+            Self::Log1p => x.ln_1p(),
+            Self::Linear => x,
+            Self::Saturate(cap) => x.min(cap),
+        }
+    }
+
+    fn validate(self, index: usize) -> Result<()> {
+        match self {
+            Self::Geometric(value) if !(value > 0.0 && value <= 1.0) => {
+                Err(Error::Gamma { index, value })
+            }
+            Self::Saturate(value) if !(value > 0.0 && value.is_finite()) => Err(Error::Parameter {
+                what: "Saturate cap",
+                value,
+                reason: "must be finite and > 0",
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// `f(S) = Σ_d w_d h_d(Σ_{i∈S} x_id)` with item features `x_id ≥ 0`, weights `w_d ≥ 0` and concave
+/// nondecreasing `h_d`: monotone submodular (a sum of concave-over-modular terms).
+///
+/// The paper's [`DecayFamily`](crate::DecayFamily) is the special case with one dimension per
+/// (part, γ) pair, `x = counts`, `h = Geometric(γ)`. A gain costs `O(D)` evaluations of `h`.
+///
+/// # Example
+/// ```
+/// use dol_submod::{Cardinality, Concave, FeatureBased, lazy_greedy};
+///
+/// // 3 items, 2 dimensions, f(S) = Σ_d √(Σ x_id).
+/// let f = FeatureBased::new(vec![4.0, 0.0, 0.0, 4.0, 1.0, 1.0], 2, Concave::Sqrt)?;
+/// let pick = lazy_greedy(&f, &Cardinality::new(3, 2)?)?;
+/// assert_eq!(pick.items, vec![0, 1]);
+/// assert!((pick.value - 4.0).abs() < 1e-12);
+/// # Ok::<(), dol_submod::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct FeatureBased {
+    n_items: usize,
+    n_dims: usize,
+    x: Vec<f64>,
+    h: Vec<Concave>,
+    /// `Some(h)` when every dimension uses the same `h` (a faster loop).
+    uniform: Option<Concave>,
+    weights: Vec<f64>,
+}
+
+/// Incremental state of a [`FeatureBased`]: the sums `s_d = Σ_{i∈S} x_id` and `h_d(s_d)`.
+#[derive(Debug, Clone)]
+pub struct FeatureState {
+    /// `s_d` per dimension.
+    pub sums: Vec<f64>,
+    h_sums: Vec<f64>,
+}
+
+impl FeatureBased {
+    /// Builds `Σ_d h(Σ_{i∈S} x_id)` with unit weights and one `h` for all dimensions; `x` is
+    /// row-major `n_items × n_dims`.
+    ///
+    /// # Errors
+    /// [`Error::Empty`] for no dimensions or no items, [`Error::Length`] if `x.len()` is not a multiple
+    /// of `n_dims`, [`Error::NotFinite`]/[`Error::Negative`] for bad features, and the errors of an
+    /// invalid `h` ([`Error::Gamma`], [`Error::Parameter`]).
+    pub fn new(x: Vec<f64>, n_dims: usize, h: Concave) -> Result<Self> {
+        Self::per_dim(x, n_dims, vec![h; n_dims])
+    }
+
+    /// As [`FeatureBased::new`] with its own `h_d` for each dimension (`h.len() == n_dims`).
+    ///
+    /// # Errors
+    /// As [`FeatureBased::new`], and [`Error::Length`] naming `h`.
+    pub fn per_dim(x: Vec<f64>, n_dims: usize, h: Vec<Concave>) -> Result<Self> {
+        if n_dims == 0 {
+            return Err(Error::Empty { what: "dimensions" });
+        }
+        if x.is_empty() {
+            return Err(Error::Empty { what: "items" });
+        }
+        let n_items = x.len() / n_dims;
+        check_len("features", x.len(), n_items * n_dims)?;
+        check_nonnegative("features", &x)?;
+        check_len("h", h.len(), n_dims)?;
+        for (d, hd) in h.iter().enumerate() {
+            hd.validate(d)?;
+        }
+        let uniform = h.iter().all(|&hd| hd == h[0]).then_some(h[0]);
+        Ok(Self {
+            n_items,
+            n_dims,
+            x,
+            h,
+            uniform,
+            weights: vec![1.0; n_dims],
+        })
+    }
+
+    /// Replaces the weights `w_d` (length `n_dims`, finite, `≥ 0`).
+    ///
+    /// # Errors
+    /// [`Error::Length`], [`Error::NotFinite`] or [`Error::Negative`] naming `weights`.
+    pub fn with_weights(mut self, weights: Vec<f64>) -> Result<Self> {
+        check_len("weights", weights.len(), self.n_dims)?;
+        check_nonnegative("weights", &weights)?;
+        self.weights = weights;
+        Ok(self)
+    }
+
+    /// Number of dimensions `D`.
+    #[must_use]
+    pub fn n_dims(&self) -> usize {
+        self.n_dims
+    }
+
+    fn row(&self, item: usize) -> &[f64] {
+        &self.x[item * self.n_dims..(item + 1) * self.n_dims]
+    }
+}
+
+/// `Σ_d w_d (h(s_d + x_d) − h(s_d))` with `h` fixed, so the match is outside the loop.
+#[inline]
+fn uniform_gain(h: Concave, w: &[f64], sums: &[f64], h_sums: &[f64], x: &[f64]) -> f64 {
+    #[inline(always)]
+    fn kernel(f: impl Fn(f64) -> f64, w: &[f64], s: &[f64], hs: &[f64], x: &[f64]) -> f64 {
+        let mut total = 0.0;
+        for d in 0..x.len() {
+            total += w[d] * (f(s[d] + x[d]) - hs[d]);
+        }
+        total
+    }
+    match h {
+        Concave::Sqrt => kernel(f64::sqrt, w, sums, h_sums, x),
+        Concave::Log1p => kernel(f64::ln_1p, w, sums, h_sums, x),
+        Concave::Linear => (0..x.len()).map(|d| w[d] * x[d]).sum(),
+        other => kernel(|v| other.eval(v), w, sums, h_sums, x),
+    }
+}
+
+impl Objective for FeatureBased {
+    type State = FeatureState;
+
+    fn n_items(&self) -> usize {
+        self.n_items
+    }
+
+    fn empty_state(&self) -> FeatureState {
+        FeatureState {
+            sums: vec![0.0; self.n_dims],
+            h_sums: vec![0.0; self.n_dims],
+        }
+    }
+
+    fn gain(&self, state: &FeatureState, item: usize) -> f64 {
+        let x = self.row(item);
+        match self.uniform {
+            Some(h) => uniform_gain(h, &self.weights, &state.sums, &state.h_sums, x),
+            None => (0..self.n_dims)
+                .map(|d| self.weights[d] * (self.h[d].eval(state.sums[d] + x[d]) - state.h_sums[d]))
+                .sum(),
+        }
+    }
+
+    fn insert(&self, state: &mut FeatureState, item: usize) {
+        let x = self.row(item);
+        for (((s, hs), &xd), h) in state
+            .sums
+            .iter_mut()
+            .zip(&mut state.h_sums)
+            .zip(x)
+            .zip(&self.h)
+        {
+            *s += xd;
+            *hs = h.eval(*s);
+        }
+    }
+}
+
+impl LinearObjective for FeatureBased {
+    fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    fn add_gain_features(&self, state: &FeatureState, item: usize, scale: f64, out: &mut [f64]) {
+        let x = self.row(item);
+        for (d, o) in out.iter_mut().enumerate().take(self.n_dims) {
+            *o += scale * (self.h[d].eval(state.sums[d] + x[d]) - state.h_sums[d]);
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! Monotone submodular objectives with incremental evaluation.
+//!
+//! An [`Objective`] is a set function `f : 2^{0..n} → ℝ` with `f(∅) = 0`, evaluated through an
+//! incremental state: the state stands for the current selection `S`, [`Objective::gain`] returns
+//! the marginal gain `f(S ∪ {u}) − f(S)` and [`Objective::insert`] moves the state to `S ∪ {u}`.
+//! Maximisers only ever call `gain` and `insert`, so a user's objective needs nothing else.
+//!
+//! A [`LinearObjective`] is also linear in a weight vector `w`: `f(S, w) = w · φ(S)`. It exposes the
+//! gain features `Δ(u | S) = φ(S ∪ {u}) − φ(S)`, from which the smoothed greedy computes
+//! `∇_w ln p(S)` in closed form.
+//!
+//! Implementations:
+//! - [`DecayFamily`] / [`DecayObjective`]: the paper's concave-over-modular family (Eq. 7);
+//! - [`FeatureBased`]: `Σ_d w_d h_d(Σ_{i∈S} x_id)` with concave `h_d` ([`Concave`]);
+//! - [`WeightedCoverage`]: weight of the union of the elements the selected items cover.
+
+mod coverage;
+mod decay;
+pub use decay::geometric_basis;
+mod feature;
+
+pub use coverage::{CoverageState, WeightedCoverage};
+pub use decay::{DecayFamily, DecayObjective, DecayState};
+pub use feature::{Concave, FeatureBased, FeatureState};
+
+use crate::error::{Result, check_selection};
+
+/// A normalised (`f(∅) = 0`) set function over the items `0..n_items()`, evaluated incrementally.
+///
+/// For the approximation guarantees of the maximisers to hold, `f` must be monotone
+/// (`gain ≥ 0`) and submodular (gains do not increase as the selection grows); the crate's tests check
+/// both for every implementation here.
+///
+/// Contract: `gain` and `insert` are called only with `item < n_items()` and an item not yet in the
+/// state's selection; the maximisers of this crate guarantee it.
+///
+/// # Example: a user's own objective
+/// ```
+/// use dol_submod::{Objective, Cardinality, greedy};
+///
+/// /// Number of distinct colours among the selected items.
+/// struct Colours(Vec<usize>);
+///
+/// impl Objective for Colours {
+///     type State = Vec<bool>;
+///     fn n_items(&self) -> usize { self.0.len() }
+///     fn empty_state(&self) -> Vec<bool> { vec![false; 8] }
+///     fn gain(&self, seen: &Vec<bool>, item: usize) -> f64 {
+///         if seen[self.0[item]] { 0.0 } else { 1.0 }
+///     }
+///     fn insert(&self, seen: &mut Vec<bool>, item: usize) { seen[self.0[item]] = true; }
+/// }
+///
+/// let f = Colours(vec![0, 0, 1, 1, 2]);
+/// let pick = greedy(&f, &Cardinality::new(5, 3)?)?;
+/// assert_eq!(pick.items, vec![0, 2, 4]);
+/// assert_eq!(pick.value, 3.0);
+/// # Ok::<(), dol_submod::Error>(())
+/// ```
+pub trait Objective {
+    /// The incremental state standing for a selection.
+    type State: Clone;
+
+    /// Size of the ground set.
+    fn n_items(&self) -> usize;
+
+    /// The state of the empty selection.
+    fn empty_state(&self) -> Self::State;
+
+    /// Marginal gain `f(S ∪ {item}) − f(S)` where `S` is the state's selection.
+    fn gain(&self, state: &Self::State, item: usize) -> f64;
+
+    /// Moves the state from `S` to `S ∪ {item}`.
+    fn insert(&self, state: &mut Self::State, item: usize);
+
+    /// `f(selection)`, by inserting the items one by one and summing their gains.
+    ///
+    /// # Errors
+    /// [`Error::Item`](crate::Error::Item) if an item is out of range or repeated.
+    fn value(&self, selection: &[usize]) -> Result<f64> {
+        check_selection(selection, self.n_items())?;
+        let mut state = self.empty_state();
+        let mut total = 0.0;
+        for &item in selection {
+            total += self.gain(&state, item);
+            self.insert(&mut state, item);
+        }
+        Ok(total)
+    }
+}
+
+/// An objective that is linear in a nonnegative weight vector: `f(S, w) = w · φ(S)`.
+///
+/// Contract: `gain(state, u) == weights() · Δ(u | S)` up to rounding, where `Δ` is what
+/// [`add_gain_features`](LinearObjective::add_gain_features) adds.
+pub trait LinearObjective: Objective {
+    /// The weight vector `w` (length `n_params`).
+    fn weights(&self) -> &[f64];
+
+    /// Adds `scale · Δ(item | S)` to `out` (length `weights().len()`), where
+    /// `Δ(u | S) = φ(S ∪ {u}) − φ(S)` are the gain features.
+    fn add_gain_features(&self, state: &Self::State, item: usize, scale: f64, out: &mut [f64]);
+
+    /// The feature vector `φ(selection)`, so that `f(selection, w) = w · φ(selection)`.
+    ///
+    /// # Errors
+    /// [`Error::Item`](crate::Error::Item) if an item is out of range or repeated.
+    fn features(&self, selection: &[usize]) -> Result<Vec<f64>> {
+        check_selection(selection, self.n_items())?;
+        let mut phi = vec![0.0; self.weights().len()];
+        let mut state = self.empty_state();
+        for &item in selection {
+            self.add_gain_features(&state, item, 1.0, &mut phi);
+            self.insert(&mut state, item);
+        }
+        Ok(phi)
+    }
+}
