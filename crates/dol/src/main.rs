@@ -1,1 +1,28 @@
-fn main() {}
+//! `dol`: decision-oriented learning with differentiable submodular maximisation, from the command
+//! line. See `dol --help`.
+
+mod bench;
+
+use clap::{Parser, Subcommand};
+
+/// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
+#[derive(Debug, Parser)]
+#[command(name = "dol", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Time the project's kernels and print the figures (the performance targets are checked here).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Bench(cmd) => bench::run(cmd),
+    }
+}

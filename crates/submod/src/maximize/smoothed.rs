@@ -108,9 +108,26 @@ pub struct Scratch {
     probs: Vec<f64>,
     sorted: Vec<f64>,
     chosen: Vec<bool>,
+    scales: Vec<f64>,
+    delta: Vec<f64>,
+    nodes: Vec<Node>,
+    n_nodes: usize,
+}
+
+/// One step of the prefix tree of [`SmoothedGreedy::sample_many_with_gradient`]: the distribution
+/// after a given prefix.
+#[derive(Debug, Clone, Default)]
+struct Node {
+    /// Feasible unselected items (empty: the selection is complete).
+    candidates: Vec<usize>,
+    /// Their probabilities.
+    probs: Vec<f64>,
+    /// Their log-probabilities.
+    ln_probs: Vec<f64>,
+    /// `Σ_u c_u Δ(u)`: `p_u` (entropy) or `1/|A|` on the support (quadratic).
     expected: Vec<f64>,
-    first_candidates: Vec<usize>,
-    first_probs: Vec<f64>,
+    /// `(item, node)` for the prefixes extended so far.
+    children: Vec<(usize, usize)>,
 }
 
 impl Scratch {
@@ -320,9 +337,13 @@ impl SmoothedGreedy {
     /// Draws `out.len()` independent selections, each with `ln p`, `∇_w ln p` and `φ(S)`, reusing the
     /// buffers of `out` and `scratch`.
     ///
-    /// The first step's distribution does not depend on the sample, so it is computed once for all
-    /// of them: for a rank-`r` constraint this saves a fraction `1/r` of the work. The random stream
-    /// is consumed exactly as by repeated [`sample_with_gradient`](Self::sample_with_gradient) calls.
+    /// A step's distribution depends only on the prefix drawn before it, so the samples of one call
+    /// share a prefix tree: each distinct prefix's candidates, probabilities and expectation
+    /// `Σ_u c_u Δ(u)` are computed once, when the first sample reaches it. The first step is thus
+    /// computed once for all samples, and a concentrated distribution (most samples alike) costs
+    /// little more than one sample. Results and the consumption of the random stream (one uniform
+    /// draw per step) are exactly those of repeated
+    /// [`sample_with_gradient`](Self::sample_with_gradient) calls.
     ///
     /// # Errors
     /// As [`sample`](Self::sample).
@@ -343,42 +364,14 @@ impl SmoothedGreedy {
         let dim = obj.weights().len();
         scratch.chosen.clear();
         scratch.chosen.resize(n, false);
+        scratch.n_nodes = 0;
         let empty = obj.empty_state();
         let cempty = cons.empty_state();
-
-        // Step 1, shared by all samples: candidates, probabilities and E_1 = Σ_u c_u Δ_1(u), with
-        // c_u = p_u (entropy) or 1/|A| on the support A (quadratic).
-        if !Self::candidates(obj, cons, &empty, &cempty, scratch) {
-            for s in out.iter_mut() {
-                s.items.clear();
-                s.ln_prob = 0.0;
-                s.grad_ln_prob.clear();
-                s.grad_ln_prob.resize(dim, 0.0);
-                s.features.clone_from(&s.grad_ln_prob);
-            }
-            return Ok(());
-        }
-        let first = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
-        let first_ln: Vec<f64> = (0..scratch.candidates.len())
-            .map(|i| self.ln_p(&first, scratch.gains[i], scratch.probs[i]))
-            .collect();
-        scratch.expected.clear();
-        scratch.expected.resize(dim, 0.0);
-        let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
-        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
-            if p > 0.0 {
-                let c = match self.regularizer {
-                    Regularizer::Entropy => p,
-                    Regularizer::Quadratic => 1.0 / support,
-                };
-                obj.add_gain_features(&empty, u, c, &mut scratch.expected);
-            }
-        }
-        std::mem::swap(&mut scratch.first_candidates, &mut scratch.candidates);
-        std::mem::swap(&mut scratch.first_probs, &mut scratch.probs);
+        let root = self.expand(obj, cons, &empty, &cempty, scratch, dim);
 
         for s in out.iter_mut() {
             s.items.clear();
+            s.ln_prob = 0.0;
             s.grad_ln_prob.clear();
             s.grad_ln_prob.resize(dim, 0.0);
             s.features.clear();
@@ -386,57 +379,110 @@ impl SmoothedGreedy {
             scratch.chosen.iter_mut().for_each(|c| *c = false);
             let mut state = empty.clone();
             let mut cstate = cempty.clone();
-
-            let pos = Self::draw(&scratch.first_probs, rng);
-            let item = scratch.first_candidates[pos];
-            let coef = self.step_coefficient(scratch.first_probs[pos]);
-            s.ln_prob = first_ln[pos];
-            obj.add_gain_features(&state, item, 1.0, &mut s.features);
-            for (g, (&phi, &e)) in s
-                .grad_ln_prob
-                .iter_mut()
-                .zip(s.features.iter().zip(&scratch.expected))
-            {
-                *g = coef * (phi - e);
-            }
-            self.commit(obj, cons, &mut state, &mut cstate, scratch, s, item);
-
-            while Self::candidates(obj, cons, &state, &cstate, scratch) {
-                let dist =
-                    self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
-                let pos = Self::draw(&scratch.probs, rng);
-                let item = scratch.candidates[pos];
-                let p_s = scratch.probs[pos];
-                s.ln_prob += self.ln_p(&dist, scratch.gains[pos], p_s);
-                let coef = self.step_coefficient(p_s);
-                match self.regularizer {
-                    Regularizer::Entropy => {
-                        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
-                            if p > 0.0 {
-                                obj.add_gain_features(&state, u, -coef * p, &mut s.grad_ln_prob);
-                            }
-                        }
-                    }
-                    Regularizer::Quadratic => {
-                        let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
-                        for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
-                            if p > 0.0 {
-                                obj.add_gain_features(
-                                    &state,
-                                    u,
-                                    -coef / support,
-                                    &mut s.grad_ln_prob,
-                                );
-                            }
-                        }
-                    }
+            let mut node = root;
+            while !scratch.nodes[node].candidates.is_empty() {
+                let here = &scratch.nodes[node];
+                let pos = Self::draw(&here.probs, rng);
+                let item = here.candidates[pos];
+                s.ln_prob += here.ln_probs[pos];
+                let coef = self.step_coefficient(here.probs[pos]);
+                // grad += coef · (Δ(item) − E); features += Δ(item).
+                scratch.delta.clear();
+                scratch.delta.resize(dim, 0.0);
+                obj.add_gain_features(&state, item, 1.0, &mut scratch.delta);
+                for (((g, f), &d), &e) in s
+                    .grad_ln_prob
+                    .iter_mut()
+                    .zip(s.features.iter_mut())
+                    .zip(&scratch.delta)
+                    .zip(&here.expected)
+                {
+                    *g += coef * (d - e);
+                    *f += d;
                 }
-                obj.add_gain_features(&state, item, coef, &mut s.grad_ln_prob);
-                obj.add_gain_features(&state, item, 1.0, &mut s.features);
-                self.commit(obj, cons, &mut state, &mut cstate, scratch, s, item);
+                let child = here
+                    .children
+                    .iter()
+                    .find_map(|&(c, idx)| (c == item).then_some(idx));
+                scratch.chosen[item] = true;
+                obj.insert(&mut state, item);
+                cons.insert(&mut cstate, item);
+                s.items.push(item);
+                node = match child {
+                    Some(idx) => idx,
+                    None => {
+                        let idx = self.expand(obj, cons, &state, &cstate, scratch, dim);
+                        scratch.nodes[node].children.push((item, idx));
+                        idx
+                    }
+                };
             }
         }
         Ok(())
+    }
+
+    /// Computes the step at the given state (candidates from `scratch.chosen`) into a new node of
+    /// the prefix tree and returns its index.
+    fn expand<O, C>(
+        &self,
+        obj: &O,
+        cons: &C,
+        state: &O::State,
+        cstate: &C::State,
+        scratch: &mut Scratch,
+        dim: usize,
+    ) -> usize
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let idx = scratch.n_nodes;
+        scratch.n_nodes += 1;
+        if scratch.nodes.len() < scratch.n_nodes {
+            scratch.nodes.push(Node::default());
+        }
+        let mut node = std::mem::take(&mut scratch.nodes[idx]);
+        node.children.clear();
+        node.ln_probs.clear();
+        node.expected.clear();
+        node.expected.resize(dim, 0.0);
+        if Self::candidates(obj, cons, state, cstate, scratch) {
+            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            node.ln_probs.extend(
+                scratch
+                    .gains
+                    .iter()
+                    .zip(&scratch.probs)
+                    .map(|(&m, &p)| self.ln_p(&dist, m, p)),
+            );
+            self.expectation_scales(&scratch.probs, 1.0, &mut scratch.scales);
+            obj.add_gain_features_sum(
+                state,
+                &scratch.candidates,
+                &scratch.scales,
+                &mut node.expected,
+            );
+        } else {
+            scratch.probs.clear();
+        }
+        std::mem::swap(&mut node.candidates, &mut scratch.candidates);
+        std::mem::swap(&mut node.probs, &mut scratch.probs);
+        scratch.nodes[idx] = node;
+        idx
+    }
+
+    /// The weights `c_u` of the step's expectation `Σ_u c_u Δ(u)`, times `factor`: `p_u` (entropy)
+    /// or `1/|A|` on the support `A` (quadratic); zero off the support.
+    fn expectation_scales(&self, probs: &[f64], factor: f64, scales: &mut Vec<f64>) {
+        scales.clear();
+        match self.regularizer {
+            Regularizer::Entropy => scales.extend(probs.iter().map(|&p| factor * p)),
+            Regularizer::Quadratic => {
+                let support = probs.iter().filter(|&&p| p > 0.0).count() as f64;
+                let c = factor / support;
+                scales.extend(probs.iter().map(|&p| if p > 0.0 { c } else { 0.0 }));
+            }
+        }
     }
 
     /// `∂ ln p_k(s) / ∂ m` scale: `1/ε` (entropy) or `1/(ε p_s)` (quadratic).
@@ -445,26 +491,6 @@ impl SmoothedGreedy {
             Regularizer::Entropy => 1.0 / self.epsilon,
             Regularizer::Quadratic => 1.0 / (self.epsilon * p_s),
         }
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn commit<O, C>(
-        &self,
-        obj: &O,
-        cons: &C,
-        state: &mut O::State,
-        cstate: &mut C::State,
-        scratch: &mut Scratch,
-        s: &mut GradSample,
-        item: usize,
-    ) where
-        O: Objective + ?Sized,
-        C: Constraint + ?Sized,
-    {
-        scratch.chosen[item] = true;
-        obj.insert(state, item);
-        cons.insert(cstate, item);
-        s.items.push(item);
     }
 
     /// Replays `items` through the algorithm: for each step, the position of the chosen item among
@@ -537,16 +563,9 @@ impl SmoothedGreedy {
                 return;
             }
             let coef = self.step_coefficient(p_s);
-            let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
-            for (&u, &p) in scratch.candidates.iter().zip(&scratch.probs) {
-                if p > 0.0 {
-                    let c = match self.regularizer {
-                        Regularizer::Entropy => p,
-                        Regularizer::Quadratic => 1.0 / support,
-                    };
-                    obj.add_gain_features(state, u, -coef * c, &mut grad);
-                }
-            }
+            let mut scales = Vec::new();
+            self.expectation_scales(&scratch.probs, -coef, &mut scales);
+            obj.add_gain_features_sum(state, &scratch.candidates, &scales, &mut grad);
             obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
         })?;
         Ok(grad)

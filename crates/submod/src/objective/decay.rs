@@ -28,7 +28,10 @@ pub fn geometric_basis(gamma: f64, x: f64) -> f64 {
 /// partition `W_i`. Weights are laid out part-major: `w[i * |Γ| + j]`.
 ///
 /// Counts are stored sparsely (only nonzero `c_ui`), so a marginal gain costs
-/// `O(nnz(c_u) · |Γ|) ≤ O(P · |Γ|)`, and inserting an item costs the same.
+/// `O(nnz(c_u) · |Γ|) ≤ O(P · |Γ|)`, and inserting an item costs the same. When at least a quarter
+/// of the counts are nonzero (and the table is below 2²⁴ entries), the basis values are also kept
+/// as a dense `n × P|Γ|` table: gains become dense dot products that the compiler vectorises,
+/// which is faster at that density. Both layouts give the same values up to rounding.
 ///
 /// # Example
 /// ```
@@ -57,7 +60,15 @@ pub struct DecayFamily {
     basis: Vec<f64>,
     /// `γ_j^c` for each nonzero `c`, `|Γ|` entries per nonzero.
     decay: Vec<f64>,
+    /// `g_{γ_j}(c_ui)` for every item and (part, γ), zeros included: `n × P|Γ|`, row-major, when
+    /// the counts are dense enough for it to pay.
+    dense: Option<Vec<f64>>,
 }
+
+/// Dense storage is used from this fraction of nonzero counts on.
+const DENSE_MIN_DENSITY: f64 = 0.25;
+/// … and up to this many table entries.
+const DENSE_MAX_ENTRIES: usize = 1 << 24;
 
 impl DecayFamily {
     /// Builds the family from one count vector per item (all of the same length `P ≥ 1`) and the
@@ -102,8 +113,23 @@ impl DecayFamily {
             row_start.push(parts.len());
         }
         debug_assert_eq!(basis.len(), parts.len() * n_gammas);
+        let n_items = counts.len();
+        let stride = n_parts * n_gammas;
+        let density = parts.len() as f64 / (n_items * n_parts) as f64;
+        let dense =
+            (density >= DENSE_MIN_DENSITY && n_items * stride <= DENSE_MAX_ENTRIES).then(|| {
+                let mut table = vec![0.0; n_items * stride];
+                for item in 0..n_items {
+                    for nz in row_start[item]..row_start[item + 1] {
+                        let at = item * stride + parts[nz] as usize * n_gammas;
+                        table[at..at + n_gammas]
+                            .copy_from_slice(&basis[nz * n_gammas..(nz + 1) * n_gammas]);
+                    }
+                }
+                table
+            });
         Ok(Self {
-            n_items: counts.len(),
+            n_items,
             n_parts,
             gammas: gammas.to_vec(),
             row_start,
@@ -111,6 +137,7 @@ impl DecayFamily {
             counts: nonzero,
             basis,
             decay,
+            dense,
         })
     }
 
@@ -222,6 +249,10 @@ impl Objective for DecayObjective<'_> {
     #[inline]
     fn gain(&self, state: &DecayState, item: usize) -> f64 {
         let fam = self.family;
+        if let Some(table) = &fam.dense {
+            let stride = state.wpow.len();
+            return dot(&state.wpow, &table[item * stride..(item + 1) * stride]);
+        }
         let g = fam.gammas.len();
         let (lo, hi) = (fam.row_start[item], fam.row_start[item + 1]);
         let mut total = 0.0;
@@ -267,10 +298,58 @@ impl LinearObjective for DecayObjective<'_> {
         self.weights
     }
 
+    /// Dense layout: `out += γ^ψ ⊙ Σ_t scales[t] · g(c_{items[t]})`, one multiply-add per entry and
+    /// item (the `γ^ψ` factor is applied once at the end).
+    fn add_gain_features_sum(
+        &self,
+        state: &DecayState,
+        items: &[usize],
+        scales: &[f64],
+        out: &mut [f64],
+    ) {
+        const STACK: usize = 64;
+        let Some(table) = &self.family.dense else {
+            for (&item, &scale) in items.iter().zip(scales) {
+                if scale != 0.0 {
+                    self.add_gain_features(state, item, scale, out);
+                }
+            }
+            return;
+        };
+        let stride = state.pow.len();
+        let mut heap;
+        let mut stack = [0.0; STACK];
+        let acc: &mut [f64] = if stride <= STACK {
+            &mut stack[..stride]
+        } else {
+            heap = vec![0.0; stride];
+            &mut heap
+        };
+        for (&item, &scale) in items.iter().zip(scales) {
+            if scale != 0.0 {
+                let row = &table[item * stride..(item + 1) * stride];
+                for (a, b) in acc.iter_mut().zip(row) {
+                    *a += scale * b;
+                }
+            }
+        }
+        for ((o, pw), a) in out.iter_mut().zip(&state.pow).zip(acc.iter()) {
+            *o += pw * a;
+        }
+    }
+
     /// `Δ_ij(u | S) = γ_j^{ψ_i(S)} g_{γ_j}(c_ui)`.
     #[inline]
     fn add_gain_features(&self, state: &DecayState, item: usize, scale: f64, out: &mut [f64]) {
         let fam = self.family;
+        if let Some(table) = &fam.dense {
+            let stride = state.pow.len();
+            let row = &table[item * stride..(item + 1) * stride];
+            for ((o, pw), b) in out.iter_mut().zip(&state.pow).zip(row) {
+                *o += scale * pw * b;
+            }
+            return;
+        }
         let g = fam.gammas.len();
         for nz in fam.row_start[item]..fam.row_start[item + 1] {
             let p = fam.parts[nz] as usize * g;
@@ -280,4 +359,24 @@ impl LinearObjective for DecayObjective<'_> {
             }
         }
     }
+}
+
+/// `a · b` with four independent partial sums, so that the loop vectorises.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let mut chunks_a = a.chunks_exact(4);
+    let mut chunks_b = b.chunks_exact(4);
+    for (x, y) in (&mut chunks_a).zip(&mut chunks_b) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let mut total = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (x, y) in chunks_a.remainder().iter().zip(chunks_b.remainder()) {
+        total += x * y;
+    }
+    total
 }

@@ -101,6 +101,24 @@ pub trait LinearObjective: Objective {
     /// `Δ(u | S) = φ(S ∪ {u}) − φ(S)` are the gain features.
     fn add_gain_features(&self, state: &Self::State, item: usize, scale: f64, out: &mut [f64]);
 
+    /// Adds `Σ_t scales[t] · Δ(items[t] | S)` to `out`, skipping zero scales. The smoothed greedy
+    /// calls this once per step for the expectation `Σ_u p(u) Δ(u)`; the default loops over
+    /// [`add_gain_features`](LinearObjective::add_gain_features), and objectives override it where
+    /// the sum can be formed faster.
+    fn add_gain_features_sum(
+        &self,
+        state: &Self::State,
+        items: &[usize],
+        scales: &[f64],
+        out: &mut [f64],
+    ) {
+        for (&item, &scale) in items.iter().zip(scales) {
+            if scale != 0.0 {
+                self.add_gain_features(state, item, scale, out);
+            }
+        }
+    }
+
     /// The feature vector `φ(selection)`, so that `f(selection, w) = w · φ(selection)`.
     ///
     /// # Errors

@@ -1,0 +1,364 @@
+//! `dol bench …`: timings of the kernels behind the performance targets.
+//!
+//! Each bench builds its random instance from a fixed seed outside the timed region, repeats the
+//! timed work, and reports the median. Results do not depend on the thread count (each instance has
+//! its own random stream), and a checksum of the outputs is printed so two runs can be compared.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use dol_submod::{
+    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Regularizer, Scratch,
+    SmoothedGreedy, greedy, lazy_greedy, score_function, stochastic_greedy,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// The benches.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// One DOL training step: for each of B instances, S smoothed-greedy samples with ∇_w ln p,
+    /// Q = f(S, w_true) and the leave-one-out score-function gradient.
+    SmoothedGreedy(SmoothedArgs),
+    /// Greedy maximisation of Σ_d √(Σ_{i∈S} x_id) over integer features 0..=5.
+    Greedy(GreedyArgs),
+}
+
+/// Arguments of `dol bench smoothed-greedy`.
+#[derive(Debug, Args)]
+pub struct SmoothedArgs {
+    /// Items (candidate tours) per instance.
+    #[arg(long, default_value_t = 30)]
+    items: usize,
+    /// Parts (partitions) of the count vectors.
+    #[arg(long, default_value_t = 9)]
+    parts: usize,
+    /// Cardinality bound (UGVs).
+    #[arg(long, default_value_t = 3)]
+    k: usize,
+    /// Instances (contexts) per training step.
+    #[arg(long, default_value_t = 40)]
+    batch: usize,
+    /// Smoothed-greedy samples per instance.
+    #[arg(long, default_value_t = 10)]
+    samples: usize,
+    /// Smoothing strength ε.
+    #[arg(long, default_value_t = 0.1)]
+    epsilon: f64,
+    /// Regulariser: entropy (softmax) or quadratic (sparsemax).
+    #[arg(long, value_enum, default_value_t = Reg::Entropy)]
+    regularizer: Reg,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Timed repetitions of the step (the median is reported).
+    #[arg(long, default_value_t = 200)]
+    reps: usize,
+    /// Seed of the instances and of the sampler streams.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The regularisers, for the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reg {
+    /// Entropy: softmax.
+    Entropy,
+    /// Quadratic: sparsemax.
+    Quadratic,
+}
+
+/// Arguments of `dol bench greedy`.
+#[derive(Debug, Args)]
+pub struct GreedyArgs {
+    /// Items.
+    #[arg(long, default_value_t = 100_000)]
+    items: usize,
+    /// Feature dimensions.
+    #[arg(long, default_value_t = 27)]
+    dims: usize,
+    /// Cardinality bound.
+    #[arg(long, default_value_t = 50)]
+    k: usize,
+    /// Maximiser: lazy (default), plain greedy, or stochastic (δ = 0.01).
+    #[arg(long, value_enum, default_value_t = Algo::Lazy)]
+    algorithm: Algo,
+    /// Timed repetitions (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Seed of the features.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The greedy maximisers, for the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Lazy greedy (Minoux).
+    Lazy,
+    /// Plain greedy.
+    Greedy,
+    /// Stochastic greedy (Mirzasoleiman et al.).
+    Stochastic,
+}
+
+/// Runs one bench.
+pub fn run(cmd: BenchCommand) -> Result<()> {
+    match cmd {
+        BenchCommand::SmoothedGreedy(args) => smoothed(&args),
+        BenchCommand::Greedy(args) => greedy_bench(&args),
+    }
+}
+
+/// One instance of the smoothed-greedy bench.
+struct Instance {
+    family: DecayFamily,
+    w_hat: Vec<f64>,
+    w_true: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct SmoothedReport<'a> {
+    bench: &'static str,
+    items: usize,
+    parts: usize,
+    gammas: &'a [f64],
+    k: usize,
+    batch: usize,
+    samples: usize,
+    epsilon: f64,
+    regularizer: Reg,
+    threads: usize,
+    reps: usize,
+    per_step_ms: f64,
+    per_sample_us: f64,
+    min_step_ms: f64,
+    checksum: f64,
+}
+
+fn median(times: &mut [f64]) -> f64 {
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+fn smoothed(args: &SmoothedArgs) -> Result<()> {
+    if args.items == 0 || args.parts == 0 || args.batch == 0 || args.reps == 0 {
+        bail!("--items, --parts, --batch and --reps must be at least 1");
+    }
+    if args.samples < 2 {
+        bail!("--samples must be at least 2 for the leave-one-out baseline");
+    }
+    if args.threads == 0 {
+        bail!("--threads must be at least 1");
+    }
+    let gammas = [0.001, 0.5, 1.0];
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let instances = (0..args.batch)
+        .map(|_| {
+            let counts: Vec<Vec<u32>> = (0..args.items)
+                .map(|_| (0..args.parts).map(|_| rng.random_range(0..=5)).collect())
+                .collect();
+            let family = DecayFamily::new(&counts, &gammas)?;
+            let n_params = family.n_params();
+            let w_hat = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
+            let w_true = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
+            Ok(Instance {
+                family,
+                w_hat,
+                w_true,
+            })
+        })
+        .collect::<Result<Vec<_>, dol_submod::Error>>()?;
+    let regularizer = match args.regularizer {
+        Reg::Entropy => Regularizer::Entropy,
+        Reg::Quadratic => Regularizer::Quadratic,
+    };
+    let sg = SmoothedGreedy::new(regularizer, args.epsilon)?;
+    let card = Cardinality::new(args.items, args.k)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("building the thread pool")?;
+
+    // One training step: returns the per-instance gradients ∇_ŵ E[f(S, w_true)].
+    let step = |step_index: u64| -> Result<Vec<Vec<f64>>, dol_submod::Error> {
+        instances
+            .par_iter()
+            .enumerate()
+            .map_init(
+                || {
+                    (
+                        Scratch::new(),
+                        vec![GradSample::default(); args.samples],
+                        vec![],
+                    )
+                },
+                |(scratch, samples, q), (b, inst)| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+                    rng.set_stream((step_index << 32) | b as u64);
+                    let f = inst.family.with_weights(&inst.w_hat)?;
+                    sg.sample_many_with_gradient(&f, &card, &mut rng, scratch, samples)?;
+                    q.clear();
+                    q.extend(samples.iter().map(|s| dot(&s.features, &inst.w_true)));
+                    let mut grad = vec![0.0; inst.w_hat.len()];
+                    let scores: Vec<&[f64]> =
+                        samples.iter().map(|s| s.grad_ln_prob.as_slice()).collect();
+                    score_function(q, &scores, Baseline::LeaveOneOut, &mut grad)?;
+                    Ok(grad)
+                },
+            )
+            .collect()
+    };
+
+    let mut times = Vec::with_capacity(args.reps);
+    let mut checksum = 0.0;
+    pool.install(|| -> Result<()> {
+        step(u64::MAX)?; // warm-up
+        for rep in 0..args.reps {
+            let start = Instant::now();
+            let grads = step(rep as u64)?;
+            times.push(start.elapsed().as_secs_f64());
+            checksum += grads.iter().flatten().sum::<f64>();
+        }
+        Ok(())
+    })?;
+    let min_step = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let per_step = median(&mut times);
+    let report = SmoothedReport {
+        bench: "smoothed-greedy",
+        items: args.items,
+        parts: args.parts,
+        gammas: &gammas,
+        k: args.k,
+        batch: args.batch,
+        samples: args.samples,
+        epsilon: args.epsilon,
+        regularizer: args.regularizer,
+        threads: args.threads,
+        reps: args.reps,
+        per_step_ms: per_step * 1e3,
+        per_sample_us: per_step * 1e6 / (args.batch * args.samples) as f64,
+        min_step_ms: min_step * 1e3,
+        checksum,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} thread(s), {} reps",
+            args.items,
+            args.parts,
+            gammas.len(),
+            args.k,
+            args.batch,
+            args.samples,
+            args.epsilon,
+            args.regularizer,
+            args.threads,
+            args.reps
+        );
+        println!(
+            "  per step   {:>10.3} ms (median; min {:.3} ms)",
+            report.per_step_ms, report.min_step_ms
+        );
+        println!("  per sample {:>10.3} µs", report.per_sample_us);
+        println!("  checksum   {checksum:.12e}");
+    }
+    Ok(())
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[derive(Serialize)]
+struct GreedyReport {
+    bench: &'static str,
+    algorithm: Algo,
+    items: usize,
+    dims: usize,
+    k: usize,
+    reps: usize,
+    seconds: f64,
+    min_seconds: f64,
+    value: f64,
+    gain_evaluations: u64,
+    selected: Vec<usize>,
+}
+
+fn greedy_bench(args: &GreedyArgs) -> Result<()> {
+    if args.items == 0 || args.dims == 0 || args.k == 0 || args.reps == 0 {
+        bail!("--items, --dims, --k and --reps must be at least 1");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let x: Vec<f64> = (0..args.items * args.dims)
+        .map(|_| f64::from(rng.random_range(0..=5u32)))
+        .collect();
+    let f = FeatureBased::new(x, args.dims, Concave::Sqrt)?;
+    let card = Cardinality::new(args.items, args.k)?;
+    let mut times = Vec::with_capacity(args.reps);
+    let mut last = None;
+    for rep in 0..args.reps {
+        let start = Instant::now();
+        let sel = match args.algorithm {
+            Algo::Lazy => lazy_greedy(&f, &card)?,
+            Algo::Greedy => greedy(&f, &card)?,
+            Algo::Stochastic => {
+                let mut r = ChaCha8Rng::seed_from_u64(args.seed);
+                r.set_stream(rep as u64);
+                stochastic_greedy(&f, &card, 0.01, &mut r)?
+            }
+        };
+        times.push(start.elapsed().as_secs_f64());
+        last = Some(sel);
+    }
+    let sel = last.context("no repetition ran")?;
+    let min_seconds = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let report = GreedyReport {
+        bench: "greedy",
+        algorithm: args.algorithm,
+        items: args.items,
+        dims: args.dims,
+        k: args.k,
+        reps: args.reps,
+        seconds: median(&mut times),
+        min_seconds,
+        value: sel.value,
+        gain_evaluations: sel.gain_evaluations,
+        selected: sel.items,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{:?} greedy on Σ_d √(Σ x_id), N={} D={} K={}, {} reps",
+            args.algorithm, args.items, args.dims, args.k, args.reps
+        );
+        println!(
+            "  time       {:>10.3} ms (median; min {:.3} ms)",
+            report.seconds * 1e3,
+            report.min_seconds * 1e3
+        );
+        println!("  value      {:.6}", report.value);
+        println!("  gain evals {}", report.gain_evaluations);
+        let head: Vec<String> = report
+            .selected
+            .iter()
+            .take(10)
+            .map(usize::to_string)
+            .collect();
+        println!("  selected   {} …", head.join(", "));
+    }
+    Ok(())
+}
