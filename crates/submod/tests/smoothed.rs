@@ -157,6 +157,7 @@ fn sampler_matches_exact_distribution() {
 
 /// `(mean, MSE against the exact gradient)` of the score-function estimator over `reps`
 /// repetitions with `n` samples each.
+#[allow(clippy::too_many_arguments)]
 fn estimator_runs(
     sg: &SmoothedGreedy,
     f: &dol_submod::DecayObjective<'_>,

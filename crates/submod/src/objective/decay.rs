@@ -27,11 +27,19 @@ pub fn geometric_basis(gamma: f64, x: f64) -> f64 {
 /// `w ≥ 0`. In the paper the items are candidate UGV tours and `c_ui` counts the tour's road vertices in
 /// partition `W_i`. Weights are laid out part-major: `w[i * |Γ| + j]`.
 ///
-/// Counts are stored sparsely (only nonzero `c_ui`), so a marginal gain costs
-/// `O(nnz(c_u) · |Γ|) ≤ O(P · |Γ|)`, and inserting an item costs the same. When at least a quarter
-/// of the counts are nonzero (and the table is below 2²⁴ entries), the basis values are also kept
-/// as a dense `n × P|Γ|` table: gains become dense dot products that the compiler vectorises,
-/// which is faster at that density. Both layouts give the same values up to rounding.
+/// ## Layouts and costs
+/// The counts are always stored sparsely (CSR). A marginal gain then costs `O(nnz(c_u) · |Γ|)`
+/// multiply-adds (`≤ O(P · |Γ|)`). Two faster layouts are chosen automatically ([`Layout::Auto`]) by
+/// an operation-count model, or forced with [`DecayFamily::with_layout`]:
+/// - [`Layout::Lookup`] (counts ≤ 255): the state keeps, per part `i`, the table
+///   `T_i[c] = Σ_j w_ij γ_j^{ψ_i} g_{γ_j}(c)` over the count values `c ≤ c_max`, so a gain is
+///   `Σ_i T_i[c_ui]`: `P` table look-ups and adds, no multiplications, over one byte per count; the
+///   smoothed greedy's expectation `Σ_u p_u Δ(u)` becomes a histogram of `p` over `(i, c_ui)`.
+///   Inserting an item refreshes the tables of the parts it touches (`(c_max + 1) |Γ|` each).
+/// - [`Layout::Dense`]: an `n × P|Γ|` table of basis values, so gains are dense dot products that
+///   the compiler vectorises.
+///
+/// All layouts give the same values up to rounding (the tests check this).
 ///
 /// # Example
 /// ```
@@ -60,14 +68,37 @@ pub struct DecayFamily {
     basis: Vec<f64>,
     /// `γ_j^c` for each nonzero `c`, `|Γ|` entries per nonzero.
     decay: Vec<f64>,
-    /// `g_{γ_j}(c_ui)` for every item and (part, γ), zeros included: `n × P|Γ|`, row-major, when
-    /// the counts are dense enough for it to pay.
-    dense: Option<Vec<f64>>,
+    /// The faster layout, if any.
+    storage: Storage,
 }
 
-/// Dense storage is used from this fraction of nonzero counts on.
-const DENSE_MIN_DENSITY: f64 = 0.25;
-/// … and up to this many table entries.
+/// How a [`DecayFamily`] evaluates gains; see its "Layouts and costs".
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Choose by the operation-count model (the default of [`DecayFamily::new`]).
+    Auto,
+    /// Sparse counts only.
+    Sparse,
+    /// A dense `n × P|Γ|` table of basis values.
+    Dense,
+    /// Per-part tables indexed by count (counts must be ≤ 255).
+    Lookup,
+}
+
+#[derive(Debug, Clone)]
+enum Storage {
+    Sparse,
+    /// `g_{γ_j}(c_ui)` for every item and (part, γ), zeros included: `n × P|Γ|`, row-major.
+    Dense(Vec<f64>),
+    /// Counts as bytes (`n × P`), and `g_{γ_j}(c)` for `c ≤ max_count` (`|Γ| × (max_count + 1)`).
+    Lookup {
+        counts: Vec<u8>,
+        max_count: usize,
+        basis_by_count: Vec<f64>,
+    },
+}
+
+/// Dense tables above this many entries are never built.
 const DENSE_MAX_ENTRIES: usize = 1 << 24;
 
 impl DecayFamily {
@@ -78,6 +109,15 @@ impl DecayFamily {
     /// [`Error::Empty`] for no items, no parts or no gammas; [`Error::Length`] for a count vector of
     /// another length than the first; [`Error::Gamma`] for a `γ` outside `(0, 1]` or NaN.
     pub fn new(counts: &[Vec<u32>], gammas: &[f64]) -> Result<Self> {
+        Self::with_layout(counts, gammas, Layout::Auto)
+    }
+
+    /// As [`DecayFamily::new`], with the gain layout forced (or [`Layout::Auto`]).
+    ///
+    /// # Errors
+    /// As [`DecayFamily::new`], and [`Error::Parameter`] for [`Layout::Lookup`] with a count above
+    /// 255 or [`Layout::Dense`] above 2²⁴ table entries.
+    pub fn with_layout(counts: &[Vec<u32>], gammas: &[f64], layout: Layout) -> Result<Self> {
         let first = counts.first().ok_or(Error::Empty { what: "counts" })?;
         let n_parts = first.len();
         if n_parts == 0 {
@@ -115,9 +155,38 @@ impl DecayFamily {
         debug_assert_eq!(basis.len(), parts.len() * n_gammas);
         let n_items = counts.len();
         let stride = n_parts * n_gammas;
-        let density = parts.len() as f64 / (n_items * n_parts) as f64;
-        let dense =
-            (density >= DENSE_MIN_DENSITY && n_items * stride <= DENSE_MAX_ENTRIES).then(|| {
+        let max_count = nonzero.iter().copied().max().unwrap_or(0) as usize;
+        // Operation counts per step of a greedy over all items: CSR multiply-adds, dense
+        // multiply-adds (vectorised: counted at half), look-ups plus the table refresh.
+        let sparse_ops = (parts.len() * n_gammas) as f64;
+        let dense_ops = 0.5 * (n_items * stride) as f64;
+        let lookup_ops = (n_items * n_parts + n_parts * (max_count + 1) * n_gammas) as f64;
+        let layout = match layout {
+            Layout::Auto if max_count <= 255 && lookup_ops <= sparse_ops.min(dense_ops) => {
+                Layout::Lookup
+            }
+            Layout::Auto if dense_ops < sparse_ops && n_items * stride <= DENSE_MAX_ENTRIES => {
+                Layout::Dense
+            }
+            Layout::Auto => Layout::Sparse,
+            Layout::Lookup if max_count > 255 => {
+                return Err(Error::Parameter {
+                    what: "largest count",
+                    value: max_count as f64,
+                    reason: "the lookup layout stores counts as bytes (at most 255)",
+                });
+            }
+            Layout::Dense if n_items * stride > DENSE_MAX_ENTRIES => {
+                return Err(Error::Parameter {
+                    what: "dense table entries",
+                    value: (n_items * stride) as f64,
+                    reason: "the dense layout is limited to 2^24 entries",
+                });
+            }
+            other => other,
+        };
+        let storage = match layout {
+            Layout::Dense => {
                 let mut table = vec![0.0; n_items * stride];
                 for item in 0..n_items {
                     for nz in row_start[item]..row_start[item + 1] {
@@ -126,8 +195,27 @@ impl DecayFamily {
                             .copy_from_slice(&basis[nz * n_gammas..(nz + 1) * n_gammas]);
                     }
                 }
-                table
-            });
+                Storage::Dense(table)
+            }
+            Layout::Lookup => {
+                let mut bytes = vec![0u8; n_items * n_parts];
+                for item in 0..n_items {
+                    for nz in row_start[item]..row_start[item + 1] {
+                        bytes[item * n_parts + parts[nz] as usize] = nonzero[nz] as u8;
+                    }
+                }
+                let basis_by_count = gammas
+                    .iter()
+                    .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
+                    .collect();
+                Storage::Lookup {
+                    counts: bytes,
+                    max_count,
+                    basis_by_count,
+                }
+            }
+            Layout::Sparse | Layout::Auto => Storage::Sparse,
+        };
         Ok(Self {
             n_items,
             n_parts,
@@ -137,7 +225,7 @@ impl DecayFamily {
             counts: nonzero,
             basis,
             decay,
-            dense,
+            storage,
         })
     }
 
@@ -157,6 +245,16 @@ impl DecayFamily {
     #[must_use]
     pub fn gammas(&self) -> &[f64] {
         &self.gammas
+    }
+
+    /// The layout chosen for the gains.
+    #[must_use]
+    pub fn layout(&self) -> Layout {
+        match self.storage {
+            Storage::Sparse => Layout::Sparse,
+            Storage::Dense(_) => Layout::Dense,
+            Storage::Lookup { .. } => Layout::Lookup,
+        }
     }
 
     /// Length of the weight vector, `P · |Γ|`.
@@ -220,6 +318,8 @@ pub struct DecayState {
     pow: Vec<f64>,
     /// `w_ij γ_j^{ψ_i}`, part-major.
     wpow: Vec<f64>,
+    /// Lookup layout: `T_i[c] = Σ_j w_ij γ_j^{ψ_i} g_{γ_j}(c)`, `P × (c_max + 1)`; else empty.
+    table: Vec<f64>,
 }
 
 impl<'a> DecayObjective<'a> {
@@ -227,6 +327,31 @@ impl<'a> DecayObjective<'a> {
     #[must_use]
     pub fn family(&self) -> &'a DecayFamily {
         self.family
+    }
+
+    /// Lookup layout: recomputes `T_part[c]` for every count value `c`.
+    fn refresh_table(&self, state: &mut DecayState, part: usize) {
+        let Storage::Lookup {
+            max_count,
+            basis_by_count,
+            ..
+        } = &self.family.storage
+        else {
+            return;
+        };
+        let width = max_count + 1;
+        let g = self.family.gammas.len();
+        let wp = &state.wpow[part * g..(part + 1) * g];
+        let t = &mut state.table[part * width..(part + 1) * width];
+        t.fill(0.0);
+        for (j, &w) in wp.iter().enumerate() {
+            for (tc, b) in t
+                .iter_mut()
+                .zip(&basis_by_count[j * width..(j + 1) * width])
+            {
+                *tc += w * b;
+            }
+        }
     }
 }
 
@@ -238,20 +363,42 @@ impl Objective for DecayObjective<'_> {
     }
 
     fn empty_state(&self) -> DecayState {
-        DecayState {
+        let mut state = DecayState {
             psi: vec![0; self.family.n_parts],
             pow: vec![1.0; self.weights.len()],
             wpow: self.weights.to_vec(),
+            table: Vec::new(),
+        };
+        if let Storage::Lookup { max_count, .. } = self.family.storage {
+            state.table = vec![0.0; self.family.n_parts * (max_count + 1)];
+            for part in 0..self.family.n_parts {
+                self.refresh_table(&mut state, part);
+            }
         }
+        state
     }
 
     /// `Σ_{i: c_ui > 0} Σ_j w_ij γ_j^{ψ_i} g_{γ_j}(c_ui)`: `O(nnz(c_u) · |Γ|)`.
     #[inline]
     fn gain(&self, state: &DecayState, item: usize) -> f64 {
         let fam = self.family;
-        if let Some(table) = &fam.dense {
-            let stride = state.wpow.len();
-            return dot(&state.wpow, &table[item * stride..(item + 1) * stride]);
+        match &fam.storage {
+            Storage::Lookup {
+                counts, max_count, ..
+            } => {
+                let (p, width) = (fam.n_parts, max_count + 1);
+                let row = &counts[item * p..(item + 1) * p];
+                let mut acc = [0.0; 2];
+                for (i, (&c, t)) in row.iter().zip(state.table.chunks_exact(width)).enumerate() {
+                    acc[i & 1] += t[c as usize];
+                }
+                return acc[0] + acc[1];
+            }
+            Storage::Dense(table) => {
+                let stride = state.wpow.len();
+                return dot(&state.wpow, &table[item * stride..(item + 1) * stride]);
+            }
+            Storage::Sparse => {}
         }
         let g = fam.gammas.len();
         let (lo, hi) = (fam.row_start[item], fam.row_start[item + 1]);
@@ -289,6 +436,9 @@ impl Objective for DecayObjective<'_> {
                 state.pow[k] *= fam.decay[nz * g + j];
                 state.wpow[k] = self.weights[k] * state.pow[k];
             }
+            if !state.table.is_empty() {
+                self.refresh_table(state, part);
+            }
         }
     }
 }
@@ -298,8 +448,9 @@ impl LinearObjective for DecayObjective<'_> {
         self.weights
     }
 
-    /// Dense layout: `out += γ^ψ ⊙ Σ_t scales[t] · g(c_{items[t]})`, one multiply-add per entry and
-    /// item (the `γ^ψ` factor is applied once at the end).
+    /// Dense and lookup layouts: `out += γ^ψ ⊙ Σ_t scales[t] · g(c_{items[t]})`, with the sum
+    /// formed without the `γ^ψ` factor (applied once at the end): one multiply-add per entry and
+    /// item (dense), or one add per part and item into a histogram over `(part, count)` (lookup).
     fn add_gain_features_sum(
         &self,
         state: &DecayState,
@@ -307,34 +458,69 @@ impl LinearObjective for DecayObjective<'_> {
         scales: &[f64],
         out: &mut [f64],
     ) {
-        const STACK: usize = 64;
-        let Some(table) = &self.family.dense else {
-            for (&item, &scale) in items.iter().zip(scales) {
-                if scale != 0.0 {
-                    self.add_gain_features(state, item, scale, out);
-                }
-            }
-            return;
-        };
+        const STACK: usize = 256;
+        let fam = self.family;
+        let g = fam.gammas.len();
         let stride = state.pow.len();
-        let mut heap;
-        let mut stack = [0.0; STACK];
-        let acc: &mut [f64] = if stride <= STACK {
-            &mut stack[..stride]
-        } else {
-            heap = vec![0.0; stride];
-            &mut heap
-        };
-        for (&item, &scale) in items.iter().zip(scales) {
-            if scale != 0.0 {
-                let row = &table[item * stride..(item + 1) * stride];
-                for (a, b) in acc.iter_mut().zip(row) {
-                    *a += scale * b;
+        match &fam.storage {
+            Storage::Sparse => {
+                for (&item, &scale) in items.iter().zip(scales) {
+                    if scale != 0.0 {
+                        self.add_gain_features(state, item, scale, out);
+                    }
                 }
             }
-        }
-        for ((o, pw), a) in out.iter_mut().zip(&state.pow).zip(acc.iter()) {
-            *o += pw * a;
+            Storage::Dense(table) => {
+                let mut heap;
+                let mut stack = [0.0; STACK];
+                let acc: &mut [f64] = if stride <= STACK {
+                    &mut stack[..stride]
+                } else {
+                    heap = vec![0.0; stride];
+                    &mut heap
+                };
+                for (&item, &scale) in items.iter().zip(scales) {
+                    if scale != 0.0 {
+                        let row = &table[item * stride..(item + 1) * stride];
+                        for (a, b) in acc.iter_mut().zip(row) {
+                            *a += scale * b;
+                        }
+                    }
+                }
+                for ((o, pw), a) in out.iter_mut().zip(&state.pow).zip(acc.iter()) {
+                    *o += pw * a;
+                }
+            }
+            Storage::Lookup {
+                counts,
+                max_count,
+                basis_by_count,
+            } => {
+                let (p, width) = (fam.n_parts, max_count + 1);
+                let mut heap;
+                let mut stack = [0.0; STACK];
+                let hist: &mut [f64] = if p * width <= STACK {
+                    &mut stack[..p * width]
+                } else {
+                    heap = vec![0.0; p * width];
+                    &mut heap
+                };
+                for (&item, &scale) in items.iter().zip(scales) {
+                    let row = &counts[item * p..(item + 1) * p];
+                    for (i, &c) in row.iter().enumerate() {
+                        hist[i * width + c as usize] += scale;
+                    }
+                }
+                for i in 0..p {
+                    let h = &hist[i * width..(i + 1) * width];
+                    for j in 0..g {
+                        let b = &basis_by_count[j * width..(j + 1) * width];
+                        // c = 0 contributes g(0) = 0.
+                        let sum: f64 = h[1..].iter().zip(&b[1..]).map(|(x, y)| x * y).sum();
+                        out[i * g + j] += state.pow[i * g + j] * sum;
+                    }
+                }
+            }
         }
     }
 
@@ -342,7 +528,7 @@ impl LinearObjective for DecayObjective<'_> {
     #[inline]
     fn add_gain_features(&self, state: &DecayState, item: usize, scale: f64, out: &mut [f64]) {
         let fam = self.family;
-        if let Some(table) = &fam.dense {
+        if let Storage::Dense(table) = &fam.storage {
             let stride = state.pow.len();
             let row = &table[item * stride..(item + 1) * stride];
             for ((o, pw), b) in out.iter_mut().zip(&state.pow).zip(row) {

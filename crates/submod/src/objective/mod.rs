@@ -20,7 +20,7 @@ pub use decay::geometric_basis;
 mod feature;
 
 pub use coverage::{CoverageState, WeightedCoverage};
-pub use decay::{DecayFamily, DecayObjective, DecayState};
+pub use decay::{DecayFamily, DecayObjective, DecayState, Layout};
 pub use feature::{Concave, FeatureBased, FeatureState};
 
 use crate::error::{Result, check_selection};
