@@ -293,3 +293,25 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// `FeatureBased` (table look-ups for small integer features, direct evaluation otherwise)
+    /// against the formula `Σ_d w_d h_d(Σ_{i∈S} x_id)` evaluated from scratch.
+    #[test]
+    fn feature_based_matches_its_formula(seed in any::<u64>(), n in 1usize..30, d in 1usize..8, fractional in any::<bool>()) {
+        let mut r = rng(seed);
+        let shift = if fractional { 0.25 } else { 0.0 };
+        let x: Vec<f64> = (0..n * d).map(|_| f64::from(r.random_range(0..=7u32)) + shift).collect();
+        let hs: Vec<Concave> = (0..d).map(|k| [Concave::Sqrt, Concave::Log1p, Concave::Geometric(0.6), Concave::Saturate(5.0)][k % 4]).collect();
+        let w: Vec<f64> = (0..d).map(|_| r.random_range(0.0..2.0)).collect();
+        let f = FeatureBased::per_dim(x.clone(), d, hs.clone()).unwrap().with_weights(w.clone()).unwrap();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut r);
+        let sel = &order[..r.random_range(0..=n)];
+        let direct: f64 = (0..d).map(|k| w[k] * hs[k].eval(sel.iter().map(|&i| x[i * d + k]).sum())).sum();
+        let v = f.value(sel).unwrap();
+        prop_assert!((v - direct).abs() <= 1e-9 * (1.0 + direct.abs()), "{} vs {}", v, direct);
+    }
+}

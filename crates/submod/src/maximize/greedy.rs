@@ -1,8 +1,5 @@
 //! The greedy algorithm and its lazy (accelerated) form.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use super::{Selection, check_sizes};
 use crate::constraint::Constraint;
 use crate::error::Result;
@@ -62,45 +59,37 @@ where
     Ok(selection)
 }
 
-/// A heap entry: an upper bound on an item's current gain.
-#[derive(Debug, Clone, Copy)]
-struct Bound {
-    gain: f64,
-    item: usize,
+/// A heap key ordering `(gain, −item)` lexicographically as one integer: the gain's bits mapped to
+/// an unsigned integer in `f64::total_cmp` order, then the complement of the index.
+#[inline]
+fn key(gain: f64, item: usize) -> u128 {
+    let bits = gain.to_bits();
+    let ordered = if bits >> 63 == 1 {
+        !bits
+    } else {
+        bits | (1 << 63)
+    };
+    (u128::from(ordered) << 64) | u128::from(!(item as u64))
 }
 
-impl Bound {
-    /// Lexicographic order on `(gain, −item)`: a larger gain first, then a lower index.
-    fn key_cmp(&self, other: &Self) -> Ordering {
-        self.gain
-            .total_cmp(&other.gain)
-            .then_with(|| other.item.cmp(&self.item))
-    }
-}
-
-impl PartialEq for Bound {
-    fn eq(&self, other: &Self) -> bool {
-        self.key_cmp(other) == Ordering::Equal
-    }
-}
-impl Eq for Bound {}
-impl PartialOrd for Bound {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Bound {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.key_cmp(other)
-    }
+/// Inverse of [`key`].
+#[inline]
+fn unkey(key: u128) -> (f64, usize) {
+    let ordered = (key >> 64) as u64;
+    let bits = if ordered >> 63 == 1 {
+        ordered & !(1 << 63)
+    } else {
+        !ordered
+    };
+    (f64::from_bits(bits), !(key as u64) as usize)
 }
 
 /// Lazy greedy (Minoux's accelerated greedy): the same selection as [`greedy`], with far fewer gain
 /// evaluations.
 ///
 /// By submodularity an item's gain can only fall as the selection grows, so a gain computed earlier
-/// is an upper bound. Items wait in a max-heap keyed by `(bound, −index)`; the top item's gain is
-/// recomputed, and it is chosen when its fresh key still beats the next bound. Because keys compare
+/// is an upper bound. Items wait in a max-heap keyed by `(bound, −index)` (packed into one integer);
+/// a stale top is recomputed in place, and a top whose bound is fresh is chosen. Because keys compare
 /// the index as well, the chosen item is exactly the greedy's (largest gain, lowest index among
 /// ties). Items that become infeasible are dropped (for a matroid they never become feasible again).
 ///
@@ -129,40 +118,127 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
-    let mut heap: BinaryHeap<Bound> = (0..n)
-        .filter(|&item| constraint.can_insert(&cstate, item))
-        .map(|item| Bound {
-            gain: objective.gain(&state, item),
-            item,
-        })
-        .collect();
+    let mut heap = QuadHeap::new(
+        (0..n)
+            .filter(|&item| constraint.can_insert(&cstate, item))
+            .map(|item| key(objective.gain(&state, item), item))
+            .collect(),
+    );
     selection.gain_evaluations = heap.len() as u64;
     // `fresh[item]` is the step at which the item's bound was last computed.
     let mut fresh = vec![0usize; n];
     let mut step = 0usize;
-    while let Some(top) = heap.pop() {
-        if !constraint.can_insert(&cstate, top.item) {
-            continue;
-        }
-        let current = if fresh[top.item] == step {
-            top
-        } else {
-            selection.gain_evaluations += 1;
-            fresh[top.item] = step;
-            Bound {
-                gain: objective.gain(&state, top.item),
-                item: top.item,
-            }
-        };
-        if heap.peek().is_none_or(|next| current >= *next) {
-            objective.insert(&mut state, current.item);
-            constraint.insert(&mut cstate, current.item);
-            selection.items.push(current.item);
-            selection.value += current.gain;
+    while let Some(top) = heap.peek() {
+        let (bound, item) = unkey(top);
+        if !constraint.can_insert(&cstate, item) {
+            heap.pop();
+        } else if fresh[item] == step {
+            // A fresh key at the top beats every other bound: this is the greedy's choice.
+            heap.pop();
+            objective.insert(&mut state, item);
+            constraint.insert(&mut cstate, item);
+            selection.items.push(item);
+            selection.value += bound;
             step += 1;
         } else {
-            heap.push(current);
+            selection.gain_evaluations += 1;
+            fresh[item] = step;
+            // Replacing the top sifts it down once (cheaper than a pop and a push).
+            heap.replace_top(key(objective.gain(&state, item), item));
         }
     }
     Ok(selection)
+}
+
+/// Children per node of [`QuadHeap`].
+const ARITY: usize = 4;
+
+/// A 4-ary max-heap of integer keys. Four children of 16 bytes share one cache line, so a sift-down
+/// touches half the levels of a binary heap at about the same cost per level; lazy greedy spends
+/// most of its time sifting recomputed bounds down.
+struct QuadHeap {
+    keys: Vec<u128>,
+}
+
+impl QuadHeap {
+    fn new(mut keys: Vec<u128>) -> Self {
+        for i in (0..keys.len().div_ceil(ARITY)).rev() {
+            Self::sift_down(&mut keys, i);
+        }
+        Self { keys }
+    }
+
+    fn len(&self) -> usize {
+        self.keys.len()
+    }
+
+    fn peek(&self) -> Option<u128> {
+        self.keys.first().copied()
+    }
+
+    fn pop(&mut self) {
+        if let Some(last) = self.keys.pop()
+            && !self.keys.is_empty()
+        {
+            self.keys[0] = last;
+            Self::sift_down(&mut self.keys, 0);
+        }
+    }
+
+    /// Replaces the top by `key`, which is at most the old top: Floyd's variant, since a
+    /// recomputed bound usually sinks to the bottom (walk the larger children down to a leaf,
+    /// then move `key` up from there).
+    fn replace_top(&mut self, key: u128) {
+        let keys = &mut self.keys;
+        let n = keys.len();
+        let mut i = 0;
+        loop {
+            let first = ARITY * i + 1;
+            if first >= n {
+                break;
+            }
+            let last = (first + ARITY).min(n);
+            let mut best = first;
+            for c in first + 1..last {
+                if keys[c] > keys[best] {
+                    best = c;
+                }
+            }
+            keys[i] = keys[best];
+            i = best;
+        }
+        while i > 0 {
+            let parent = (i - 1) / ARITY;
+            if keys[parent] >= key {
+                break;
+            }
+            keys[i] = keys[parent];
+            i = parent;
+        }
+        keys[i] = key;
+    }
+
+    fn sift_down(keys: &mut [u128], mut i: usize) {
+        let n = keys.len();
+        let moving = keys[i];
+        loop {
+            let first = ARITY * i + 1;
+            if first >= n {
+                break;
+            }
+            let last = (first + ARITY).min(n);
+            let mut best = first;
+            for c in first + 1..last {
+                if keys[c] > keys[best] {
+                    best = c;
+                }
+            }
+            if keys[best] <= moving {
+                break;
+            }
+            keys[i] = keys[best];
+            i = best;
+        }
+        keys[i] = moving;
+    }
 }

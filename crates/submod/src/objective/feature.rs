@@ -75,6 +75,14 @@ pub struct FeatureBased {
     /// `Some(h)` when every dimension uses the same `h` (a faster loop).
     uniform: Option<Concave>,
     weights: Vec<f64>,
+    /// Features as bytes when they are all small integers (see [`FeatureBased::new`]).
+    lookup: Option<Lookup>,
+}
+
+#[derive(Debug, Clone)]
+struct Lookup {
+    x: Vec<u8>,
+    max: usize,
 }
 
 /// Incremental state of a [`FeatureBased`]: the sums `s_d = Σ_{i∈S} x_id` and `h_d(s_d)`.
@@ -83,11 +91,19 @@ pub struct FeatureState {
     /// `s_d` per dimension.
     pub sums: Vec<f64>,
     h_sums: Vec<f64>,
+    /// Lookup mode: `w_d (h_d(s_d + v) − h_d(s_d))` for `v = 0..=max`, `D × (max + 1)`.
+    table: Vec<f64>,
 }
 
 impl FeatureBased {
     /// Builds `Σ_d h(Σ_{i∈S} x_id)` with unit weights and one `h` for all dimensions; `x` is
     /// row-major `n_items × n_dims`.
+    ///
+    /// When every feature is a small integer (counts, ratings), the features are also kept as
+    /// bytes and the state holds, per dimension, the gains `w_d (h_d(s_d + v) − h_d(s_d))` of every
+    /// value `v`: a marginal gain is then `D` table look-ups with no evaluation of `h`, and an
+    /// insert refreshes the tables of the dimensions it changes. Values agree with the direct
+    /// evaluation up to rounding.
     ///
     /// # Errors
     /// [`Error::Empty`] for no dimensions or no items, [`Error::Length`] if `x.len()` is not a multiple
@@ -116,6 +132,7 @@ impl FeatureBased {
             hd.validate(d)?;
         }
         let uniform = h.iter().all(|&hd| hd == h[0]).then_some(h[0]);
+        let lookup = Self::small_integers(&x, n_items);
         Ok(Self {
             n_items,
             n_dims,
@@ -123,7 +140,36 @@ impl FeatureBased {
             h,
             uniform,
             weights: vec![1.0; n_dims],
+            lookup,
         })
+    }
+
+    /// The byte copy of `x` when every feature is an integer `v ≤ 255` and the per-state tables
+    /// (`max + 1` entries per dimension, refreshed on each insert) are small next to the item count.
+    fn small_integers(x: &[f64], n_items: usize) -> Option<Lookup> {
+        let mut max = 0.0f64;
+        for &v in x {
+            if v.fract() != 0.0 || v > 255.0 {
+                return None;
+            }
+            max = max.max(v);
+        }
+        let max = max as usize;
+        (max < 16.max(n_items / 8)).then(|| Lookup {
+            x: x.iter().map(|&v| v as u8).collect(),
+            max,
+        })
+    }
+
+    /// Lookup mode: recomputes the gain table of dimension `d`.
+    fn refresh(&self, state: &mut FeatureState, d: usize, width: usize) {
+        let (h, w, s, hs) = (self.h[d], self.weights[d], state.sums[d], state.h_sums[d]);
+        for (v, t) in state.table[d * width..(d + 1) * width]
+            .iter_mut()
+            .enumerate()
+        {
+            *t = w * (h.eval(s + v as f64) - hs);
+        }
     }
 
     /// Replaces the weights `w_d` (length `n_dims`, finite, `≥ 0`).
@@ -175,13 +221,31 @@ impl Objective for FeatureBased {
     }
 
     fn empty_state(&self) -> FeatureState {
-        FeatureState {
+        let mut state = FeatureState {
             sums: vec![0.0; self.n_dims],
             h_sums: vec![0.0; self.n_dims],
+            table: Vec::new(),
+        };
+        if let Some(lookup) = &self.lookup {
+            let width = lookup.max + 1;
+            state.table = vec![0.0; self.n_dims * width];
+            for d in 0..self.n_dims {
+                self.refresh(&mut state, d, width);
+            }
         }
+        state
     }
 
     fn gain(&self, state: &FeatureState, item: usize) -> f64 {
+        if let Some(lookup) = &self.lookup {
+            let width = lookup.max + 1;
+            let row = &lookup.x[item * self.n_dims..(item + 1) * self.n_dims];
+            let mut acc = [0.0; 4];
+            for (d, (&v, t)) in row.iter().zip(state.table.chunks_exact(width)).enumerate() {
+                acc[d & 3] += t[v as usize];
+            }
+            return (acc[0] + acc[2]) + (acc[1] + acc[3]);
+        }
         let x = self.row(item);
         match self.uniform {
             Some(h) => uniform_gain(h, &self.weights, &state.sums, &state.h_sums, x),
@@ -202,6 +266,13 @@ impl Objective for FeatureBased {
         {
             *s += xd;
             *hs = h.eval(*s);
+        }
+        if let Some(lookup) = &self.lookup {
+            for (d, &xd) in x.iter().enumerate() {
+                if xd != 0.0 {
+                    self.refresh(state, d, lookup.max + 1);
+                }
+            }
         }
     }
 }
