@@ -4,6 +4,7 @@
 //! timed work, and reports the median. Results do not depend on the thread count (each instance has
 //! its own random stream), and a checksum of the outputs is printed so two runs can be compared.
 
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -121,6 +122,13 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     }
 }
 
+/// A worker thread's buffers.
+struct Workspace {
+    scratch: Scratch,
+    samples: Vec<GradSample>,
+    q: Vec<f64>,
+}
+
 /// One instance of the smoothed-greedy bench.
 struct Instance {
     family: DecayFamily,
@@ -191,33 +199,50 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
         .build()
         .context("building the thread pool")?;
 
+    // One workspace per worker thread, kept across steps, so the sampler's buffers are allocated
+    // once (rayon's `map_init` would make new ones for every split of the work).
+    let workspaces: Vec<Mutex<Workspace>> = (0..args.threads)
+        .map(|_| {
+            Mutex::new(Workspace {
+                scratch: Scratch::new(),
+                samples: vec![GradSample::default(); args.samples],
+                q: Vec::new(),
+            })
+        })
+        .collect();
+
     // One training step: returns the per-instance gradients ∇_ŵ E[f(S, w_true)].
     let step = |step_index: u64| -> Result<Vec<Vec<f64>>, dol_submod::Error> {
         instances
             .par_iter()
             .enumerate()
-            .map_init(
-                || {
-                    (
-                        Scratch::new(),
-                        vec![GradSample::default(); args.samples],
-                        vec![],
-                    )
-                },
-                |(scratch, samples, q), (b, inst)| {
-                    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-                    rng.set_stream((step_index << 32) | b as u64);
-                    let f = inst.family.with_weights(&inst.w_hat)?;
-                    sg.sample_many_with_gradient(&f, &card, &mut rng, scratch, samples)?;
-                    q.clear();
-                    q.extend(samples.iter().map(|s| dot(&s.features, &inst.w_true)));
-                    let mut grad = vec![0.0; inst.w_hat.len()];
-                    let scores: Vec<&[f64]> =
-                        samples.iter().map(|s| s.grad_ln_prob.as_slice()).collect();
-                    score_function(q, &scores, Baseline::LeaveOneOut, &mut grad)?;
-                    Ok(grad)
-                },
-            )
+            .map(|(b, inst)| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % workspaces.len();
+                let mut guard = workspaces[slot]
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner);
+                let ws = &mut *guard;
+                let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+                rng.set_stream((step_index << 32) | b as u64);
+                let f = inst.family.with_weights(&inst.w_hat)?;
+                sg.sample_many_with_gradient(
+                    &f,
+                    &card,
+                    &mut rng,
+                    &mut ws.scratch,
+                    &mut ws.samples,
+                )?;
+                ws.q.clear();
+                ws.q.extend(ws.samples.iter().map(|s| dot(&s.features, &inst.w_true)));
+                let mut grad = vec![0.0; inst.w_hat.len()];
+                let scores: Vec<&[f64]> = ws
+                    .samples
+                    .iter()
+                    .map(|s| s.grad_ln_prob.as_slice())
+                    .collect();
+                score_function(&ws.q, &scores, Baseline::LeaveOneOut, &mut grad)?;
+                Ok(grad)
+            })
             .collect()
     };
 

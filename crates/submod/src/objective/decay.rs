@@ -387,12 +387,7 @@ impl Objective for DecayObjective<'_> {
                 counts, max_count, ..
             } => {
                 let (p, width) = (fam.n_parts, max_count + 1);
-                let row = &counts[item * p..(item + 1) * p];
-                let mut acc = [0.0; 2];
-                for (i, (&c, t)) in row.iter().zip(state.table.chunks_exact(width)).enumerate() {
-                    acc[i & 1] += t[c as usize];
-                }
-                return acc[0] + acc[1];
+                return lookup_sum(&counts[item * p..(item + 1) * p], &state.table, width);
             }
             Storage::Dense(table) => {
                 let stride = state.wpow.len();
@@ -497,20 +492,36 @@ impl LinearObjective for DecayObjective<'_> {
                 basis_by_count,
             } => {
                 let (p, width) = (fam.n_parts, max_count + 1);
+                // Two histograms, for alternate items, so that updates of one cell by consecutive
+                // items do not wait on each other.
+                let size = p * width;
                 let mut heap;
                 let mut stack = [0.0; STACK];
-                let hist: &mut [f64] = if p * width <= STACK {
-                    &mut stack[..p * width]
+                let hist: &mut [f64] = if 2 * size <= STACK {
+                    &mut stack[..2 * size]
                 } else {
-                    heap = vec![0.0; p * width];
+                    heap = vec![0.0; 2 * size];
                     &mut heap
                 };
-                for (&item, &scale) in items.iter().zip(scales) {
-                    let row = &counts[item * p..(item + 1) * p];
-                    for (i, &c) in row.iter().enumerate() {
-                        hist[i * width + c as usize] += scale;
+                let (even, odd) = hist.split_at_mut(size);
+                let mut pairs = items.chunks_exact(2).zip(scales.chunks_exact(2));
+                for (it, sc) in &mut pairs {
+                    let (r0, r1) = (&counts[it[0] * p..][..p], &counts[it[1] * p..][..p]);
+                    for i in 0..p {
+                        even[i * width + r0[i] as usize] += sc[0];
+                        odd[i * width + r1[i] as usize] += sc[1];
                     }
                 }
+                if items.len() % 2 == 1 {
+                    let (item, scale) = (items[items.len() - 1], scales[items.len() - 1]);
+                    for (i, &c) in counts[item * p..(item + 1) * p].iter().enumerate() {
+                        even[i * width + c as usize] += scale;
+                    }
+                }
+                for (e, o) in even.iter_mut().zip(odd.iter()) {
+                    *e += o;
+                }
+                let hist = even;
                 for i in 0..p {
                     let h = &hist[i * width..(i + 1) * width];
                     for j in 0..g {
@@ -545,6 +556,26 @@ impl LinearObjective for DecayObjective<'_> {
             }
         }
     }
+}
+
+/// `Σ_i table[i · width + counts[i]]` with four independent partial sums.
+#[inline]
+fn lookup_sum(counts: &[u8], table: &[f64], width: usize) -> f64 {
+    let (mut a0, mut a1, mut a2, mut a3) = (0.0, 0.0, 0.0, 0.0);
+    let mut chunks = counts.chunks_exact(4);
+    let mut base = 0;
+    for c in &mut chunks {
+        a0 += table[base + c[0] as usize];
+        a1 += table[base + width + c[1] as usize];
+        a2 += table[base + 2 * width + c[2] as usize];
+        a3 += table[base + 3 * width + c[3] as usize];
+        base += 4 * width;
+    }
+    for &c in chunks.remainder() {
+        a0 += table[base + c as usize];
+        base += width;
+    }
+    (a0 + a2) + (a1 + a3)
 }
 
 /// `a · b` with four independent partial sums, so that the loop vectorises.
