@@ -10,8 +10,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use dol_submod::{
-    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Regularizer, Scratch,
-    SmoothedGreedy, greedy, lazy_greedy, score_function, stochastic_greedy,
+    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Layout, Regularizer,
+    Scratch, SmoothedGreedy, greedy, lazy_greedy, score_function, stochastic_greedy,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -52,6 +52,9 @@ pub struct SmoothedArgs {
     /// Regulariser: entropy (softmax) or quadratic (sparsemax).
     #[arg(long, value_enum, default_value_t = Reg::Entropy)]
     regularizer: Reg,
+    /// Gain layout of the objective family (auto picks by an operation-count model).
+    #[arg(long, value_enum, default_value_t = LayoutArg::Auto)]
+    layout: LayoutArg,
     /// Worker threads.
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -74,6 +77,20 @@ pub enum Reg {
     Entropy,
     /// Quadratic: sparsemax.
     Quadratic,
+}
+
+/// The gain layouts of `DecayFamily`, for the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayoutArg {
+    /// Chosen by the operation-count model.
+    Auto,
+    /// Sparse counts.
+    Sparse,
+    /// Dense basis table.
+    Dense,
+    /// Per-part tables indexed by count.
+    Lookup,
 }
 
 /// Arguments of `dol bench greedy`.
@@ -147,6 +164,7 @@ struct SmoothedReport<'a> {
     samples: usize,
     epsilon: f64,
     regularizer: Reg,
+    layout: &'static str,
     threads: usize,
     reps: usize,
     per_step_ms: f64,
@@ -177,7 +195,13 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
             let counts: Vec<Vec<u32>> = (0..args.items)
                 .map(|_| (0..args.parts).map(|_| rng.random_range(0..=5)).collect())
                 .collect();
-            let family = DecayFamily::new(&counts, &gammas)?;
+            let layout = match args.layout {
+                LayoutArg::Auto => Layout::Auto,
+                LayoutArg::Sparse => Layout::Sparse,
+                LayoutArg::Dense => Layout::Dense,
+                LayoutArg::Lookup => Layout::Lookup,
+            };
+            let family = DecayFamily::with_layout(&counts, &gammas, layout)?;
             let n_params = family.n_params();
             let w_hat = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
             let w_true = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
@@ -270,6 +294,12 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
         samples: args.samples,
         epsilon: args.epsilon,
         regularizer: args.regularizer,
+        layout: match instances[0].family.layout() {
+            Layout::Sparse => "sparse",
+            Layout::Dense => "dense",
+            Layout::Lookup => "lookup",
+            Layout::Auto => "auto",
+        },
         threads: args.threads,
         reps: args.reps,
         per_step_ms: per_step * 1e3,
@@ -281,7 +311,7 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} thread(s), {} reps",
+            "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} layout, {} thread(s), {} reps",
             args.items,
             args.parts,
             gammas.len(),
@@ -290,6 +320,7 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
             args.samples,
             args.epsilon,
             args.regularizer,
+            report.layout,
             args.threads,
             args.reps
         );
