@@ -118,17 +118,17 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
-    let mut heap = QuadHeap::new(
-        (0..n)
-            .filter(|&item| constraint.can_insert(&cstate, item))
-            .map(|item| key(objective.gain(&state, item), item))
-            .collect(),
-    );
-    selection.gain_evaluations = heap.len() as u64;
+    let keys: Vec<u128> = (0..n)
+        .filter(|&item| constraint.can_insert(&cstate, item))
+        .map(|item| key(objective.gain(&state, item), item))
+        .collect();
+    selection.gain_evaluations = keys.len() as u64;
+    let mut heap = QuadHeap::new(keys);
     // `fresh[item]` is the step at which the item's bound was last computed.
     let mut fresh = vec![0usize; n];
     let mut step = 0usize;
-    while let Some(top) = heap.peek() {
+    loop {
+        let Some(top) = heap.peek() else { break };
         let (bound, item) = unkey(top);
         if !constraint.can_insert(&cstate, item) {
             heap.pop();
@@ -168,8 +168,26 @@ impl QuadHeap {
         Self { keys }
     }
 
-    fn len(&self) -> usize {
-        self.keys.len()
+    /// The position of the largest of the four children starting at `first`, branch-free (which
+    /// child wins is unpredictable, so branches would mispredict half the time).
+    #[inline(always)]
+    fn best_of_four(keys: &[u128], first: usize) -> usize {
+        let c = &keys[first..first + ARITY];
+        let (left, m01) = if c[1] > c[0] { (1, c[1]) } else { (0, c[0]) };
+        let (right, m23) = if c[3] > c[2] { (3, c[3]) } else { (2, c[2]) };
+        first + if m23 > m01 { right } else { left }
+    }
+
+    /// The position of the largest child of `i`, if it has children.
+    #[inline(always)]
+    fn best_child(keys: &[u128], i: usize) -> Option<usize> {
+        let first = ARITY * i + 1;
+        if first + ARITY <= keys.len() {
+            return Some(Self::best_of_four(keys, first));
+        }
+        (first < keys.len()).then(|| {
+            (first + 1..keys.len()).fold(first, |b, c| if keys[c] > keys[b] { c } else { b })
+        })
     }
 
     fn peek(&self) -> Option<u128> {
@@ -190,20 +208,8 @@ impl QuadHeap {
     /// then move `key` up from there).
     fn replace_top(&mut self, key: u128) {
         let keys = &mut self.keys;
-        let n = keys.len();
         let mut i = 0;
-        loop {
-            let first = ARITY * i + 1;
-            if first >= n {
-                break;
-            }
-            let last = (first + ARITY).min(n);
-            let mut best = first;
-            for c in first + 1..last {
-                if keys[c] > keys[best] {
-                    best = c;
-                }
-            }
+        while let Some(best) = Self::best_child(keys, i) {
             keys[i] = keys[best];
             i = best;
         }
@@ -219,20 +225,8 @@ impl QuadHeap {
     }
 
     fn sift_down(keys: &mut [u128], mut i: usize) {
-        let n = keys.len();
         let moving = keys[i];
-        loop {
-            let first = ARITY * i + 1;
-            if first >= n {
-                break;
-            }
-            let last = (first + ARITY).min(n);
-            let mut best = first;
-            for c in first + 1..last {
-                if keys[c] > keys[best] {
-                    best = c;
-                }
-            }
+        while let Some(best) = Self::best_child(keys, i) {
             if keys[best] <= moving {
                 break;
             }

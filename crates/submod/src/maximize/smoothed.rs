@@ -120,10 +120,12 @@ pub struct Scratch {
 struct Node {
     /// Feasible unselected items (empty: the selection is complete).
     candidates: Vec<usize>,
-    /// Their probabilities.
+    /// Their gains.
+    gains: Vec<f64>,
+    /// Their unnormalised weights (`p = weight / dist.total`).
     probs: Vec<f64>,
-    /// Their log-probabilities.
-    ln_probs: Vec<f64>,
+    /// Normaliser and log-normaliser of the weights.
+    dist: StepDist,
     /// `Σ_u c_u Δ(u)`: `p_u` (entropy) or `1/|A|` on the support (quadratic).
     expected: Vec<f64>,
     /// `(item, node)` for the prefixes extended so far.
@@ -138,11 +140,21 @@ impl Scratch {
     }
 }
 
-/// One step's distribution: `probs` over `candidates`, and for the entropy case the log-normaliser
-/// so that `ln p_i = (m_i − m_max)/ε − log_norm`.
+/// Softmax weights below `e^FLUSH_LOG` (≈ 2·10⁻²²) of the largest are flushed to zero without
+/// calling `exp`. Their sum over any ground set below 10⁵ items is under half an ulp of the
+/// normaliser (≥ 1), so the probabilities of the other items are unchanged to the last bit or one;
+/// a flushed item is never drawn (its true probability is below 2·10⁻²²), though its `ln p` is still
+/// exact.
+const FLUSH_LOG: f64 = -50.0;
+
+/// One step's distribution over its candidates, given by unnormalised weights `v` (kept in
+/// `probs`): `p_i = v_i / total`. For the entropy case also the log-normaliser, so that
+/// `ln p_i = (m_i − m_max)/ε − log_norm`.
+#[derive(Debug, Clone, Copy, Default)]
 struct StepDist {
     log_norm: f64,
     m_max: f64,
+    total: f64,
 }
 
 impl SmoothedGreedy {
@@ -176,32 +188,31 @@ impl SmoothedGreedy {
         self.epsilon
     }
 
-    /// Fills `probs` from `gains` (same length, ≥ 1).
+    /// Fills `probs` with the unnormalised weights of `gains` (same length, ≥ 1).
     fn probabilities(
         &self,
         gains: &[f64],
         probs: &mut Vec<f64>,
         sorted: &mut Vec<f64>,
     ) -> StepDist {
-        let m_max = gains.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let m_max = max_of(gains);
         let inv_eps = 1.0 / self.epsilon;
         probs.clear();
         match self.regularizer {
             Regularizer::Entropy => {
-                // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows.
+                // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows. The weights stay
+                // unnormalised (the largest is 1); users divide by `total`.
                 let mut total = 0.0;
                 for &m in gains {
-                    let e = ((m - m_max) * inv_eps).exp();
+                    let z = (m - m_max) * inv_eps;
+                    let e = if z < FLUSH_LOG { 0.0 } else { z.exp() };
                     total += e;
                     probs.push(e);
-                }
-                let inv_total = 1.0 / total;
-                for p in probs.iter_mut() {
-                    *p *= inv_total;
                 }
                 StepDist {
                     log_norm: total.ln(),
                     m_max,
+                    total,
                 }
             }
             Regularizer::Quadratic => {
@@ -227,22 +238,24 @@ impl SmoothedGreedy {
                 StepDist {
                     log_norm: f64::NAN,
                     m_max,
+                    total: 1.0,
                 }
             }
         }
     }
 
-    /// `ln p_i` of candidate `i` of a step.
-    fn ln_p(&self, dist: &StepDist, gain: f64, prob: f64) -> f64 {
+    /// `ln p_i` of a candidate of a step, from its gain and weight.
+    fn ln_p(&self, dist: &StepDist, gain: f64, weight: f64) -> f64 {
         match self.regularizer {
             Regularizer::Entropy => (gain - dist.m_max) / self.epsilon - dist.log_norm,
-            Regularizer::Quadratic => prob.ln(),
+            Regularizer::Quadratic => weight.ln(),
         }
     }
 
-    /// Draws a candidate position from `probs` with one uniform draw.
-    fn draw<R: Rng + ?Sized>(probs: &[f64], rng: &mut R) -> usize {
-        let r: f64 = rng.random();
+    /// Draws a candidate position from the weights `probs` (summing to `total`) with one uniform
+    /// draw.
+    fn draw<R: Rng + ?Sized>(probs: &[f64], total: f64, rng: &mut R) -> usize {
+        let r: f64 = rng.random::<f64>() * total;
         let mut cum = 0.0;
         let mut last_positive = 0;
         for (i, &p) in probs.iter().enumerate() {
@@ -303,7 +316,7 @@ impl SmoothedGreedy {
         };
         while Self::candidates(obj, cons, &state, &cstate, &mut scratch) {
             let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
-            let pos = Self::draw(&scratch.probs, rng);
+            let pos = Self::draw(&scratch.probs, dist.total, rng);
             out.ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
             let item = scratch.candidates[pos];
             scratch.chosen[item] = true;
@@ -382,10 +395,10 @@ impl SmoothedGreedy {
             let mut node = root;
             while !scratch.nodes[node].candidates.is_empty() {
                 let here = &scratch.nodes[node];
-                let pos = Self::draw(&here.probs, rng);
+                let pos = Self::draw(&here.probs, here.dist.total, rng);
                 let item = here.candidates[pos];
-                s.ln_prob += here.ln_probs[pos];
-                let coef = self.step_coefficient(here.probs[pos]);
+                s.ln_prob += self.ln_p(&here.dist, here.gains[pos], here.probs[pos]);
+                let coef = self.step_coefficient(here.probs[pos] / here.dist.total);
                 // grad += coef · (Δ(item) − E); features += Δ(item).
                 scratch.delta.clear();
                 scratch.delta.resize(dim, 0.0);
@@ -443,45 +456,57 @@ impl SmoothedGreedy {
         }
         let mut node = std::mem::take(&mut scratch.nodes[idx]);
         node.children.clear();
-        node.ln_probs.clear();
         node.expected.clear();
         node.expected.resize(dim, 0.0);
         if Self::candidates(obj, cons, state, cstate, scratch) {
-            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
-            node.ln_probs.extend(
-                scratch
-                    .gains
-                    .iter()
-                    .zip(&scratch.probs)
-                    .map(|(&m, &p)| self.ln_p(&dist, m, p)),
-            );
-            self.expectation_scales(&scratch.probs, 1.0, &mut scratch.scales);
-            obj.add_gain_features_sum(
-                state,
-                &scratch.candidates,
-                &scratch.scales,
-                &mut node.expected,
-            );
+            node.dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            self.expectation(obj, state, scratch, node.dist.total, &mut node.expected);
         } else {
             scratch.probs.clear();
         }
         std::mem::swap(&mut node.candidates, &mut scratch.candidates);
+        std::mem::swap(&mut node.gains, &mut scratch.gains);
         std::mem::swap(&mut node.probs, &mut scratch.probs);
         scratch.nodes[idx] = node;
         idx
     }
 
-    /// The weights `c_u` of the step's expectation `Σ_u c_u Δ(u)`, times `factor`: `p_u` (entropy)
-    /// or `1/|A|` on the support `A` (quadratic); zero off the support.
-    fn expectation_scales(&self, probs: &[f64], factor: f64, scales: &mut Vec<f64>) {
-        scales.clear();
-        match self.regularizer {
-            Regularizer::Entropy => scales.extend(probs.iter().map(|&p| factor * p)),
+    /// Adds the step's expectation `Σ_u c_u Δ(u)` to `out`, with `c_u = p_u` (entropy) or `1/|A|`
+    /// on the support `A` of `p` (quadratic), for the step in `scratch` (candidates and weights,
+    /// which sum to `total`).
+    fn expectation<O: LinearObjective + ?Sized>(
+        &self,
+        obj: &O,
+        state: &O::State,
+        scratch: &mut Scratch,
+        total: f64,
+        out: &mut [f64],
+    ) {
+        let scales: &[f64] = match self.regularizer {
+            // The weights themselves; the 1/total is applied to the (short) result.
+            Regularizer::Entropy => &scratch.probs,
             Regularizer::Quadratic => {
-                let support = probs.iter().filter(|&&p| p > 0.0).count() as f64;
-                let c = factor / support;
-                scales.extend(probs.iter().map(|&p| if p > 0.0 { c } else { 0.0 }));
+                let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
+                let c = 1.0 / support;
+                scratch.scales.clear();
+                scratch
+                    .scales
+                    .extend(scratch.probs.iter().map(|&p| if p > 0.0 { c } else { 0.0 }));
+                &scratch.scales
             }
+        };
+        if self.regularizer == Regularizer::Entropy && total != 1.0 {
+            let mut partial = std::mem::take(&mut scratch.delta);
+            partial.clear();
+            partial.resize(out.len(), 0.0);
+            obj.add_gain_features_sum(state, &scratch.candidates, scales, &mut partial);
+            let inv_total = 1.0 / total;
+            for (o, p) in out.iter_mut().zip(&partial) {
+                *o += p * inv_total;
+            }
+            scratch.delta = partial;
+        } else {
+            obj.add_gain_features_sum(state, &scratch.candidates, scales, out);
         }
     }
 
@@ -500,7 +525,7 @@ impl SmoothedGreedy {
         obj: &O,
         cons: &C,
         items: &[usize],
-        mut on_step: impl FnMut(&O::State, &Scratch, usize, &StepDist),
+        mut on_step: impl FnMut(&O::State, &mut Scratch, usize, &StepDist),
     ) -> Result<f64>
     where
         O: Objective + ?Sized,
@@ -523,7 +548,7 @@ impl SmoothedGreedy {
             };
             let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
             ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
-            on_step(&state, &scratch, pos, &dist);
+            on_step(&state, &mut scratch, pos, &dist);
             scratch.chosen[item] = true;
             obj.insert(&mut state, item);
             cons.insert(&mut cstate, item);
@@ -557,15 +582,18 @@ impl SmoothedGreedy {
         C: Constraint + ?Sized,
     {
         let mut grad = vec![0.0; obj.weights().len()];
-        self.replay(obj, cons, items, |state, scratch, pos, _| {
-            let p_s = scratch.probs[pos];
+        let mut expected = vec![0.0; grad.len()];
+        self.replay(obj, cons, items, |state, scratch, pos, dist| {
+            let p_s = scratch.probs[pos] / dist.total;
             if p_s <= 0.0 {
                 return;
             }
             let coef = self.step_coefficient(p_s);
-            let mut scales = Vec::new();
-            self.expectation_scales(&scratch.probs, -coef, &mut scales);
-            obj.add_gain_features_sum(state, &scratch.candidates, &scales, &mut grad);
+            expected.iter_mut().for_each(|e| *e = 0.0);
+            self.expectation(obj, state, scratch, dist.total, &mut expected);
+            for (g, e) in grad.iter_mut().zip(&expected) {
+                *g -= coef * e;
+            }
             obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
         })?;
         Ok(grad)
@@ -665,4 +693,22 @@ impl SmoothedGreedy {
             chosen[item] = false;
         }
     }
+}
+
+/// The largest entry (NaNs ignored, like `f64::max`), with four independent running maxima so that
+/// the reduction is not one long dependency chain.
+fn max_of(values: &[f64]) -> f64 {
+    let mut m = [f64::NEG_INFINITY; 4];
+    let mut chunks = values.chunks_exact(4);
+    for c in &mut chunks {
+        for l in 0..4 {
+            m[l] = m[l].max(c[l]);
+        }
+    }
+    let tail = chunks
+        .remainder()
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    m[0].max(m[1]).max(m[2].max(m[3])).max(tail)
 }

@@ -90,9 +90,10 @@ enum Storage {
     Sparse,
     /// `g_{γ_j}(c_ui)` for every item and (part, γ), zeros included: `n × P|Γ|`, row-major.
     Dense(Vec<f64>),
-    /// Counts as bytes (`n × P`), and `g_{γ_j}(c)` for `c ≤ max_count` (`|Γ| × (max_count + 1)`).
+    /// `i · (max_count + 1) + c_ui` for every item and part (`n × P`): the position of the count in
+    /// the per-part tables, and `g_{γ_j}(c)` for `c ≤ max_count` (`|Γ| × (max_count + 1)`).
     Lookup {
-        counts: Vec<u8>,
+        offsets: Vec<u32>,
         max_count: usize,
         basis_by_count: Vec<f64>,
     },
@@ -198,10 +199,13 @@ impl DecayFamily {
                 Storage::Dense(table)
             }
             Layout::Lookup => {
-                let mut bytes = vec![0u8; n_items * n_parts];
+                let width = max_count + 1;
+                let mut offsets: Vec<u32> = (0..n_items * n_parts)
+                    .map(|k| ((k % n_parts) * width) as u32)
+                    .collect();
                 for item in 0..n_items {
                     for nz in row_start[item]..row_start[item + 1] {
-                        bytes[item * n_parts + parts[nz] as usize] = nonzero[nz] as u8;
+                        offsets[item * n_parts + parts[nz] as usize] += nonzero[nz];
                     }
                 }
                 let basis_by_count = gammas
@@ -209,7 +213,7 @@ impl DecayFamily {
                     .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
                     .collect();
                 Storage::Lookup {
-                    counts: bytes,
+                    offsets,
                     max_count,
                     basis_by_count,
                 }
@@ -383,11 +387,9 @@ impl Objective for DecayObjective<'_> {
     fn gain(&self, state: &DecayState, item: usize) -> f64 {
         let fam = self.family;
         match &fam.storage {
-            Storage::Lookup {
-                counts, max_count, ..
-            } => {
-                let (p, width) = (fam.n_parts, max_count + 1);
-                return lookup_sum(&counts[item * p..(item + 1) * p], &state.table, width);
+            Storage::Lookup { offsets, .. } => {
+                let p = fam.n_parts;
+                return lookup_sum(&offsets[item * p..(item + 1) * p], &state.table);
             }
             Storage::Dense(table) => {
                 let stride = state.wpow.len();
@@ -487,7 +489,7 @@ impl LinearObjective for DecayObjective<'_> {
                 }
             }
             Storage::Lookup {
-                counts,
+                offsets,
                 max_count,
                 basis_by_count,
             } => {
@@ -504,18 +506,15 @@ impl LinearObjective for DecayObjective<'_> {
                     &mut heap
                 };
                 let (even, odd) = hist.split_at_mut(size);
-                let mut pairs = items.chunks_exact(2).zip(scales.chunks_exact(2));
-                for (it, sc) in &mut pairs {
-                    let (r0, r1) = (&counts[it[0] * p..][..p], &counts[it[1] * p..][..p]);
-                    for i in 0..p {
-                        even[i * width + r0[i] as usize] += sc[0];
-                        odd[i * width + r1[i] as usize] += sc[1];
+                let mut flip = false;
+                for (&item, &scale) in items.iter().zip(scales) {
+                    if scale == 0.0 {
+                        continue;
                     }
-                }
-                if items.len() % 2 == 1 {
-                    let (item, scale) = (items[items.len() - 1], scales[items.len() - 1]);
-                    for (i, &c) in counts[item * p..(item + 1) * p].iter().enumerate() {
-                        even[i * width + c as usize] += scale;
+                    let h: &mut [f64] = if flip { odd } else { even };
+                    flip = !flip;
+                    for &at in &offsets[item * p..(item + 1) * p] {
+                        h[at as usize] += scale;
                     }
                 }
                 for (e, o) in even.iter_mut().zip(odd.iter()) {
@@ -558,22 +557,19 @@ impl LinearObjective for DecayObjective<'_> {
     }
 }
 
-/// `Σ_i table[i · width + counts[i]]` with four independent partial sums.
+/// `Σ_k table[offsets[k]]` with four independent partial sums.
 #[inline]
-fn lookup_sum(counts: &[u8], table: &[f64], width: usize) -> f64 {
+fn lookup_sum(offsets: &[u32], table: &[f64]) -> f64 {
     let (mut a0, mut a1, mut a2, mut a3) = (0.0, 0.0, 0.0, 0.0);
-    let mut chunks = counts.chunks_exact(4);
-    let mut base = 0;
+    let mut chunks = offsets.chunks_exact(4);
     for c in &mut chunks {
-        a0 += table[base + c[0] as usize];
-        a1 += table[base + width + c[1] as usize];
-        a2 += table[base + 2 * width + c[2] as usize];
-        a3 += table[base + 3 * width + c[3] as usize];
-        base += 4 * width;
+        a0 += table[c[0] as usize];
+        a1 += table[c[1] as usize];
+        a2 += table[c[2] as usize];
+        a3 += table[c[3] as usize];
     }
     for &c in chunks.remainder() {
-        a0 += table[base + c as usize];
-        base += width;
+        a0 += table[c as usize];
     }
     (a0 + a2) + (a1 + a3)
 }
