@@ -127,8 +127,7 @@ where
     // `fresh[item]` is the step at which the item's bound was last computed.
     let mut fresh = vec![0usize; n];
     let mut step = 0usize;
-    loop {
-        let Some(top) = heap.peek() else { break };
+    while let Some(top) = heap.peek() {
         let (bound, item) = unkey(top);
         if !constraint.can_insert(&cstate, item) {
             heap.pop();
