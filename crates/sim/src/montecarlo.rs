@@ -1,0 +1,211 @@
+//! Monte Carlo rollouts of a context and the expected number of UAVs recharged by a selection.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::config::RechargeMode;
+use crate::error::Result;
+use crate::uav::{Context, Fate, Landing, Model, fly};
+use crate::world::World;
+
+/// The landings of `n_rollouts` independent rollouts of one context (rollout-major:
+/// `landings[r * n_uavs + u]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rollouts {
+    /// Rollouts.
+    pub n_rollouts: usize,
+    /// UAVs per rollout.
+    pub n_uavs: usize,
+    /// The landings.
+    pub landings: Vec<Landing>,
+}
+
+/// The random stream of rollout `rollout` of context `context_index` under `seed`: one ChaCha8
+/// stream per (context, rollout), so results do not depend on how rollouts are spread over threads.
+#[must_use]
+pub fn rollout_rng(seed: u64, context_index: u64, rollout: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream((context_index << 24) | (rollout & 0xFF_FFFF));
+    rng
+}
+
+/// Runs `n_rollouts` rollouts of `context` in parallel (each: every UAV flies its circle with
+/// fresh task angles and per-leg winds until it lands).
+///
+/// # Errors
+/// [`SimError::Config`](crate::SimError::Config) for an invalid context.
+pub fn simulate(
+    world: &World,
+    context: &Context,
+    n_rollouts: usize,
+    seed: u64,
+    context_index: u64,
+) -> Result<Rollouts> {
+    context.validate()?;
+    let model = Model::new(world.config.energy.model, world.config.energy.payload_kg);
+    let landings: Vec<Vec<Landing>> = (0..n_rollouts)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = rollout_rng(seed, context_index, r as u64);
+            context
+                .circles
+                .iter()
+                .map(|c| {
+                    fly(
+                        c,
+                        &context.wind,
+                        &world.config.uav,
+                        &model,
+                        &world.road,
+                        &mut rng,
+                    )
+                })
+                .collect()
+        })
+        .collect();
+    Ok(Rollouts {
+        n_rollouts,
+        n_uavs: context.circles.len(),
+        landings: landings.into_iter().flatten().collect(),
+    })
+}
+
+impl Rollouts {
+    /// Fraction of landings with each fate: `(landed, stranded, never triggered)`.
+    #[must_use]
+    pub fn fate_fractions(&self) -> (f64, f64, f64) {
+        let n = self.landings.len().max(1) as f64;
+        let count = |f: Fate| self.landings.iter().filter(|l| l.fate == f).count() as f64 / n;
+        (
+            count(Fate::Landed),
+            count(Fate::Stranded),
+            count(Fate::NeverTriggered),
+        )
+    }
+
+    /// Mean landing time over landed UAVs (s), `NaN` if none landed.
+    #[must_use]
+    pub fn mean_landing_time_s(&self) -> f64 {
+        let landed: Vec<f64> = self
+            .landings
+            .iter()
+            .filter(|l| l.fate == Fate::Landed)
+            .map(|l| l.time_s)
+            .collect();
+        landed.iter().sum::<f64>() / landed.len() as f64
+    }
+}
+
+/// For each tour, the set of landings (over all rollouts) it recharges, as a bitset: the expected
+/// number of UAVs recharged by a selection is the size of the union of its tours' sets divided by
+/// the number of rollouts. Built once per context (common random numbers across selections); a
+/// selection then costs `|S| · ⌈landings / 64⌉` word operations.
+#[derive(Debug, Clone)]
+pub struct RechargeTable {
+    n_rollouts: usize,
+    n_landings: usize,
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl RechargeTable {
+    /// Which landings each tour of `world` recharges, under `mode`: coverage (the landing vertex
+    /// is on the tour) or timed (a UGV leaving the depot at t = 0 and looping its tour reaches the
+    /// landing vertex within `max_wait_s` after the landing).
+    #[must_use]
+    pub fn new(world: &World, rollouts: &Rollouts, mode: RechargeMode, max_wait_s: f64) -> Self {
+        let n_landings = rollouts.landings.len();
+        let words = n_landings.div_ceil(64).max(1);
+        let n_tours = world.tours.len();
+        let mut bits = vec![0u64; n_tours * words];
+        let n = world.road.n_vertices();
+        for (t, tour) in world.tours.iter().enumerate() {
+            // Occurrence times of each vertex along one loop of the tour.
+            let mut on_tour = vec![false; n];
+            let mut times: Vec<Vec<f64>> = vec![Vec::new(); n];
+            for (&v, &time) in tour.path.iter().zip(&tour.times_s) {
+                on_tour[v] = true;
+                times[v].push(time);
+            }
+            let row = &mut bits[t * words..(t + 1) * words];
+            for (l, landing) in rollouts.landings.iter().enumerate() {
+                let Some(v) = landing.vertex else { continue };
+                if !on_tour[v] {
+                    continue;
+                }
+                let hit = match mode {
+                    RechargeMode::Coverage => true,
+                    RechargeMode::Timed => times[v].iter().any(|&tau| {
+                        let arrival = next_arrival(tau, tour.duration_s, landing.time_s);
+                        arrival - landing.time_s <= max_wait_s
+                    }),
+                };
+                if hit {
+                    row[l / 64] |= 1 << (l % 64);
+                }
+            }
+        }
+        Self {
+            n_rollouts: rollouts.n_rollouts,
+            n_landings,
+            words,
+            bits,
+        }
+    }
+
+    /// Number of tours.
+    #[must_use]
+    pub fn n_tours(&self) -> usize {
+        self.bits.len() / self.words
+    }
+
+    /// Expected number of UAVs recharged by the tours `selection` (mean over rollouts).
+    #[must_use]
+    pub fn expected(&self, selection: &[usize]) -> f64 {
+        let mut total = 0u64;
+        for w in 0..self.words {
+            let mut word = 0;
+            for &t in selection {
+                word |= self.bits[t * self.words + w];
+            }
+            total += u64::from(word.count_ones());
+        }
+        total as f64 / self.n_rollouts as f64
+    }
+
+    /// The landings (indices `r * n_uavs + u`) that tour `tour` recharges.
+    #[must_use]
+    pub fn landings_of(&self, tour: usize) -> Vec<u32> {
+        let row = &self.bits[tour * self.words..(tour + 1) * self.words];
+        (0..self.n_landings)
+            .filter(|&l| row[l / 64] >> (l % 64) & 1 == 1)
+            .map(|l| l as u32)
+            .collect()
+    }
+
+    /// Number of landings (rollouts × UAVs).
+    #[must_use]
+    pub fn n_landings(&self) -> usize {
+        self.n_landings
+    }
+
+    /// Number of rollouts.
+    #[must_use]
+    pub fn n_rollouts(&self) -> usize {
+        self.n_rollouts
+    }
+}
+
+/// The first time ≥ `t` at which a UGV that passes a point at `tau + j · period` (j ≥ 0) is there.
+#[must_use]
+pub fn next_arrival(tau: f64, period: f64, t: f64) -> f64 {
+    if t <= tau {
+        return tau;
+    }
+    if period <= 0.0 {
+        return f64::INFINITY;
+    }
+    let loops = ((t - tau) / period).ceil();
+    tau + loops * period
+}

@@ -1,0 +1,188 @@
+//! The static world: road network, partition and candidate UGV tours, built once from a config.
+
+use rand::seq::index::sample;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::WorldConfig;
+use crate::error::{Result, config_err};
+use crate::partition::{Partition, partition};
+use crate::road::{RoadNetwork, ShortestPaths};
+use crate::tsp;
+
+/// A candidate UGV tour: a closed walk on the road network from the depot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tour {
+    /// The stops in visiting order, starting with the depot.
+    pub stops: Vec<usize>,
+    /// Every vertex passed, in order, from the depot back to the depot (first = last = depot).
+    pub path: Vec<usize>,
+    /// The distinct vertices of `path`, sorted.
+    pub vertices: Vec<usize>,
+    /// Per part, how many of `vertices` lie in it: the count vector for `dol-submod`.
+    pub counts: Vec<u32>,
+    /// Length of the closed walk (m).
+    pub length_m: f64,
+    /// Time for one loop at the UGV speed (s).
+    pub duration_s: f64,
+    /// For each entry of `path` but the last, the time (s) at which a UGV that leaves the depot at
+    /// t = 0 first reaches it.
+    pub times_s: Vec<f64>,
+}
+
+/// The road network, its partition, shortest paths and the candidate tours.
+#[derive(Debug, Clone)]
+pub struct World {
+    /// The configuration it was built from.
+    pub config: WorldConfig,
+    /// The road network.
+    pub road: RoadNetwork,
+    /// All-pairs shortest paths on it.
+    pub paths: ShortestPaths,
+    /// The partition of its vertices.
+    pub partition: Partition,
+    /// The candidate tours.
+    pub tours: Vec<Tour>,
+    /// The area of UAV circle centres `[x_min, y_min, x_max, y_max]` (m).
+    pub area_m: [f64; 4],
+}
+
+impl World {
+    /// Builds the world of `config`: the road network (grid or files), METIS partition, candidate
+    /// tours (depot + `k ∈ min..=max` random distinct stops, ordered by an exact TSP up to 12 stops,
+    /// 2-opt + Or-opt beyond, expanded to road paths).
+    ///
+    /// # Errors
+    /// Any road-network error, and [`SimError::Config`](crate::SimError::Config) for fields that
+    /// do not fit the network: more parts than vertices, more stops than non-depot vertices, an
+    /// area that excludes the depot.
+    pub fn new(config: &WorldConfig) -> Result<Self> {
+        config.validate()?;
+        let road = match (&config.road.nodes_csv, &config.road.edges_csv) {
+            (Some(nodes), Some(edges)) => {
+                RoadNetwork::from_csv(nodes, edges, config.road.depot_id)?
+            }
+            _ => {
+                let mut rng = ChaCha8Rng::seed_from_u64(config.road.seed);
+                RoadNetwork::grid(
+                    config.road.grid_size,
+                    config.road.spacing_m,
+                    config.road.removed_nodes,
+                    &mut rng,
+                )?
+            }
+        };
+        Self::with_road(config, road)
+    }
+
+    /// As [`World::new`] with a road network already built.
+    ///
+    /// # Errors
+    /// As [`World::new`].
+    pub fn with_road(config: &WorldConfig, road: RoadNetwork) -> Result<Self> {
+        config.validate()?;
+        let n = road.n_vertices();
+        let partition = partition(&road, config.partition.n_parts, config.partition.seed)?;
+        let t = &config.tours;
+        if t.max_stops > n - 1 {
+            return Err(config_err(
+                "tours.max_stops",
+                format!(
+                    "{} stops but the network has only {} vertices besides the depot",
+                    t.max_stops,
+                    n - 1
+                ),
+            ));
+        }
+        let area_m = match config.uav.area_m {
+            Some(a) => a,
+            None => road.bounds(),
+        };
+        let depot = road.xy[road.depot];
+        if depot[0] < area_m[0]
+            || depot[0] > area_m[2]
+            || depot[1] < area_m[1]
+            || depot[1] > area_m[3]
+        {
+            return Err(config_err(
+                "uav.area_m",
+                format!(
+                    "the area {area_m:?} excludes the depot at ({}, {})",
+                    depot[0], depot[1]
+                ),
+            ));
+        }
+        let paths = road.all_pairs();
+        let mut rng = ChaCha8Rng::seed_from_u64(t.seed);
+        let others: Vec<usize> = (0..n).filter(|&v| v != road.depot).collect();
+        let mut tours = Vec::with_capacity(t.n_candidates);
+        for _ in 0..t.n_candidates {
+            let k = rng.random_range(t.min_stops..=t.max_stops);
+            let mut stops = vec![road.depot];
+            stops.extend(sample(&mut rng, others.len(), k).iter().map(|i| others[i]));
+            tours.push(build_tour(&paths, &partition, &stops, t.ugv_speed_mps));
+        }
+        Ok(Self {
+            config: config.clone(),
+            road,
+            paths,
+            partition,
+            tours,
+            area_m,
+        })
+    }
+
+    /// The count vectors of the tours (one per tour, `n_parts` entries each).
+    #[must_use]
+    pub fn count_vectors(&self) -> Vec<Vec<u32>> {
+        self.tours.iter().map(|t| t.counts.clone()).collect()
+    }
+}
+
+/// Orders `stops` (the depot first) by TSP on shortest-path distances and expands the tour to road
+/// paths.
+#[must_use]
+pub fn build_tour(
+    paths: &ShortestPaths,
+    partition: &Partition,
+    stops: &[usize],
+    speed_mps: f64,
+) -> Tour {
+    let m = stops.len();
+    let mut dist = vec![0.0; m * m];
+    for i in 0..m {
+        for j in 0..m {
+            dist[i * m + j] = paths.dist(stops[i], stops[j]);
+        }
+    }
+    let order = tsp::solve(&dist, m);
+    let ordered: Vec<usize> = order.order.iter().map(|&i| stops[i]).collect();
+    let mut path = vec![ordered[0]];
+    for i in 0..m {
+        let (a, b) = (ordered[i], ordered[(i + 1) % m]);
+        path.extend_from_slice(&paths.path(a, b)[1..]);
+    }
+    let mut times_s = Vec::with_capacity(path.len());
+    let mut t = 0.0;
+    for w in path.windows(2) {
+        times_s.push(t);
+        t += paths.dist(w[0], w[1]) / speed_mps;
+    }
+    let mut vertices = path.clone();
+    vertices.sort_unstable();
+    vertices.dedup();
+    let mut counts = vec![0u32; partition.n_parts];
+    for &v in &vertices {
+        counts[partition.part[v]] += 1;
+    }
+    let length_m = path.windows(2).map(|w| paths.dist(w[0], w[1])).sum();
+    Tour {
+        stops: ordered,
+        path,
+        vertices,
+        counts,
+        length_m,
+        duration_s: length_m / speed_mps,
+        times_s,
+    }
+}
