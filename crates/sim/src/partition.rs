@@ -22,8 +22,12 @@ pub struct Partition {
     pub contiguous: bool,
 }
 
+/// METIS runs per partition (seeds `seed, seed + 1, …`).
+const ATTEMPTS: u64 = 16;
+
 /// Partitions `road` into `n_parts` parts with METIS's multilevel k-way algorithm (contiguous parts
-/// requested, seeded), and measures edge cut, balance and contiguity.
+/// requested; the most balanced of several seeded runs), and measures edge cut, balance and
+/// contiguity.
 ///
 /// ## References
 /// Karypis & Kumar (1998), "A fast and high quality multilevel scheme for partitioning irregular
@@ -40,33 +44,56 @@ pub fn partition(road: &RoadNetwork, n_parts: usize, seed: u64) -> Result<Partit
             format!("{n_parts} parts for {n} road vertices: must be in 1..={n}"),
         ));
     }
-    let part: Vec<usize> = if n_parts == 1 {
-        vec![0; n]
-    } else {
-        let mut xadj: Vec<metis::Idx> = Vec::with_capacity(n + 1);
-        let mut adjncy: Vec<metis::Idx> = Vec::new();
-        xadj.push(0);
-        for v in 0..n {
-            let mut nbrs: Vec<usize> = road.neighbours(v).iter().map(|&(w, _)| w).collect();
-            nbrs.sort_unstable();
-            adjncy.extend(nbrs.iter().map(|&w| w as metis::Idx));
-            xadj.push(adjncy.len() as metis::Idx);
-        }
-        let mut out = vec![0 as metis::Idx; n];
-        let graph = metis::Graph::new(1, n_parts as metis::Idx, &xadj, &adjncy)
-            .map_err(|e| SimError::Partition {
+    if n_parts == 1 {
+        return Ok(measure(road, vec![0; n], 1));
+    }
+    let (xadj, adjncy) = csr(road);
+    {
+        // METIS is run from several seeds (each with a few internal cuts), and the most balanced
+        // contiguous result kept (ties: smaller edge cut, then earlier seed): on small sparse
+        // networks a single run can leave parts of 4 and 8 vertices where 5–7 are possible.
+        let mut best: Option<Partition> = None;
+        for attempt in 0..ATTEMPTS {
+            let mut out = vec![0 as metis::Idx; n];
+            let metis_seed = ((seed.wrapping_add(attempt)) % (i32::MAX as u64)) as metis::Idx;
+            let graph = metis::Graph::new(1, n_parts as metis::Idx, &xadj, &adjncy)
+                .map_err(|e| SimError::Partition {
+                    reason: e.to_string(),
+                })?
+                .set_option(metis::option::Seed(metis_seed))
+                .set_option(metis::option::NCuts(4))
+                .set_option(metis::option::Contig(true));
+            graph.part_kway(&mut out).map_err(|e| SimError::Partition {
                 reason: e.to_string(),
-            })?
-            .set_option(metis::option::Seed(
-                (seed % (i32::MAX as u64)) as metis::Idx,
-            ))
-            .set_option(metis::option::Contig(true));
-        graph.part_kway(&mut out).map_err(|e| SimError::Partition {
-            reason: e.to_string(),
-        })?;
-        out.iter().map(|&p| p as usize).collect()
-    };
-    Ok(measure(road, part, n_parts))
+            })?;
+            let candidate = measure(road, out.iter().map(|&p| p as usize).collect(), n_parts);
+            let key = |p: &Partition| {
+                let max = p.sizes.iter().copied().max().unwrap_or(0);
+                let min = p.sizes.iter().copied().min().unwrap_or(0);
+                (!p.contiguous, max - min, max, p.edge_cut)
+            };
+            if best.as_ref().is_none_or(|b| key(&candidate) < key(b)) {
+                best = Some(candidate);
+            }
+        }
+        best.ok_or(SimError::Partition {
+            reason: "no attempt ran".into(),
+        })
+    }
+}
+
+/// The adjacency in METIS's CSR form (neighbours sorted).
+fn csr(road: &RoadNetwork) -> (Vec<metis::Idx>, Vec<metis::Idx>) {
+    let mut xadj: Vec<metis::Idx> = Vec::with_capacity(road.n_vertices() + 1);
+    let mut adjncy: Vec<metis::Idx> = Vec::new();
+    xadj.push(0);
+    for v in 0..road.n_vertices() {
+        let mut nbrs: Vec<usize> = road.neighbours(v).iter().map(|&(w, _)| w).collect();
+        nbrs.sort_unstable();
+        adjncy.extend(nbrs.iter().map(|&w| w as metis::Idx));
+        xadj.push(adjncy.len() as metis::Idx);
+    }
+    (xadj, adjncy)
 }
 
 /// Edge cut, balance and contiguity of a given assignment.

@@ -1,0 +1,221 @@
+//! Road networks, their files and partitions.
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+
+use dol_sim::partition::partition;
+use dol_sim::{RoadNetwork, SimError, World, WorldConfig};
+use rand::SeedableRng;
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+fn load(nodes: &str, edges: &str, depot: i64) -> Result<RoadNetwork, SimError> {
+    RoadNetwork::from_csv(&fixture(nodes), &fixture(edges), depot)
+}
+
+#[test]
+fn a_valid_network_loads_with_default_lengths() {
+    let road = load("nodes_ok.csv", "edges_ok.csv", 0).unwrap();
+    assert_eq!(road.n_vertices(), 4);
+    assert_eq!(road.edges.len(), 4);
+    assert!(road.edges.iter().all(|e| (e.2 - 1000.0).abs() < 1e-9));
+    let sp = road.all_pairs();
+    assert!((sp.dist(0, 2) - 2000.0).abs() < 1e-9);
+    assert_eq!(sp.path(0, 2).len(), 3);
+}
+
+#[test]
+fn each_malformed_file_has_its_own_error() {
+    assert!(matches!(
+        load("nodes_missing_column.csv", "edges_ok.csv", 0),
+        Err(SimError::MissingColumn { column: "y_m", .. })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_unknown_node.csv", 0),
+        Err(SimError::UnknownNode {
+            node: 7,
+            line: 3,
+            ..
+        })
+    ));
+    assert!(matches!(
+        load("nodes_nan.csv", "edges_ok.csv", 0),
+        Err(SimError::NotFinite {
+            field: "x_m",
+            line: 3,
+            ..
+        })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_disconnected.csv", 0),
+        Err(SimError::Disconnected { components: 2, .. })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_ok.csv", 42),
+        Err(SimError::MissingDepot { depot: 42 })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_duplicate.csv", 0),
+        Err(SimError::DuplicateEdge { line: 4, .. })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_self_loop.csv", 0),
+        Err(SimError::SelfLoop { node: 1, .. })
+    ));
+    assert!(matches!(
+        load("nodes_duplicate.csv", "edges_ok.csv", 0),
+        Err(SimError::DuplicateNode { node: 0, .. })
+    ));
+    assert!(matches!(
+        load("nodes_ok.csv", "edges_negative_length.csv", 0),
+        Err(SimError::BadLength { .. })
+    ));
+    assert!(matches!(
+        load("no_such_file.csv", "edges_ok.csv", 0),
+        Err(SimError::Io { .. })
+    ));
+    let msg = load("nodes_ok.csv", "edges_unknown_node.csv", 0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("edges_unknown_node.csv") && msg.contains("line 3") && msg.contains('7'),
+        "{msg}"
+    );
+}
+
+#[test]
+fn the_default_grid_has_51_connected_nodes_and_the_depot_at_the_origin() {
+    for seed in 0..5 {
+        let road = RoadNetwork::grid(
+            11,
+            2000.0,
+            70,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        )
+        .unwrap();
+        assert_eq!(road.n_vertices(), 51);
+        assert_eq!(road.xy[road.depot], [0.0, 0.0]);
+        assert!(road.edges.iter().all(|e| (e.2 - 2000.0).abs() < 1e-9));
+        // Connected: every vertex reachable from the depot.
+        let (d, _) = road.dijkstra(road.depot);
+        assert!(d.iter().all(|x| x.is_finite()));
+    }
+    assert!(RoadNetwork::grid(3, 1.0, 8, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0)).is_err());
+}
+
+#[test]
+fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
+    for seed in 0..5 {
+        let road = RoadNetwork::grid(
+            11,
+            2000.0,
+            70,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        )
+        .unwrap();
+        let p = partition(&road, 9, 0).unwrap();
+        assert_eq!(p.part.len(), road.n_vertices());
+        assert!(p.part.iter().all(|&x| x < 9));
+        assert_eq!(p.sizes.iter().sum::<usize>(), road.n_vertices());
+        assert!(p.sizes.iter().all(|&s| s > 0), "{:?}", p.sizes);
+        // 51 vertices in 9 parts: mean 5.67; METIS keeps parts within a few vertices of it.
+        let (lo, hi) = (p.sizes.iter().min().unwrap(), p.sizes.iter().max().unwrap());
+        assert!(hi - lo <= 3, "sizes {:?}", p.sizes);
+        assert!(p.imbalance <= 1.5, "imbalance {}", p.imbalance);
+        assert!(
+            p.contiguous,
+            "seed {seed}: parts not contiguous: {:?}",
+            p.part
+        );
+    }
+    let road = RoadNetwork::grid(
+        11,
+        2000.0,
+        70,
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    assert!(matches!(
+        partition(&road, 52, 0),
+        Err(SimError::Config { .. })
+    ));
+}
+
+#[test]
+fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
+    let world = World::new(&WorldConfig::default()).unwrap();
+    assert_eq!(world.tours.len(), 30);
+    let depot = world.road.depot;
+    for tour in &world.tours {
+        assert_eq!(tour.path[0], depot);
+        assert_eq!(*tour.path.last().unwrap(), depot);
+        assert_eq!(tour.stops[0], depot);
+        assert!((4..=7).contains(&tour.stops.len()));
+        for w in tour.path.windows(2) {
+            assert!(
+                world.road.neighbours(w[0]).iter().any(|&(v, _)| v == w[1]),
+                "{} – {} is not a road edge",
+                w[0],
+                w[1]
+            );
+        }
+        for s in &tour.stops {
+            assert!(tour.vertices.binary_search(s).is_ok());
+        }
+        assert_eq!(
+            tour.counts.iter().sum::<u32>() as usize,
+            tour.vertices.len()
+        );
+        let len: f64 = tour
+            .path
+            .windows(2)
+            .map(|w| world.paths.dist(w[0], w[1]))
+            .sum();
+        assert!((len - tour.length_m).abs() < 1e-6);
+        assert!((tour.duration_s - tour.length_m / 4.5).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn config_fields_are_validated_with_their_names() {
+    let cases: Vec<(&str, Box<dyn Fn(&mut WorldConfig)>)> = vec![
+        ("uav.radius_min_m", Box::new(|c| c.uav.radius_min_m = 0.0)),
+        ("uav.radius_max_m", Box::new(|c| c.uav.radius_max_m = -5.0)),
+        ("wind.shape_min", Box::new(|c| c.wind.shape_min = 0.0)),
+        ("recharge.n_ugvs", Box::new(|c| c.recharge.n_ugvs = 31)),
+        ("partition.n_parts", Box::new(|c| c.partition.n_parts = 100)),
+        (
+            "uav.area_m",
+            Box::new(|c| c.uav.area_m = Some([1000.0, 1000.0, 5000.0, 5000.0])),
+        ),
+        ("uav.soc_trigger", Box::new(|c| c.uav.soc_trigger = 1.5)),
+        ("tours.min_stops", Box::new(|c| c.tours.min_stops = 9)),
+        (
+            "tours.max_stops",
+            Box::new(|c| {
+                c.tours.min_stops = 60;
+                c.tours.max_stops = 60
+            }),
+        ),
+    ];
+    for (field, change) in cases {
+        let mut config = WorldConfig::default();
+        change(&mut config);
+        match World::new(&config) {
+            Err(SimError::Config { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: expected a config error, got {other:?}"),
+        }
+    }
+    let err =
+        WorldConfig::from_toml("[uav]\nn_uav = 3\n", std::path::Path::new("x.toml")).unwrap_err();
+    assert!(
+        matches!(err, SimError::ConfigParse { .. }),
+        "unknown field accepted: {err}"
+    );
+    let ok = WorldConfig::from_toml("[uav]\nn_uavs = 3\n", std::path::Path::new("x.toml")).unwrap();
+    assert_eq!(ok.uav.n_uavs, 3);
+}
