@@ -26,6 +26,8 @@ pub enum BenchCommand {
     SmoothedGreedy(SmoothedArgs),
     /// Greedy maximisation of Σ_d √(Σ_{i∈S} x_id) over integer features 0..=5.
     Greedy(GreedyArgs),
+    /// Monte Carlo rollouts of one scenario: rollouts per second.
+    Simulate(crate::simulate::BenchSimArgs),
 }
 
 /// Arguments of `dol bench smoothed-greedy`.
@@ -136,6 +138,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::SmoothedGreedy(args) => smoothed(&args),
         BenchCommand::Greedy(args) => greedy_bench(&args),
+        BenchCommand::Simulate(args) => crate::simulate::run_bench_simulate(&args),
     }
 }
 

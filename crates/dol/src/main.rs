@@ -2,6 +2,9 @@
 //! line. See `dol --help`.
 
 mod bench;
+mod output;
+mod plot;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -18,12 +21,27 @@ enum Command {
     /// Time the project's kernels and print the figures (the performance targets are checked here).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Simulate one scenario: a map (SVG, PNG) and a summary (JSON) of landings and recharges.
+    Simulate(simulate::SimulateArgs),
+    /// The energy model at one operating point.
+    Energy(simulate::EnergyArgs),
+    /// Print the default world config, every field documented, ready to edit.
+    Config,
 }
+
+/// The bundled default config, with a comment on every field.
+const DEFAULT_CONFIG: &str = include_str!("../../../configs/default.toml");
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Simulate(args) => simulate::run_simulate(&args),
+        Command::Energy(args) => simulate::run_energy(&args),
+        Command::Config => {
+            print!("{}", DEFAULT_CONFIG);
+            Ok(())
+        }
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -182,7 +182,8 @@ fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
 
 #[test]
 fn config_fields_are_validated_with_their_names() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut WorldConfig)>)> = vec![
+    type Change = Box<dyn Fn(&mut WorldConfig)>;
+    let cases: Vec<(&str, Change)> = vec![
         ("uav.radius_min_m", Box::new(|c| c.uav.radius_min_m = 0.0)),
         ("uav.radius_max_m", Box::new(|c| c.uav.radius_max_m = -5.0)),
         ("wind.shape_min", Box::new(|c| c.wind.shape_min = 0.0)),
@@ -218,4 +219,11 @@ fn config_fields_are_validated_with_their_names() {
     );
     let ok = WorldConfig::from_toml("[uav]\nn_uavs = 3\n", std::path::Path::new("x.toml")).unwrap();
     assert_eq!(ok.uav.n_uavs, 3);
+}
+
+#[test]
+fn the_bundled_default_config_is_the_default() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/default.toml");
+    let parsed = WorldConfig::from_file(&path).unwrap();
+    assert_eq!(parsed, WorldConfig::default());
 }

@@ -1,0 +1,219 @@
+//! Plots: the scenario map. Fonts are embedded (DejaVu Sans), so plots render on a machine with no
+//! fonts installed.
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Result, anyhow};
+use dol_sim::{Context, Fate, Rollouts, World};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+static FONT: Once = Once::new();
+
+/// Registers the embedded font as plotters' `sans-serif` (once per process).
+pub fn register_fonts() {
+    FONT.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the `dejavu` crate.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// Colours for partitions and chosen tours.
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// What the map shows.
+pub struct MapData<'a> {
+    /// The world.
+    pub world: &'a World,
+    /// The scenario's context.
+    pub context: &'a Context,
+    /// Its rollouts (landing points are drawn).
+    pub rollouts: &'a Rollouts,
+    /// The tours chosen, drawn thick.
+    pub chosen: &'a [usize],
+    /// Title.
+    pub title: String,
+}
+
+/// Draws the map to `path` as SVG or PNG (by extension).
+pub fn draw_map(path: &Path, data: &MapData<'_>) -> Result<()> {
+    register_fonts();
+    let size = (1000, 900);
+    let png = path.extension().is_some_and(|e| e == "png");
+    if png {
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        map_on(&root, data)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    } else {
+        let root = SVGBackend::new(path, size).into_drawing_area();
+        map_on(&root, data)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    }
+}
+
+fn map_on<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &MapData<'_>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    root.fill(&WHITE).map_err(err)?;
+    let world = data.world;
+    let km = |p: [f64; 2]| (p[0] / 1000.0, p[1] / 1000.0);
+    // Extent: the road network, the UAV circles and the landings.
+    let mut b = world.road.bounds();
+    for c in &data.context.circles {
+        b[0] = b[0].min(c.centre_m[0] - c.radius_m);
+        b[1] = b[1].min(c.centre_m[1] - c.radius_m);
+        b[2] = b[2].max(c.centre_m[0] + c.radius_m);
+        b[3] = b[3].max(c.centre_m[1] + c.radius_m);
+    }
+    let pad = 0.05 * (b[2] - b[0]).max(b[3] - b[1]).max(1.0);
+    let (x0, y0, x1, y1) = (
+        (b[0] - pad) / 1e3,
+        (b[1] - pad) / 1e3,
+        (b[2] + pad) / 1e3,
+        (b[3] + pad) / 1e3,
+    );
+    let mut chart = ChartBuilder::on(root)
+        .caption(&data.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (km)")
+        .y_desc("y (km)")
+        .label_style(("sans-serif", 14))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(err)?;
+    // Candidate tours, faint.
+    for (i, tour) in world.tours.iter().enumerate() {
+        let series = chart
+            .draw_series(LineSeries::new(
+                tour.path.iter().map(|&v| km(world.road.xy[v])),
+                RGBColor(200, 200, 200).stroke_width(4),
+            ))
+            .map_err(err)?;
+        if i == 0 {
+            series.label("candidate tours").legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    RGBColor(200, 200, 200).stroke_width(4),
+                )
+            });
+        }
+    }
+    // Road edges.
+    chart
+        .draw_series(world.road.edges.iter().map(|&(a, b, _)| {
+            PathElement::new(
+                vec![km(world.road.xy[a]), km(world.road.xy[b])],
+                BLACK.mix(0.35).stroke_width(1),
+            )
+        }))
+        .map_err(err)?
+        .label("road")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.35)));
+    // Chosen tours, thick.
+    for (k, &t) in data.chosen.iter().enumerate() {
+        let colour = PALETTE[(k + 3) % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                world.tours[t].path.iter().map(|&v| km(world.road.xy[v])),
+                colour.stroke_width(3),
+            ))
+            .map_err(err)?
+            .label(format!("chosen tour {t}"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+    }
+    // Vertices coloured by partition.
+    chart
+        .draw_series(world.road.xy.iter().enumerate().map(|(v, &p)| {
+            let colour = PALETTE[world.partition.part[v] % PALETTE.len()];
+            Circle::new(km(p), 5, colour.filled())
+        }))
+        .map_err(err)?
+        .label(format!(
+            "road vertex (colour: partition of {})",
+            world.partition.n_parts
+        ))
+        .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[0].filled()));
+    // UAV circles and centres.
+    for (i, c) in data.context.circles.iter().enumerate() {
+        let ring: Vec<(f64, f64)> = (0..=96)
+            .map(|k| {
+                let a = std::f64::consts::TAU * f64::from(k) / 96.0;
+                km([
+                    c.centre_m[0] + c.radius_m * a.cos(),
+                    c.centre_m[1] + c.radius_m * a.sin(),
+                ])
+            })
+            .collect();
+        let s = chart
+            .draw_series(LineSeries::new(ring, RGBColor(90, 60, 160).stroke_width(2)))
+            .map_err(err)?;
+        if i == 0 {
+            s.label("UAV task circle").legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 18, y)],
+                    RGBColor(90, 60, 160).stroke_width(2),
+                )
+            });
+        }
+    }
+    // Landing points of every rollout.
+    chart
+        .draw_series(
+            data.rollouts
+                .landings
+                .iter()
+                .filter(|l| l.fate == Fate::Landed)
+                .map(|l| Circle::new(km(l.trigger_m), 2, RGBColor(220, 20, 60).mix(0.5).filled())),
+        )
+        .map_err(err)?
+        .label("30 % SoC points (all rollouts)")
+        .legend(|(x, y)| Circle::new((x + 9, y), 3, RGBColor(220, 20, 60).filled()));
+    // Depot.
+    let depot = km(world.road.xy[world.road.depot]);
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new(
+            depot,
+            11,
+            BLACK.filled(),
+        )))
+        .map_err(err)?
+        .label("depot")
+        .legend(|(x, y)| TriangleMarker::new((x + 9, y), 7, BLACK.filled()));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}

@@ -1,0 +1,471 @@
+//! `dol simulate`, `dol energy` and `dol bench simulate`: the simulator from the command line.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use clap::{Args, ValueEnum};
+use dol_sim::{
+    Context, EnergyModel, Fate, Polynomial, RechargeTable, Sorbelli, World, WorldConfig, simulate,
+};
+use dol_submod::{Cardinality, Objective, WeightedCoverage, lazy_greedy};
+use rand::SeedableRng;
+use rand::seq::index::sample;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::output::{ensure_dir, render_atomic, write_atomic};
+use crate::plot::{MapData, draw_map};
+
+/// Arguments of `dol simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// World config (TOML; `dol config` prints the defaults). Without it: the defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
+    #[arg(long, requires = "edges")]
+    nodes: Option<PathBuf>,
+    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
+    #[arg(long, requires = "nodes")]
+    edges: Option<PathBuf>,
+    /// Depot node id of `--nodes`.
+    #[arg(long)]
+    depot: Option<i64>,
+    /// Seed of the scenario (context and rollouts).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Rollouts (default: the config's `recharge.n_rollouts`).
+    #[arg(long)]
+    rollouts: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "out/simulate")]
+    out: PathBuf,
+}
+
+/// Loads a world config from `--config` (or the defaults) and applies road-file overrides.
+pub fn load_config(
+    config: Option<&PathBuf>,
+    nodes: Option<&PathBuf>,
+    edges: Option<&PathBuf>,
+    depot: Option<i64>,
+) -> Result<WorldConfig> {
+    let mut cfg = match config {
+        Some(path) => WorldConfig::from_file(path)?,
+        None => WorldConfig::default(),
+    };
+    if let (Some(n), Some(e)) = (nodes, edges) {
+        cfg.road.nodes_csv = Some(n.clone());
+        cfg.road.edges_csv = Some(e.clone());
+    }
+    if let Some(d) = depot {
+        cfg.road.depot_id = d;
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+#[derive(Serialize)]
+struct Summary {
+    seed: u64,
+    road: RoadSummary,
+    tours: TourSummary,
+    context: Context,
+    context_vector: Vec<f64>,
+    landings: LandingSummary,
+    recharged: RechargeSummary,
+}
+
+#[derive(Serialize)]
+struct RoadSummary {
+    vertices: usize,
+    edges: usize,
+    partition_sizes: Vec<usize>,
+    partition_edge_cut: usize,
+    partition_imbalance: f64,
+    partition_contiguous: bool,
+}
+
+#[derive(Serialize)]
+struct TourSummary {
+    candidates: usize,
+    length_km_min: f64,
+    length_km_mean: f64,
+    length_km_max: f64,
+    count_vectors: Vec<Vec<u32>>,
+}
+
+#[derive(Serialize)]
+struct LandingSummary {
+    rollouts: usize,
+    uavs: usize,
+    landed_fraction: f64,
+    stranded_fraction: f64,
+    never_triggered_fraction: f64,
+    mean_landing_time_s: f64,
+    mean_soc_at_landing: f64,
+}
+
+#[derive(Serialize)]
+struct RechargeSummary {
+    mode: dol_sim::RechargeMode,
+    n_ugvs: usize,
+    greedy_selection: Vec<usize>,
+    greedy_expected: f64,
+    random_expected_mean: f64,
+    random_expected_sd: f64,
+    random_selections: usize,
+    best_single_tour: usize,
+    best_single_tour_expected: f64,
+}
+
+/// Runs `dol simulate`.
+pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
+    let cfg = load_config(
+        args.config.as_ref(),
+        args.nodes.as_ref(),
+        args.edges.as_ref(),
+        args.depot,
+    )?;
+    let n_rollouts = args.rollouts.unwrap_or(cfg.recharge.n_rollouts);
+    if n_rollouts == 0 {
+        bail!("--rollouts must be at least 1");
+    }
+    let world = World::new(&cfg)?;
+    let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
+    let rollouts = simulate(&world, &context, n_rollouts, args.seed, 0)?;
+    let table = RechargeTable::new(
+        &world,
+        &rollouts,
+        cfg.recharge.mode,
+        cfg.recharge.max_wait_s,
+    );
+    let n_tours = world.tours.len();
+    let k = cfg.recharge.n_ugvs;
+
+    // Greedy on the simulator's own expected value: a weighted coverage of landings.
+    let covers: Vec<Vec<u32>> = (0..n_tours).map(|t| table.landings_of(t)).collect();
+    let weights = vec![1.0 / n_rollouts as f64; table.n_landings()];
+    let objective = WeightedCoverage::new(covers, weights)?;
+    let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
+    let greedy_expected = table.expected(&greedy.items);
+    debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);
+
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0x5eed);
+    let draws = 1000;
+    let random: Vec<f64> = (0..draws)
+        .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))
+        .collect();
+    let mean = random.iter().sum::<f64>() / draws as f64;
+    let sd = (random.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (draws - 1) as f64).sqrt();
+    let (best_single, best_single_value) = (0..n_tours)
+        .map(|t| (t, table.expected(&[t])))
+        .fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
+
+    let (landed, stranded, never) = rollouts.fate_fractions();
+    let landed_socs: Vec<f64> = rollouts
+        .landings
+        .iter()
+        .filter(|l| l.fate == Fate::Landed)
+        .map(|l| l.soc)
+        .collect();
+    let lengths: Vec<f64> = world.tours.iter().map(|t| t.length_m / 1000.0).collect();
+    let summary = Summary {
+        seed: args.seed,
+        road: RoadSummary {
+            vertices: world.road.n_vertices(),
+            edges: world.road.edges.len(),
+            partition_sizes: world.partition.sizes.clone(),
+            partition_edge_cut: world.partition.edge_cut,
+            partition_imbalance: world.partition.imbalance,
+            partition_contiguous: world.partition.contiguous,
+        },
+        tours: TourSummary {
+            candidates: n_tours,
+            length_km_min: lengths.iter().copied().fold(f64::INFINITY, f64::min),
+            length_km_mean: lengths.iter().sum::<f64>() / lengths.len() as f64,
+            length_km_max: lengths.iter().copied().fold(0.0, f64::max),
+            count_vectors: world.count_vectors(),
+        },
+        context_vector: context.features(),
+        context: context.clone(),
+        landings: LandingSummary {
+            rollouts: n_rollouts,
+            uavs: rollouts.n_uavs,
+            landed_fraction: landed,
+            stranded_fraction: stranded,
+            never_triggered_fraction: never,
+            mean_landing_time_s: rollouts.mean_landing_time_s(),
+            mean_soc_at_landing: landed_socs.iter().sum::<f64>() / landed_socs.len().max(1) as f64,
+        },
+        recharged: RechargeSummary {
+            mode: cfg.recharge.mode,
+            n_ugvs: k,
+            greedy_selection: greedy.items.clone(),
+            greedy_expected,
+            random_expected_mean: mean,
+            random_expected_sd: sd,
+            random_selections: draws,
+            best_single_tour: best_single,
+            best_single_tour_expected: best_single_value,
+        },
+    };
+
+    ensure_dir(&args.out)?;
+    let title = format!(
+        "scenario {}: {} UAVs, {} rollouts; greedy {:?} recharges {:.2} (random {:.2})",
+        args.seed, rollouts.n_uavs, n_rollouts, greedy.items, greedy_expected, mean
+    );
+    let data = MapData {
+        world: &world,
+        context: &context,
+        rollouts: &rollouts,
+        chosen: &greedy.items,
+        title,
+    };
+    for name in ["map.svg", "map.png"] {
+        render_atomic(&args.out.join(name), |tmp| draw_map(tmp, &data))?;
+    }
+    write_atomic(
+        &args.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    write_atomic(
+        &args.out.join("config.toml"),
+        toml::to_string_pretty(&cfg)?.as_bytes(),
+    )?;
+    println!(
+        "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",
+        world.road.n_vertices(),
+        world.partition.n_parts,
+        world.partition.sizes,
+        world.partition.edge_cut,
+        n_tours,
+        rollouts.n_uavs,
+        n_rollouts,
+        100.0 * landed,
+        100.0 * stranded
+    );
+    println!(
+        "expected recharged: greedy {:?} → {:.3}; random {:.3} ± {:.3}; best single tour {} → {:.3}",
+        greedy.items, greedy_expected, mean, sd, best_single, best_single_value
+    );
+    println!(
+        "wrote {}/{{map.svg, map.png, summary.json, config.toml}}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// The energy models, for the command line.
+#[derive(Debug, Clone, Copy, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelArg {
+    /// Sorbelli et al. 2020.
+    Sorbelli,
+    /// The authors' polynomial model.
+    Polynomial,
+}
+
+/// Arguments of `dol energy`.
+#[derive(Debug, Args)]
+pub struct EnergyArgs {
+    /// Energy model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Sorbelli)]
+    model: ModelArg,
+    /// Ground speed (m/s).
+    #[arg(long, default_value_t = 10.0)]
+    speed_mps: f64,
+    /// Wind speed (m/s).
+    #[arg(long, default_value_t = 0.0)]
+    wind_mps: f64,
+    /// Angle between heading and the direction the wind blows toward (degrees; 0 = tailwind).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    relative_wind_deg: f64,
+    /// Payload (kg; Sorbelli model).
+    #[arg(long, default_value_t = 0.0)]
+    payload_kg: f64,
+    /// UAV mass (kg; polynomial model).
+    #[arg(long, default_value_t = Polynomial::MASS_MEAN_KG)]
+    mass_kg: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct EnergyReport {
+    model: ModelArg,
+    speed_mps: f64,
+    wind_mps: f64,
+    relative_wind_deg: f64,
+    power_w: f64,
+    energy_per_m_j: f64,
+    battery_j: f64,
+    range_m: f64,
+    hover_power_w: Option<f64>,
+}
+
+/// Runs `dol energy`.
+pub fn run_energy(args: &EnergyArgs) -> Result<()> {
+    let check = |name: &str, v: f64, allow_zero: bool| {
+        if !v.is_finite() || v < 0.0 || (!allow_zero && v == 0.0) {
+            bail!(
+                "--{name} = {v} must be finite and {}",
+                if allow_zero { ">= 0" } else { "> 0" }
+            );
+        }
+        Ok(())
+    };
+    check("speed-mps", args.speed_mps, false)?;
+    check("wind-mps", args.wind_mps, true)?;
+    check("payload-kg", args.payload_kg, true)?;
+    check("mass-kg", args.mass_kg, false)?;
+    if !args.relative_wind_deg.is_finite() {
+        bail!("--relative-wind-deg must be finite");
+    }
+    let theta = args.relative_wind_deg.to_radians();
+    let (model, hover): (Box<dyn EnergyModel>, Option<f64>) = match args.model {
+        ModelArg::Sorbelli => {
+            let m = Sorbelli {
+                payload_kg: args.payload_kg,
+                ..Sorbelli::default()
+            };
+            let hover = m.hover_power_w();
+            (Box::new(m), Some(hover))
+        }
+        ModelArg::Polynomial => (
+            Box::new(Polynomial::default().with_mass(args.mass_kg)),
+            None,
+        ),
+    };
+    let power_w = model.power_w(args.speed_mps, args.wind_mps, theta);
+    let per_m = model.energy_per_m_j(args.speed_mps, args.wind_mps, theta);
+    let report = EnergyReport {
+        model: args.model,
+        speed_mps: args.speed_mps,
+        wind_mps: args.wind_mps,
+        relative_wind_deg: args.relative_wind_deg,
+        power_w,
+        energy_per_m_j: per_m,
+        battery_j: model.battery_j(),
+        range_m: model.battery_j() / per_m,
+        hover_power_w: hover,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{:?} model, {} m/s with {} m/s wind at {}° (0 = tailwind)",
+            args.model, args.speed_mps, args.wind_mps, args.relative_wind_deg
+        );
+        println!("  power          {power_w:10.1} W");
+        println!("  energy/metre   {per_m:10.2} J/m");
+        println!(
+            "  battery        {:10.0} J (range {:.2} km at this point)",
+            report.battery_j,
+            report.range_m / 1000.0
+        );
+        if let Some(h) = hover {
+            println!("  hover power    {h:10.1} W");
+        }
+    }
+    Ok(())
+}
+
+/// Arguments of `dol bench simulate`.
+#[derive(Debug, Args)]
+pub struct BenchSimArgs {
+    /// UAVs per rollout.
+    #[arg(long, default_value_t = 10)]
+    uavs: usize,
+    /// Rollouts per repetition.
+    #[arg(long, default_value_t = 2000)]
+    rollouts: usize,
+    /// Energy model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Sorbelli)]
+    model: ModelArg,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Timed repetitions (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct BenchSimReport {
+    bench: &'static str,
+    uavs: usize,
+    rollouts: usize,
+    model: ModelArg,
+    threads: usize,
+    reps: usize,
+    seconds: f64,
+    rollouts_per_s: f64,
+    legs_per_rollout: f64,
+}
+
+/// Runs `dol bench simulate`.
+pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
+    if args.uavs == 0 || args.rollouts == 0 || args.reps == 0 || args.threads == 0 {
+        bail!("--uavs, --rollouts, --reps and --threads must be at least 1");
+    }
+    let mut cfg = WorldConfig::default();
+    cfg.uav.n_uavs = args.uavs;
+    cfg.energy.model = match args.model {
+        ModelArg::Sorbelli => dol_sim::EnergyModelKind::Sorbelli,
+        ModelArg::Polynomial => dol_sim::EnergyModelKind::Polynomial,
+    };
+    let world = World::new(&cfg)?;
+    let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("building the thread pool")?;
+    let mut times = Vec::with_capacity(args.reps);
+    let mut legs = 0.0;
+    pool.install(|| -> Result<()> {
+        for rep in 0..args.reps {
+            let start = Instant::now();
+            let r = simulate(&world, &context, args.rollouts, args.seed, rep as u64)?;
+            times.push(start.elapsed().as_secs_f64());
+            legs = r.landings.iter().map(|l| l.legs as f64).sum::<f64>() / args.rollouts as f64;
+        }
+        Ok(())
+    })?;
+    times.sort_by(f64::total_cmp);
+    let seconds = times[times.len() / 2];
+    let report = BenchSimReport {
+        bench: "simulate",
+        uavs: args.uavs,
+        rollouts: args.rollouts,
+        model: args.model,
+        threads: args.threads,
+        reps: args.reps,
+        seconds,
+        rollouts_per_s: args.rollouts as f64 / seconds,
+        legs_per_rollout: legs,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "simulate: {} UAVs, {} rollouts, {:?} model, {} thread(s): {:.1} ms → {:.0} rollouts/s ({:.0} legs per rollout)",
+            args.uavs,
+            args.rollouts,
+            args.model,
+            args.threads,
+            seconds * 1e3,
+            report.rollouts_per_s,
+            legs
+        );
+    }
+    Ok(())
+}
