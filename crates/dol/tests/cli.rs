@@ -78,3 +78,180 @@ fn bad_arguments_fail_with_a_message() {
         );
     }
 }
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("dol-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn fixture(name: &str) -> String {
+    format!(
+        "{}/../sim/tests/fixtures/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+#[test]
+fn simulate_writes_map_summary_and_config_deterministically() {
+    let (a, b) = (temp_dir("sim-a"), temp_dir("sim-b"));
+    for dir in [&a, &b] {
+        let out = dol(&[
+            "simulate",
+            "--rollouts",
+            "20",
+            "--seed",
+            "3",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for name in ["map.svg", "map.png", "summary.json", "config.toml"] {
+        assert!(a.join(name).is_file(), "{name} missing");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&a)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let png = std::fs::read(a.join("map.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
+    let svg = std::fs::read_to_string(a.join("map.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("depot"));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let greedy = summary["recharged"]["greedy_expected"].as_f64().unwrap();
+    let random = summary["recharged"]["random_expected_mean"]
+        .as_f64()
+        .unwrap();
+    assert!(greedy >= random, "greedy {greedy} below random {random}");
+    assert_eq!(
+        summary["context_vector"].as_array().unwrap().len(),
+        3 * 10 + 3
+    );
+    assert_eq!(
+        std::fs::read(a.join("summary.json")).unwrap(),
+        std::fs::read(b.join("summary.json")).unwrap(),
+        "same seed, different summary"
+    );
+}
+
+#[test]
+fn simulate_runs_on_a_users_road_network_and_rejects_bad_ones() {
+    let dir = temp_dir("user-net");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "[partition]\nn_parts = 2\n[tours]\nn_candidates = 4\nmin_stops = 1\nmax_stops = 3\n\
+         [uav]\nn_uavs = 2\nradius_min_m = 200.0\nradius_max_m = 400.0\n[recharge]\nn_ugvs = 2\n",
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let args = |edges: &str| {
+        vec![
+            "simulate".to_string(),
+            "--config".into(),
+            cfg.to_str().unwrap().into(),
+            "--nodes".into(),
+            fixture("nodes_ok.csv"),
+            "--edges".into(),
+            fixture(edges),
+            "--rollouts".into(),
+            "10".into(),
+            "--out".into(),
+            out_dir.to_str().unwrap().into(),
+        ]
+    };
+    let ok = Command::new(env!("CARGO_BIN_EXE_dol"))
+        .args(args("edges_ok.csv"))
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    std::fs::remove_dir_all(&out_dir).unwrap();
+    let bad = Command::new(env!("CARGO_BIN_EXE_dol"))
+        .args(args("edges_duplicate.csv"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("duplicate edge") && err.contains("edges_duplicate.csv"),
+        "{err}"
+    );
+    assert!(!out_dir.exists(), "output written despite the error");
+}
+
+#[test]
+fn bad_configs_name_the_field_and_write_nothing() {
+    let dir = temp_dir("bad-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (text, needle) in [
+        ("[uav]\nradius_min_m = -1.0\n", "uav.radius_min_m"),
+        ("[uav]\nn_uav = 4\n", "n_uav"),
+        ("[recharge]\nn_ugvs = 40\n", "recharge.n_ugvs"),
+        ("[wind]\nshape_min = 0.0\n", "wind.shape_min"),
+    ] {
+        let cfg = dir.join("bad.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let out_dir = dir.join("out");
+        let out = dol(&[
+            "simulate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{text} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{text}: {err}");
+        assert!(!out_dir.exists());
+    }
+}
+
+#[test]
+fn energy_reports_the_reference_point_and_config_prints_the_defaults() {
+    let v = json(&["energy", "--json"]);
+    assert!((v["energy_per_m_j"].as_f64().unwrap() - 218.5).abs() < 1.1);
+    assert!(v["power_w"].as_f64().unwrap() > 0.0);
+    let head = json(&[
+        "energy",
+        "--wind-mps",
+        "10",
+        "--relative-wind-deg",
+        "180",
+        "--json",
+    ]);
+    assert!((head["energy_per_m_j"].as_f64().unwrap() - 567.7).abs() < 2.9);
+    let poly = json(&["energy", "--model", "polynomial", "--json"]);
+    assert!(poly["energy_per_m_j"].as_f64().unwrap() > 0.0);
+    assert!(!dol(&["energy", "--speed-mps", "0"]).status.success());
+    let out = dol(&["config"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("n_rollouts = 100") && text.contains("# "));
+}
+
+#[test]
+fn simulate_bench_reports_rollouts_per_second() {
+    let v = json(&[
+        "bench",
+        "simulate",
+        "--rollouts",
+        "50",
+        "--reps",
+        "1",
+        "--json",
+    ]);
+    assert!(v["rollouts_per_s"].as_f64().unwrap() > 0.0);
+}
