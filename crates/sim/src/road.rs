@@ -26,7 +26,11 @@ pub struct RoadNetwork {
     /// The depot vertex.
     pub depot: usize,
     adjacency: Vec<Vec<(usize, f64)>>,
+    index: Option<GridIndex>,
 }
+
+/// Networks above this many vertices get a spatial index for nearest-vertex queries.
+const INDEX_MIN_VERTICES: usize = 128;
 
 impl RoadNetwork {
     /// Builds and validates a network from vertices and edges (indices into `xy`).
@@ -59,12 +63,14 @@ impl RoadNetwork {
             adjacency[b].push((a, len));
             normalised.push((a, b, len));
         }
+        let index = (n >= INDEX_MIN_VERTICES).then(|| GridIndex::new(&xy));
         let network = Self {
             ids,
             xy,
             edges: normalised,
             depot,
             adjacency,
+            index,
         };
         network.check_connected()?;
         Ok(network)
@@ -342,9 +348,22 @@ impl RoadNetwork {
         b
     }
 
-    /// The vertex nearest to `p` (lowest index among ties) and its distance. `O(V)`.
+    /// The vertex nearest to `p` (lowest index among ties) and its distance: through a uniform
+    /// grid index (about one vertex per cell, searched ring by ring) on networks of 128 vertices
+    /// or more, by a linear scan below that or for points outside the network's bounding box.
     #[must_use]
     pub fn nearest(&self, p: [f64; 2]) -> (usize, f64) {
+        if let Some(index) = &self.index
+            && let Some(found) = index.nearest(&self.xy, p)
+        {
+            return found;
+        }
+        self.nearest_linear(p)
+    }
+
+    /// [`nearest`](Self::nearest) by a scan of every vertex, `O(V)`.
+    #[must_use]
+    pub fn nearest_linear(&self, p: [f64; 2]) -> (usize, f64) {
         let mut best = (0, f64::INFINITY);
         for (v, &q) in self.xy.iter().enumerate() {
             let d = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2);
@@ -356,57 +375,18 @@ impl RoadNetwork {
     }
 
     /// Shortest paths from every vertex (one Dijkstra per source): `O(V (E + V) log V)` time and
-    /// `O(V²)` memory — fine up to a few thousand vertices.
+    /// `O(V²)` memory — for networks up to a few thousand vertices.
     #[must_use]
     pub fn all_pairs(&self) -> ShortestPaths {
-        let n = self.n_vertices();
-        let mut dist = vec![f64::INFINITY; n * n];
-        let mut next = vec![usize::MAX; n * n];
-        for s in 0..n {
-            let (d, pred) = self.dijkstra(s);
-            // next hop from s towards t: walk back from t to s through predecessors.
-            for t in 0..n {
-                dist[s * n + t] = d[t];
-                if t == s {
-                    next[s * n + t] = s;
-                    continue;
-                }
-                let mut v = t;
-                while pred[v] != s && pred[v] != usize::MAX {
-                    v = pred[v];
-                }
-                next[s * n + t] = v;
-            }
-        }
-        ShortestPaths { n, dist, next }
+        let all: Vec<usize> = (0..self.n_vertices()).collect();
+        ShortestPaths::from_sources(self, &all)
     }
 
     /// Dijkstra from `source`: distances and predecessors (`usize::MAX` for the source and for
     /// unreachable vertices). Ties are broken towards lower vertex indices.
     #[must_use]
     pub fn dijkstra(&self, source: usize) -> (Vec<f64>, Vec<usize>) {
-        let n = self.n_vertices();
-        let mut dist = vec![f64::INFINITY; n];
-        let mut pred = vec![usize::MAX; n];
-        let mut heap = BinaryHeap::new();
-        dist[source] = 0.0;
-        heap.push(Entry(0.0, source));
-        while let Some(Entry(d, v)) = heap.pop() {
-            if d > dist[v] {
-                continue;
-            }
-            for &(w, len) in &self.adjacency[v] {
-                let nd = d + len;
-                if nd < dist[w] || (nd == dist[w] && v < pred[w]) {
-                    if nd < dist[w] {
-                        heap.push(Entry(nd, w));
-                    }
-                    dist[w] = nd;
-                    pred[w] = v;
-                }
-            }
-        }
-        (dist, pred)
+        dijkstra_on(&self.adjacency, source)
     }
 
     fn check_connected(&self) -> Result<()> {
@@ -440,34 +420,107 @@ impl RoadNetwork {
     }
 }
 
-/// All-pairs shortest-path distances and next hops.
+/// Shortest-path trees from a set of source vertices (all vertices for [`RoadNetwork::all_pairs`]).
+/// Queries between two non-sources run a Dijkstra on the spot.
 #[derive(Debug, Clone)]
 pub struct ShortestPaths {
     n: usize,
+    /// Row of each vertex among the sources, `u32::MAX` if it is not one.
+    row_of: Vec<u32>,
     dist: Vec<f64>,
-    next: Vec<usize>,
+    pred: Vec<u32>,
+    adjacency: Vec<Vec<(usize, f64)>>,
 }
 
 impl ShortestPaths {
+    /// One Dijkstra per source, in parallel: `O(|sources| (E + V) log V)` time,
+    /// `O(|sources| · V)` memory.
+    #[must_use]
+    pub fn from_sources(road: &RoadNetwork, sources: &[usize]) -> Self {
+        use rayon::prelude::*;
+        let n = road.n_vertices();
+        let mut unique: Vec<usize> = sources.to_vec();
+        unique.sort_unstable();
+        unique.dedup();
+        let mut row_of = vec![u32::MAX; n];
+        for (row, &s) in unique.iter().enumerate() {
+            row_of[s] = row as u32;
+        }
+        let rows: Vec<(Vec<f64>, Vec<usize>)> =
+            unique.par_iter().map(|&s| road.dijkstra(s)).collect();
+        let mut dist = Vec::with_capacity(unique.len() * n);
+        let mut pred = Vec::with_capacity(unique.len() * n);
+        for (d, p) in rows {
+            dist.extend(d);
+            pred.extend(p.into_iter().map(|v| u32::try_from(v).unwrap_or(u32::MAX)));
+        }
+        Self {
+            n,
+            row_of,
+            dist,
+            pred,
+            adjacency: road.adjacency.clone(),
+        }
+    }
+
+    fn row(&self, v: usize) -> Option<usize> {
+        let r = self.row_of[v];
+        (r != u32::MAX).then_some(r as usize)
+    }
+
     /// Shortest-path distance (metres).
     #[must_use]
     pub fn dist(&self, a: usize, b: usize) -> f64 {
-        self.dist[a * self.n + b]
+        match (self.row(a), self.row(b)) {
+            (Some(r), _) => self.dist[r * self.n + b],
+            (None, Some(r)) => self.dist[r * self.n + a],
+            (None, None) => dijkstra_on(&self.adjacency, a).0[b],
+        }
     }
 
     /// The vertices of a shortest path from `a` to `b`, both included.
     #[must_use]
     pub fn path(&self, a: usize, b: usize) -> Vec<usize> {
-        let mut out = vec![a];
-        let mut v = a;
-        while v != b {
-            v = self.next[v * self.n + b];
-            if v == usize::MAX {
-                break;
+        // Walk a predecessor tree from the far end back to its root.
+        let walk = |pred: &dyn Fn(usize) -> usize, root: usize, from: usize| {
+            let mut out = vec![from];
+            let mut v = from;
+            while v != root {
+                v = pred(v);
+                if v == usize::MAX {
+                    break;
+                }
+                out.push(v);
             }
-            out.push(v);
+            out
+        };
+        match (self.row(a), self.row(b)) {
+            (Some(r), _) => {
+                let base = r * self.n;
+                let mut p = walk(&|v| self.pred_at(base + v), a, b);
+                p.reverse();
+                p
+            }
+            (None, Some(r)) => {
+                let base = r * self.n;
+                walk(&|v| self.pred_at(base + v), b, a)
+            }
+            (None, None) => {
+                let (_, pred) = dijkstra_on(&self.adjacency, a);
+                let mut p = walk(&|v| pred[v], a, b);
+                p.reverse();
+                p
+            }
         }
-        out
+    }
+
+    fn pred_at(&self, k: usize) -> usize {
+        let p = self.pred[k];
+        if p == u32::MAX {
+            usize::MAX
+        } else {
+            p as usize
+        }
     }
 }
 
@@ -475,6 +528,115 @@ impl ShortestPaths {
 #[must_use]
 pub fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn dijkstra_on(adjacency: &[Vec<(usize, f64)>], source: usize) -> (Vec<f64>, Vec<usize>) {
+    let n = adjacency.len();
+    let mut dist = vec![f64::INFINITY; n];
+    let mut pred = vec![usize::MAX; n];
+    let mut heap = BinaryHeap::new();
+    dist[source] = 0.0;
+    heap.push(Entry(0.0, source));
+    while let Some(Entry(d, v)) = heap.pop() {
+        if d > dist[v] {
+            continue;
+        }
+        for &(w, len) in &adjacency[v] {
+            let nd = d + len;
+            if nd < dist[w] || (nd == dist[w] && v < pred[w]) {
+                if nd < dist[w] {
+                    heap.push(Entry(nd, w));
+                }
+                dist[w] = nd;
+                pred[w] = v;
+            }
+        }
+    }
+    (dist, pred)
+}
+
+/// A uniform grid over the vertices' bounding box, about one vertex per cell.
+#[derive(Debug, Clone)]
+struct GridIndex {
+    origin: [f64; 2],
+    cell_m: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<u32>>,
+}
+
+impl GridIndex {
+    fn new(xy: &[[f64; 2]]) -> Self {
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for p in xy {
+            b = [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ];
+        }
+        let (w, h) = ((b[2] - b[0]).max(1e-9), (b[3] - b[1]).max(1e-9));
+        let cell_m = (w * h / xy.len() as f64).sqrt().max(w.max(h) / 4096.0);
+        let nx = ((w / cell_m).floor() as usize + 1).max(1);
+        let ny = ((h / cell_m).floor() as usize + 1).max(1);
+        let mut cells = vec![Vec::new(); nx * ny];
+        for (v, p) in xy.iter().enumerate() {
+            let cx = (((p[0] - b[0]) / cell_m) as usize).min(nx - 1);
+            let cy = (((p[1] - b[1]) / cell_m) as usize).min(ny - 1);
+            cells[cy * nx + cx].push(v as u32);
+        }
+        Self {
+            origin: [b[0], b[1]],
+            cell_m,
+            nx,
+            ny,
+            cells,
+        }
+    }
+
+    /// Nearest vertex to a point inside the grid (`None` outside it), lowest index among ties.
+    fn nearest(&self, xy: &[[f64; 2]], p: [f64; 2]) -> Option<(usize, f64)> {
+        let fx = (p[0] - self.origin[0]) / self.cell_m;
+        let fy = (p[1] - self.origin[1]) / self.cell_m;
+        if !(fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64) {
+            return None;
+        }
+        let (cx, cy) = (fx as usize, fy as usize);
+        let mut best: Option<(f64, usize)> = None;
+        for r in 0..self.nx.max(self.ny) {
+            // Every vertex in ring r or beyond is at least r − 1 whole cells away from p.
+            if let Some((d2, _)) = best
+                && d2.sqrt() < (r as f64 - 1.0) * self.cell_m
+            {
+                break;
+            }
+            let (x_lo, x_hi) = (cx.saturating_sub(r), (cx + r).min(self.nx - 1));
+            let (y_lo, y_hi) = (cy.saturating_sub(r), (cy + r).min(self.ny - 1));
+            for y in y_lo..=y_hi {
+                for x in x_lo..=x_hi {
+                    let on_ring = x.abs_diff(cx) == r || y.abs_diff(cy) == r;
+                    if !on_ring {
+                        continue;
+                    }
+                    for &v in &self.cells[y * self.nx + x] {
+                        let q = xy[v as usize];
+                        let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2);
+                        let v = v as usize;
+                        if best.is_none_or(|(bd, bv)| d2 < bd || (d2 == bd && v < bv)) {
+                            best = Some((d2, v));
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|(d2, v)| (v, d2.sqrt()))
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -10,6 +10,10 @@ use crate::partition::{Partition, partition};
 use crate::road::{RoadNetwork, ShortestPaths};
 use crate::tsp;
 
+/// Networks up to this size get all-pairs shortest paths (`V²` distances); larger ones get
+/// shortest-path trees from the tour stops only.
+pub const ALL_PAIRS_MAX_VERTICES: usize = 2000;
+
 /// A candidate UGV tour: a closed walk on the road network from the depot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tour {
@@ -112,16 +116,27 @@ impl World {
                 ),
             ));
         }
-        let paths = road.all_pairs();
         let mut rng = ChaCha8Rng::seed_from_u64(t.seed);
         let others: Vec<usize> = (0..n).filter(|&v| v != road.depot).collect();
-        let mut tours = Vec::with_capacity(t.n_candidates);
-        for _ in 0..t.n_candidates {
-            let k = rng.random_range(t.min_stops..=t.max_stops);
-            let mut stops = vec![road.depot];
-            stops.extend(sample(&mut rng, others.len(), k).iter().map(|i| others[i]));
-            tours.push(build_tour(&paths, &partition, &stops, t.ugv_speed_mps));
-        }
+        let stop_sets: Vec<Vec<usize>> = (0..t.n_candidates)
+            .map(|_| {
+                let k = rng.random_range(t.min_stops..=t.max_stops);
+                let mut stops = vec![road.depot];
+                stops.extend(sample(&mut rng, others.len(), k).iter().map(|i| others[i]));
+                stops
+            })
+            .collect();
+        // All pairs on networks of our size; beyond, shortest-path trees from the stops only.
+        let paths = if n <= ALL_PAIRS_MAX_VERTICES {
+            road.all_pairs()
+        } else {
+            let sources: Vec<usize> = stop_sets.iter().flatten().copied().collect();
+            ShortestPaths::from_sources(&road, &sources)
+        };
+        let tours = stop_sets
+            .iter()
+            .map(|stops| build_tour(&paths, &partition, stops, t.ugv_speed_mps))
+            .collect();
         Ok(Self {
             config: config.clone(),
             road,

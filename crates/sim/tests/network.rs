@@ -227,3 +227,62 @@ fn the_bundled_default_config_is_the_default() {
     let parsed = WorldConfig::from_file(&path).unwrap();
     assert_eq!(parsed, WorldConfig::default());
 }
+
+#[test]
+fn large_networks_use_the_spatial_index_and_source_trees_correctly() {
+    use rand::RngExt;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    // 60 × 60 grid with jittered coordinates (4 % of the nodes removed).
+    let road = RoadNetwork::grid(60, 100.0, 150, &mut rng).unwrap();
+    let jittered: Vec<[f64; 2]> = road
+        .xy
+        .iter()
+        .map(|p| {
+            [
+                p[0] + rng.random_range(-30.0..30.0),
+                p[1] + rng.random_range(-30.0..30.0),
+            ]
+        })
+        .collect();
+    let edges = road.edges.clone();
+    let road = RoadNetwork::new(road.ids.clone(), jittered, edges, road.depot).unwrap();
+    for _ in 0..2000 {
+        let p = [
+            rng.random_range(-500.0..6500.0),
+            rng.random_range(-500.0..6500.0),
+        ];
+        assert_eq!(road.nearest(p), road.nearest_linear(p), "at {p:?}");
+    }
+    // Exact ties go to the lowest index, as in the scan.
+    let q = road.xy[17];
+    assert_eq!(road.nearest(q).0, road.nearest_linear(q).0);
+
+    let mut config = WorldConfig::default();
+    config.partition.n_parts = 12;
+    let world = World::with_road(&config, road).unwrap();
+    assert!(world.road.n_vertices() > dol_sim::world::ALL_PAIRS_MAX_VERTICES);
+    for tour in &world.tours {
+        for w in tour.path.windows(2) {
+            assert!(world.road.neighbours(w[0]).iter().any(|&(v, _)| v == w[1]));
+        }
+    }
+    // Distances and paths between non-sources fall back to a Dijkstra on the spot.
+    let (a, b) = (5, 3000);
+    let (d, _) = world.road.dijkstra(a);
+    assert!((world.paths.dist(a, b) - d[b]).abs() < 1e-9);
+    let path = world.paths.path(a, b);
+    assert_eq!((path[0], *path.last().unwrap()), (a, b));
+    let len: f64 = path
+        .windows(2)
+        .map(|w| {
+            world
+                .road
+                .neighbours(w[0])
+                .iter()
+                .find(|e| e.0 == w[1])
+                .unwrap()
+                .1
+        })
+        .sum();
+    assert!((len - d[b]).abs() < 1e-6);
+}
