@@ -1,8 +1,20 @@
 //! # dol-learn: predictors, weight fitting and trainers
 //!
-//! The MLP predictor `g_θ(z) → ŵ`, nonnegative ridge least-squares fitting of `w` from simulated
-//! values, and the decision-oriented (DOL) and two-stage trainers (SPEC §5). Generic over any
-//! objective linear in `w`, through `dol-submod`.
-//!
-//! Not built yet: this crate is a placeholder in the workspace so that the rooms and their
-//! boundaries exist from the start (issue 4 builds it).
+//! - [`fit`]: the true weights of a context from simulated values, by nonnegative ridge least
+//!   squares (the paper's §Generate Training Data), with R²;
+//! - [`mlp`]: the predictor `g_θ(z)` (one hidden layer of 64 ReLU units, softplus output), Adam, input
+//!   standardisation;
+//! - [`train`]: the DOL, model-free DOL and two-stage trainers (SPEC §5), generic over any
+//!   objective family linear in its weights ([`LinearFamily`]).
+
+mod error;
+pub mod fit;
+pub mod mlp;
+pub mod train;
+
+pub use error::{LearnError, Result};
+pub use fit::{Fit, fit_weights, fit_weights_projected_gradient};
+pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
+pub use train::{
+    EpochLog, Example, LinearFamily, Method, SelectionValue, TrainConfig, Trained, decide, train,
+};

@@ -1,0 +1,234 @@
+//! The predictor `g_θ(z) → ŵ`: a one-hidden-layer MLP with a softplus output, and Adam.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A differentiable map from a context vector to nonnegative weights.
+pub trait Predictor: Clone + Send + Sync {
+    /// `ŵ = g_θ(z)`.
+    fn predict(&self, z: &[f64]) -> Vec<f64>;
+    /// Adds `∂(u · g_θ(z)) / ∂θ` to `grad` for the upstream gradient `u = ∂L/∂ŵ`.
+    fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]);
+    /// The parameters θ, flat.
+    fn params(&self) -> &[f64];
+    /// The parameters θ, flat and mutable.
+    fn params_mut(&mut self) -> &mut [f64];
+}
+
+/// `z → W₂ relu(W₁ z + b₁) + b₂ → softplus`: the paper's network (one hidden layer of 64 ReLU
+/// units), with a softplus output so the weights stay nonnegative. Written by hand in `f64`
+/// (ARCHITECTURE.md says why). Parameters are laid out `[W₁ (h×d), b₁ (h), W₂ (o×h), b₂ (o)]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mlp {
+    /// Inputs `d`.
+    pub inputs: usize,
+    /// Hidden units `h`.
+    pub hidden: usize,
+    /// Outputs `o`.
+    pub outputs: usize,
+    /// The flat parameters.
+    pub theta: Vec<f64>,
+}
+
+/// `ln(1 + eᵃ)`, stable for large `|a|`.
+#[must_use]
+pub fn softplus(a: f64) -> f64 {
+    a.max(0.0) + (-a.abs()).exp().ln_1p()
+}
+
+fn sigmoid(a: f64) -> f64 {
+    if a >= 0.0 {
+        1.0 / (1.0 + (-a).exp())
+    } else {
+        let e = a.exp();
+        e / (1.0 + e)
+    }
+}
+
+impl Mlp {
+    /// A network with Glorot-uniform weights and zero biases from `seed`.
+    #[must_use]
+    pub fn new(inputs: usize, hidden: usize, outputs: usize, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut theta = Vec::with_capacity(hidden * inputs + hidden + outputs * hidden + outputs);
+        let a1 = (6.0 / (inputs + hidden) as f64).sqrt();
+        theta.extend((0..hidden * inputs).map(|_| rng.random_range(-a1..a1)));
+        theta.extend(std::iter::repeat_n(0.0, hidden));
+        let a2 = (6.0 / (hidden + outputs) as f64).sqrt();
+        theta.extend((0..outputs * hidden).map(|_| rng.random_range(-a2..a2)));
+        theta.extend(std::iter::repeat_n(0.0, outputs));
+        Self {
+            inputs,
+            hidden,
+            outputs,
+            theta,
+        }
+    }
+
+    fn split(&self) -> (&[f64], &[f64], &[f64], &[f64]) {
+        let (d, h, o) = (self.inputs, self.hidden, self.outputs);
+        let (w1, rest) = self.theta.split_at(h * d);
+        let (b1, rest) = rest.split_at(h);
+        let (w2, b2) = rest.split_at(o * h);
+        (w1, b1, w2, &b2[..o])
+    }
+
+    /// Hidden pre-activations and output pre-activations.
+    fn forward(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (w1, b1, w2, b2) = self.split();
+        let (d, h) = (self.inputs, self.hidden);
+        let pre: Vec<f64> = (0..h)
+            .map(|i| {
+                b1[i]
+                    + w1[i * d..(i + 1) * d]
+                        .iter()
+                        .zip(z)
+                        .map(|(w, x)| w * x)
+                        .sum::<f64>()
+            })
+            .collect();
+        let out: Vec<f64> = (0..self.outputs)
+            .map(|k| {
+                b2[k]
+                    + w2[k * h..(k + 1) * h]
+                        .iter()
+                        .zip(&pre)
+                        .map(|(w, &p)| w * p.max(0.0))
+                        .sum::<f64>()
+            })
+            .collect();
+        (pre, out)
+    }
+}
+
+impl Predictor for Mlp {
+    fn predict(&self, z: &[f64]) -> Vec<f64> {
+        self.forward(z).1.into_iter().map(softplus).collect()
+    }
+
+    fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
+        let (d, h, o) = (self.inputs, self.hidden, self.outputs);
+        let (pre, out) = self.forward(z);
+        let (_, _, w2, _) = self.split();
+        // δ₂ = u ⊙ softplus'(a₂).
+        let delta2: Vec<f64> = out
+            .iter()
+            .zip(upstream)
+            .map(|(&a, &u)| u * sigmoid(a))
+            .collect();
+        let (g_w1, rest) = grad.split_at_mut(h * d);
+        let (g_b1, rest) = rest.split_at_mut(h);
+        let (g_w2, g_b2) = rest.split_at_mut(o * h);
+        let mut delta1 = vec![0.0; h];
+        for k in 0..o {
+            g_b2[k] += delta2[k];
+            for i in 0..h {
+                let a = pre[i].max(0.0);
+                g_w2[k * h + i] += delta2[k] * a;
+                delta1[i] += delta2[k] * w2[k * h + i];
+            }
+        }
+        for i in 0..h {
+            if pre[i] <= 0.0 {
+                continue;
+            }
+            g_b1[i] += delta1[i];
+            for j in 0..d {
+                g_w1[i * d + j] += delta1[i] * z[j];
+            }
+        }
+    }
+
+    fn params(&self) -> &[f64] {
+        &self.theta
+    }
+
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.theta
+    }
+}
+
+/// Adam (Kingma & Ba 2015) on a flat parameter vector.
+#[derive(Debug, Clone)]
+pub struct Adam {
+    /// Step size.
+    pub lr: f64,
+    beta1: f64,
+    beta2: f64,
+    eps: f64,
+    m: Vec<f64>,
+    v: Vec<f64>,
+    t: i32,
+}
+
+impl Adam {
+    /// Adam with the usual β₁ = 0.9, β₂ = 0.999, ε = 1e-8.
+    #[must_use]
+    pub fn new(n_params: usize, lr: f64) -> Self {
+        Self {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            m: vec![0.0; n_params],
+            v: vec![0.0; n_params],
+            t: 0,
+        }
+    }
+
+    /// One descent step on `params` along `grad`.
+    pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
+        self.t += 1;
+        let c1 = 1.0 - self.beta1.powi(self.t);
+        let c2 = 1.0 - self.beta2.powi(self.t);
+        for (((p, g), m), v) in params
+            .iter_mut()
+            .zip(grad)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            *m = self.beta1 * *m + (1.0 - self.beta1) * g;
+            *v = self.beta2 * *v + (1.0 - self.beta2) * g * g;
+            *p -= self.lr * (*m / c1) / ((*v / c2).sqrt() + self.eps);
+        }
+    }
+}
+
+/// Per-feature standardisation `(z − mean) / sd`, fitted on training contexts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Standardizer {
+    /// Means.
+    pub mean: Vec<f64>,
+    /// Standard deviations (1 where a feature is constant).
+    pub sd: Vec<f64>,
+}
+
+impl Standardizer {
+    /// Fits means and standard deviations; `rows` must be nonempty and of equal length.
+    #[must_use]
+    pub fn fit(rows: &[Vec<f64>]) -> Self {
+        let d = rows.first().map_or(0, Vec::len);
+        let n = rows.len().max(1) as f64;
+        let mean: Vec<f64> = (0..d)
+            .map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n)
+            .collect();
+        let sd = (0..d)
+            .map(|j| {
+                let var = rows.iter().map(|r| (r[j] - mean[j]).powi(2)).sum::<f64>() / n;
+                if var > 1e-24 { var.sqrt() } else { 1.0 }
+            })
+            .collect();
+        Self { mean, sd }
+    }
+
+    /// Standardises one row.
+    #[must_use]
+    pub fn apply(&self, z: &[f64]) -> Vec<f64> {
+        z.iter()
+            .zip(&self.mean)
+            .zip(&self.sd)
+            .map(|((x, m), s)| (x - m) / s)
+            .collect()
+    }
+}

@@ -1,0 +1,195 @@
+//! Weight fitting against known weights and an independent solver; the network's gradient against
+//! finite differences; DOL on a synthetic problem whose answer is known.
+#![allow(clippy::unwrap_used)]
+
+use dol_learn::{
+    Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights,
+    fit_weights_projected_gradient, train,
+};
+use dol_submod::{DecayFamily, LinearObjective, Objective};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn family(rng: &mut ChaCha8Rng, n: usize, p: usize) -> DecayFamily {
+    let counts: Vec<Vec<u32>> = (0..n)
+        .map(|_| (0..p).map(|_| rng.random_range(0..=4)).collect())
+        .collect();
+    DecayFamily::new(&counts, &[0.001, 0.5, 1.0]).unwrap()
+}
+
+/// Feature rows of single items and of random triples.
+fn design(fam: &DecayFamily, rng: &mut ChaCha8Rng, w_any: &[f64], extra: usize) -> Vec<Vec<f64>> {
+    let f = fam.with_weights(w_any).unwrap();
+    let mut rows: Vec<Vec<f64>> = (0..fam.n_items())
+        .map(|u| f.features(&[u]).unwrap())
+        .collect();
+    for _ in 0..extra {
+        let s = rand::seq::index::sample(rng, fam.n_items(), 3).into_vec();
+        rows.push(f.features(&s).unwrap());
+    }
+    rows
+}
+
+#[test]
+fn the_fit_recovers_known_weights_from_noiseless_data() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let fam = family(&mut rng, 40, 4);
+    let w_true: Vec<f64> = (0..12)
+        .map(|k| {
+            if k % 4 == 0 {
+                0.0
+            } else {
+                rng.random_range(0.1..2.0)
+            }
+        })
+        .collect();
+    let rows = design(&fam, &mut rng, &w_true, 200);
+    let values: Vec<f64> = rows
+        .iter()
+        .map(|r| r.iter().zip(&w_true).map(|(a, b)| a * b).sum())
+        .collect();
+    let fit = fit_weights(&rows, &values, 0.0).unwrap();
+    for (a, b) in fit.w.iter().zip(&w_true) {
+        assert!((a - b).abs() < 1e-6, "{:?} vs {:?}", fit.w, w_true);
+    }
+    assert!(fit.r2 > 1.0 - 1e-9);
+}
+
+#[test]
+fn the_fit_agrees_with_projected_gradient_on_noisy_data() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let fam = family(&mut rng, 25, 3);
+    let w_true: Vec<f64> = (0..9).map(|_| rng.random_range(0.0..1.5)).collect();
+    let rows = design(&fam, &mut rng, &w_true, 80);
+    let values: Vec<f64> = rows
+        .iter()
+        .map(|r| {
+            r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
+        })
+        .collect();
+    let xi = 0.5;
+    let a = fit_weights(&rows, &values, xi).unwrap();
+    let b = fit_weights_projected_gradient(&rows, &values, xi, 200_000).unwrap();
+    let objective = |w: &[f64]| {
+        rows.iter()
+            .zip(&values)
+            .map(|(r, f)| (r.iter().zip(w).map(|(x, y)| x * y).sum::<f64>() - f).powi(2))
+            .sum::<f64>()
+            + xi * w.iter().map(|x| x * x).sum::<f64>()
+    };
+    let (oa, ob) = (objective(&a.w), objective(&b.w));
+    assert!(
+        (oa - ob).abs() <= 1e-6 * ob,
+        "NNLS {oa} vs projected gradient {ob}"
+    );
+    for (x, y) in a.w.iter().zip(&b.w) {
+        assert!((x - y).abs() < 1e-3, "{:?} vs {:?}", a.w, b.w);
+    }
+    assert!(a.r2 > 0.5 && a.r2 <= 1.0);
+    assert!(fit_weights(&[], &[], 0.0).is_err());
+    assert!(fit_weights(&rows, &values[1..], 0.0).is_err());
+    assert!(fit_weights(&rows, &values, -1.0).is_err());
+}
+
+#[test]
+fn the_network_gradient_matches_finite_differences() {
+    let mlp = Mlp::new(5, 8, 4, 3);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let z: Vec<f64> = (0..5).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let u: Vec<f64> = (0..4).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let loss = |m: &Mlp| {
+        m.predict(&z)
+            .iter()
+            .zip(&u)
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    };
+    let mut grad = vec![0.0; mlp.params().len()];
+    mlp.accumulate_gradient(&z, &u, &mut grad);
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    for (k, &g) in grad.iter().enumerate() {
+        let (mut p, mut m) = (mlp.clone(), mlp.clone());
+        p.theta[k] += h;
+        m.theta[k] -= h;
+        let fd = (loss(&p) - loss(&m)) / (2.0 * h);
+        worst = worst.max((fd - g).abs() / (1e-8 + fd.abs().max(g.abs())));
+    }
+    assert!(worst < 1e-5, "worst relative error {worst}");
+    assert!(mlp.predict(&z).iter().all(|&w| w >= 0.0));
+}
+
+type Oracle = Box<dyn Fn(&[usize]) -> f64 + Sync>;
+
+/// Twelve tours, each in one of four parts; the context z ∈ [0, 1] says which part matters (the
+/// true weight of part p peaks at z = p/3), so the right tour depends on z and a context-blind
+/// guess is wrong most of the time. The oracle is the true objective.
+#[test]
+fn dol_decision_loss_falls_on_a_synthetic_problem() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let counts: Vec<Vec<u32>> = (0..12)
+        .map(|u| {
+            (0..4)
+                .map(|p| if p == u % 4 { 2 + (u / 4) as u32 } else { 0 })
+                .collect()
+        })
+        .collect();
+    let fam = DecayFamily::new(&counts, &[0.001, 0.5, 1.0]).unwrap();
+    let d = fam.n_params();
+    let truth_of = |z: f64| -> Vec<f64> {
+        (0..d)
+            .map(|k| {
+                let part = (k / 3) as f64;
+                (1.0 - 3.0 * (z - part / 3.0).abs()).max(0.0) + 0.01
+            })
+            .collect()
+    };
+    let zs: Vec<f64> = (0..200).map(|_| rng.random_range(0.0..1.0)).collect();
+    let truths: Vec<Vec<f64>> = zs.iter().map(|&z| truth_of(z)).collect();
+    let oracles: Vec<Oracle> = truths
+        .iter()
+        .map(|w| {
+            let (w, fam) = (w.clone(), fam.clone());
+            Box::new(move |s: &[usize]| fam.with_weights(&w).unwrap().value(s).unwrap()) as Oracle
+        })
+        .collect();
+    let examples: Vec<Example<'_>> = zs
+        .iter()
+        .zip(&truths)
+        .zip(&oracles)
+        .map(|((&z, w), o)| Example {
+            z: vec![z],
+            w_true: w.clone(),
+            oracle: o,
+        })
+        .collect();
+    let (tr, va) = examples.split_at(150);
+    let config = TrainConfig {
+        epochs: 60,
+        batch: 20,
+        lr: 0.01,
+        samples: 10,
+        epsilon: 0.2,
+        patience: 60,
+        hidden: 16,
+        seed: 1,
+    };
+    let run = train(&fam, 1, Method::Dol, Mlp::new(1, 16, d, 7), tr, va, &config).unwrap();
+    let first = run.log[0].val_regret;
+    let last = run.log.last().unwrap().val_regret;
+    eprintln!("DOL validation regret: epoch 1 {first:.4}, last {last:.4}");
+    assert!(
+        first > 0.2,
+        "the problem is too easy: initial regret {first}"
+    );
+    assert!(
+        last < 0.5 * first,
+        "decision loss did not fall: {first} → {last}"
+    );
+    // Same seed, same result (determinism of the trainer).
+    let again = train(&fam, 1, Method::Dol, Mlp::new(1, 16, d, 7), tr, va, &config).unwrap();
+    let regrets =
+        |t: &dol_learn::Trained<Mlp>| t.log.iter().map(|l| l.val_regret).collect::<Vec<_>>();
+    assert_eq!(regrets(&run), regrets(&again));
+    let _ = LinearFamily::n_params(&fam);
+}
