@@ -2,8 +2,10 @@
 //! line. See `dol --help`.
 
 mod bench;
+mod experiment;
 mod output;
 mod plot;
+mod reproduce;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -21,12 +23,19 @@ enum Command {
     /// Time the project's kernels and print the figures (the performance targets are checked here).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The paper's Table I: every method on held-out contexts, with confidence intervals.
+    Reproduce(reproduce::ReproduceArgs),
     /// Simulate one scenario: a map (SVG, PNG) and a summary (JSON) of landings and recharges.
     Simulate(simulate::SimulateArgs),
     /// The energy model at one operating point.
     Energy(simulate::EnergyArgs),
-    /// Print the default world config, every field documented, ready to edit.
-    Config,
+    /// Print the default config, every field documented, ready to edit.
+    Config {
+        /// The experiment config of `dol reproduce` (world, experiment and training) instead of
+        /// the world config of `dol simulate`.
+        #[arg(long)]
+        experiment: bool,
+    },
 }
 
 /// The bundled default config, with a comment on every field.
@@ -38,10 +47,21 @@ fn main() -> std::process::ExitCode {
         Command::Bench(cmd) => bench::run(cmd),
         Command::Simulate(args) => simulate::run_simulate(&args),
         Command::Energy(args) => simulate::run_energy(&args),
-        Command::Config => {
-            print!("{}", DEFAULT_CONFIG);
-            Ok(())
+        Command::Config { experiment } => {
+            if experiment {
+                match toml::to_string_pretty(&experiment::ReproConfig::default()) {
+                    Ok(text) => {
+                        print!("{text}");
+                        Ok(())
+                    }
+                    Err(e) => Err(e.into()),
+                }
+            } else {
+                print!("{DEFAULT_CONFIG}");
+                Ok(())
+            }
         }
+        Command::Reproduce(args) => reproduce::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -217,3 +217,90 @@ where
         .map_err(err)?;
     Ok(())
 }
+
+/// The loss curves of one run (the paper's Fig. 4): validation regret per epoch of each trainer.
+pub fn draw_curves(path: &Path, run: &crate::experiment::RunResult) -> Result<()> {
+    register_fonts();
+    let size = (900, 600);
+    if path.extension().is_some_and(|e| e == "png") {
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        curves_on(&root, run)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    } else {
+        let root = SVGBackend::new(path, size).into_drawing_area();
+        curves_on(&root, run)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    }
+}
+
+fn curves_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &crate::experiment::RunResult,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the curves: {e}");
+    root.fill(&WHITE).map_err(err)?;
+    let names = ["DOL", "model-free DOL", "two-stage"];
+    let epochs = run.logs.iter().map(Vec::len).max().unwrap_or(1).max(1);
+    let ymax = run
+        .logs
+        .iter()
+        .flatten()
+        .flat_map(|l| [l.train_regret, l.val_regret])
+        .fold(0.0f64, f64::max)
+        .max(1e-6)
+        * 1.1;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!(
+                "decision loss per epoch (n_a = {}, n_g = {}, seed {})",
+                run.n_a, run.n_g, run.seed
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(1.0..epochs as f64, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("epoch")
+        .y_desc("regret f(S*(w), w) − f(Ŝ, w)")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    for (k, log) in run.logs.iter().enumerate() {
+        let colour = PALETTE[k];
+        chart
+            .draw_series(LineSeries::new(
+                log.iter().map(|l| (l.epoch as f64, l.val_regret)),
+                colour.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(format!("{} (validation)", names[k]))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(LineSeries::new(
+                log.iter().map(|l| (l.epoch as f64, l.train_regret)),
+                colour.mix(0.5).stroke_width(1),
+            ))
+            .map_err(err)?
+            .label(format!("{} (training)", names[k]))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.mix(0.5)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}

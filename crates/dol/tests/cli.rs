@@ -255,3 +255,130 @@ fn simulate_bench_reports_rollouts_per_second() {
     ]);
     assert!(v["rollouts_per_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() {
+    let (a, b) = (temp_dir("repro-1"), temp_dir("repro-2"));
+    for (dir, threads) in [(&a, "1"), (&b, "2")] {
+        let out = dol(&[
+            "reproduce",
+            "--quick",
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for name in [
+        "table.md",
+        "table.csv",
+        "table.json",
+        "run.json",
+        "curves.svg",
+        "curves.png",
+        "map.svg",
+        "map.png",
+        "config.toml",
+    ] {
+        assert!(a.join(name).is_file(), "{name} missing");
+    }
+    let table: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("table.json")).unwrap()).unwrap();
+    let tables = table["tables"].as_array().unwrap();
+    assert_eq!(tables.len(), 3);
+    for t in tables {
+        let rows: Vec<&str> = t["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["row"].as_str().unwrap())
+            .collect();
+        assert_eq!(rows.len(), 7, "{rows:?}");
+        for needed in [
+            "DOL",
+            "model-free DOL",
+            "two-stage",
+            "random",
+            "context-free",
+        ] {
+            assert!(rows.contains(&needed), "{needed} missing");
+        }
+        for c in t["cells"].as_array().unwrap() {
+            for key in [
+                "mean",
+                "sd_over_contexts",
+                "ci95_over_seeds",
+                "normalized_regret",
+            ] {
+                assert!(c[key].as_f64().is_some(), "{key} missing");
+            }
+        }
+        assert!(t["dol_minus_two_stage"].as_f64().is_some());
+        assert!(t["paper"]["dol"].is_array());
+    }
+    let md = std::fs::read_to_string(a.join("table.md")).unwrap();
+    assert!(md.contains("| model-free DOL |") && md.contains("paper"));
+    assert_eq!(
+        std::fs::read(a.join("table.json")).unwrap(),
+        std::fs::read(b.join("table.json")).unwrap(),
+        "table.json differs between 1 and 2 threads"
+    );
+}
+
+#[test]
+fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
+    let dir = temp_dir("repro-other");
+    let out = dol(&["reproduce", "--quick", "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let before = std::fs::read(dir.join("table.json")).unwrap();
+    let other = dol(&[
+        "reproduce",
+        "--quick",
+        "--seeds",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!other.status.success());
+    assert!(String::from_utf8_lossy(&other.stderr).contains("another config"));
+    assert_eq!(
+        std::fs::read(dir.join("table.json")).unwrap(),
+        before,
+        "results overwritten"
+    );
+    let cfg = temp_dir("repro-cfg");
+    std::fs::create_dir_all(&cfg).unwrap();
+    for (text, needle) in [
+        ("[experiment]\nseeds = 0\n", "experiment.seeds"),
+        ("[train]\nlr = -1.0\n", "lr"),
+        (
+            "[experiment]\nsettings = [[10, 40]]\n",
+            "experiment.settings",
+        ),
+        ("[experimnt]\nseeds = 2\n", "experimnt"),
+    ] {
+        let path = cfg.join("bad.toml");
+        std::fs::write(&path, text).unwrap();
+        let out = dol(&[
+            "reproduce",
+            "--quick",
+            "--config",
+            path.to_str().unwrap(),
+            "--out",
+            cfg.join("o").to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{text}: {err}");
+        assert!(!cfg.join("o").exists());
+    }
+}
