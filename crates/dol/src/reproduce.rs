@@ -38,7 +38,10 @@ pub struct ReproduceArgs {
 }
 
 /// The paper's Table I (avg # UAVs recharged: DOL, two-stage, random), for comparison only.
-const PAPER: [([usize; 2], [(f64, f64); 3]); 3] = [
+/// Mean ± sd as the paper prints it.
+type PaperCell = (f64, f64);
+
+const PAPER: [([usize; 2], [PaperCell; 3]); 3] = [
     ([6, 3], [(5.3, 0.5), (4.6, 0.4), (2.1, 1.4)]),
     ([10, 3], [(9.2, 0.7), (8.5, 0.6), (4.5, 1.3)]),
     ([15, 4], [(14.1, 0.8), (13.2, 0.7), (7.5, 1.6)]),
