@@ -2,6 +2,7 @@
 //! line. See `dol --help`.
 
 mod bench;
+mod example;
 mod experiment;
 mod output;
 mod plot;
@@ -23,6 +24,9 @@ enum Command {
     /// Time the project's kernels and print the figures (the performance targets are checked here).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The paper's illustrative examples.
+    #[command(subcommand)]
+    Example(ExampleCommand),
     /// The paper's Table I: every method on held-out contexts, with confidence intervals.
     Reproduce(reproduce::ReproduceArgs),
     /// Simulate one scenario: a map (SVG, PNG) and a summary (JSON) of landings and recharges.
@@ -40,6 +44,12 @@ enum Command {
 
 /// The bundled default config, with a comment on every field.
 const DEFAULT_CONFIG: &str = include_str!("../../../configs/default.toml");
+
+#[derive(Debug, Subcommand)]
+enum ExampleCommand {
+    /// Fig. 3: a predictor fitted by MSE against one trained through the smoothed greedy.
+    Misalignment(example::MisalignmentArgs),
+}
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
@@ -62,6 +72,7 @@ fn main() -> std::process::ExitCode {
             }
         }
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::Example(ExampleCommand::Misalignment(args)) => example::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -382,3 +382,41 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
         assert!(!cfg.join("o").exists());
     }
 }
+
+#[test]
+fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
+    let dir = temp_dir("misalignment");
+    let out = dol(&[
+        "example",
+        "misalignment",
+        "--steps",
+        "1500",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ["misalignment.svg", "misalignment.png", "misalignment.json"] {
+        assert!(dir.join(name).is_file(), "{name} missing");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("misalignment.json")).unwrap()).unwrap();
+    let z_star = v["optimal_boundary_z"].as_f64().unwrap();
+    let (mse, dol_) = (&v["mse"], &v["dol"]);
+    let gap = |m: &serde_json::Value| (m["boundary_z"].as_f64().unwrap() - z_star).abs();
+    // MSE fits β better; DOL decides better.
+    assert!(mse["mse"].as_f64().unwrap() < dol_["mse"].as_f64().unwrap());
+    assert!(
+        gap(dol_) < gap(mse),
+        "DOL boundary not closer: {} vs {}",
+        gap(dol_),
+        gap(mse)
+    );
+    assert!(
+        dol_["suboptimal_fraction"].as_f64().unwrap()
+            < mse["suboptimal_fraction"].as_f64().unwrap()
+    );
+}
