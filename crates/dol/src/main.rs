@@ -8,6 +8,7 @@ mod output;
 mod plot;
 mod reproduce;
 mod simulate;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +25,8 @@ enum Command {
     /// Time the project's kernels and print the figures (the performance targets are checked here).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// DOL against two-stage as the training set grows (one setting; table and plot).
+    Sweep(sweep::SweepArgs),
     /// The paper's illustrative examples.
     #[command(subcommand)]
     Example(ExampleCommand),
@@ -45,6 +48,9 @@ enum Command {
 /// The bundled default config, with a comment on every field.
 const DEFAULT_CONFIG: &str = include_str!("../../../configs/default.toml");
 
+/// The bundled default experiment config of `dol reproduce`, with a comment on every field.
+const EXPERIMENT_CONFIG: &str = include_str!("../../../configs/reproduce.toml");
+
 #[derive(Debug, Subcommand)]
 enum ExampleCommand {
     /// Fig. 3: a predictor fitted by MSE against one trained through the smoothed greedy.
@@ -58,20 +64,18 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(args) => simulate::run_simulate(&args),
         Command::Energy(args) => simulate::run_energy(&args),
         Command::Config { experiment } => {
-            if experiment {
-                match toml::to_string_pretty(&experiment::ReproConfig::default()) {
-                    Ok(text) => {
-                        print!("{text}");
-                        Ok(())
-                    }
-                    Err(e) => Err(e.into()),
+            print!(
+                "{}",
+                if experiment {
+                    EXPERIMENT_CONFIG
+                } else {
+                    DEFAULT_CONFIG
                 }
-            } else {
-                print!("{DEFAULT_CONFIG}");
-                Ok(())
-            }
+            );
+            Ok(())
         }
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
         Command::Example(ExampleCommand::Misalignment(args)) => example::run(&args),
     };
     match result {

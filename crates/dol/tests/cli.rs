@@ -420,3 +420,71 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
             < mse["suboptimal_fraction"].as_f64().unwrap()
     );
 }
+
+#[test]
+fn sweep_quick_writes_its_table_and_plot() {
+    let dir = temp_dir("sweep");
+    let out = dol(&["sweep", "--quick", "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in [
+        "sweep.md",
+        "sweep.csv",
+        "sweep.json",
+        "sweep.svg",
+        "sweep.png",
+        "config.toml",
+    ] {
+        assert!(dir.join(name).is_file(), "{name} missing");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(v["dol_minus_two_stage"].as_array().unwrap().len(), 2);
+    assert!(
+        !dol(&["sweep", "--sizes", "0", "--out", dir.to_str().unwrap()])
+            .status
+            .success()
+    );
+}
+
+#[test]
+fn the_printed_experiment_config_is_the_default() {
+    let dir = temp_dir("exp-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dol(&["config", "--experiment"]);
+    assert!(out.status.success());
+    let path = dir.join("exp.toml");
+    std::fs::write(&path, &out.stdout).unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let with = dol(&[
+        "reproduce",
+        "--quick",
+        "--threads",
+        "1",
+        "--config",
+        path.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        with.status.success(),
+        "{}",
+        String::from_utf8_lossy(&with.stderr)
+    );
+    let without = dol(&[
+        "reproduce",
+        "--quick",
+        "--threads",
+        "1",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(without.status.success());
+    assert_eq!(
+        std::fs::read(a.join("table.json")).unwrap(),
+        std::fs::read(b.join("table.json")).unwrap()
+    );
+}
