@@ -8,6 +8,7 @@ mod output;
 mod plot;
 mod reproduce;
 mod simulate;
+mod steps;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,14 @@ enum Command {
     /// Time the project's kernels and print the figures (the performance targets are checked here).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Step 1: contexts and raw simulator values, as `.npy` files in a data folder.
+    Generate(steps::GenerateArgs),
+    /// Step 2: the fitted true weights of every context.
+    Fit(steps::DataArgs),
+    /// Step 3: train one predictor (DOL, model-free DOL or two-stage).
+    Train(steps::TrainArgs),
+    /// Step 4: evaluate the trained predictors and the baselines on the test contexts.
+    Evaluate(steps::DataArgs),
     /// DOL against two-stage as the training set grows (one setting; table and plot).
     Sweep(sweep::SweepArgs),
     /// The paper's illustrative examples.
@@ -76,6 +85,10 @@ fn main() -> std::process::ExitCode {
         }
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Generate(args) => steps::generate(&args),
+        Command::Fit(args) => steps::fit(&args),
+        Command::Train(args) => steps::train_cmd(&args),
+        Command::Evaluate(args) => steps::evaluate(&args),
         Command::Example(ExampleCommand::Misalignment(args)) => example::run(&args),
     };
     match result {

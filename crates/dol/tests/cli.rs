@@ -488,3 +488,64 @@ fn the_printed_experiment_config_is_the_default() {
         std::fs::read(b.join("table.json")).unwrap()
     );
 }
+
+#[test]
+fn the_steps_run_end_to_end_and_fail_clearly() {
+    let dir = temp_dir("steps");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "[experiment]\ntrain_contexts = 20\nval_contexts = 8\ntest_contexts = 8\nfit_rollouts = 15\n\
+         eval_rollouts = 20\nfit_selections = 20\n[train]\nepochs = 3\n",
+    )
+    .unwrap();
+    let data = dir.join("data");
+    let d = data.to_str().unwrap();
+    // Steps out of order name what to run first.
+    let early = dol(&["fit", "--data", d]);
+    assert!(!early.status.success());
+    assert!(String::from_utf8_lossy(&early.stderr).contains("dol generate"));
+    let ok = |args: &[&str]| {
+        let out = dol(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    ok(&["generate", "--config", cfg.to_str().unwrap(), "--data", d]);
+    let before_fit = dol(&["train", "--data", d, "--method", "dol"]);
+    assert!(!before_fit.status.success());
+    assert!(String::from_utf8_lossy(&before_fit.stderr).contains("dol fit"));
+    ok(&["fit", "--data", d]);
+    for m in ["dol", "model-free", "two-stage"] {
+        ok(&["train", "--data", d, "--method", m]);
+    }
+    ok(&["evaluate", "--data", d]);
+    let rows: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(data.join("evaluation.json")).unwrap()).unwrap();
+    let names: Vec<&str> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["row"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "dol",
+            "model-free",
+            "two-stage",
+            "random",
+            "context-free",
+            "oracle: greedy on fitted w",
+            "oracle: greedy on simulator"
+        ]
+    );
+    // A corrupt array is an error naming the file.
+    std::fs::write(data.join("test_z.npy"), b"not an array").unwrap();
+    let bad = dol(&["evaluate", "--data", d]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("test_z.npy"));
+}
