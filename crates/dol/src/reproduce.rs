@@ -202,6 +202,35 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         &args.out.join("table.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
+    // Every run's per-epoch log: decision loss (regret), MSE, validation value, wall time.
+    let mut log_csv = String::from(
+        "n_a,n_g,seed,method,epoch,train_regret,val_regret,train_mse,val_mse,val_value,seconds,kept_epoch\n",
+    );
+    for runs in &results {
+        for r in runs {
+            for (m, log) in r.logs.iter().enumerate() {
+                for l in log {
+                    let _ = writeln!(
+                        log_csv,
+                        "{},{},{},{},{},{},{},{},{},{},{},{}",
+                        r.n_a,
+                        r.n_g,
+                        r.seed,
+                        ROWS[m],
+                        l.epoch,
+                        l.train_regret,
+                        l.val_regret,
+                        l.train_mse,
+                        l.val_mse,
+                        l.val_value,
+                        l.seconds,
+                        r.best_epochs[m]
+                    );
+                }
+            }
+        }
+    }
+    write_atomic(&args.out.join("curves.csv"), log_csv.as_bytes())?;
     // Loss curves: the middle setting's first seed (the paper's Fig. 4 is for n_a = 10, n_g = 3).
     let pick = e.settings.iter().position(|s| *s == [10, 3]).unwrap_or(0);
     let run0 = &results[pick][0];
@@ -228,7 +257,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     write_atomic(&existing, resolved.as_bytes())?;
     print!("{}", markdown(&report, &info));
     println!(
-        "wrote {}/{{table.md, table.csv, table.json, run.json, curves.svg, curves.png, map.svg, map.png, config.toml}} in {seconds:.1} s",
+        "wrote {}/{{table.md, table.csv, table.json, run.json, curves.csv, curves.svg, curves.png, map.svg, map.png, config.toml}} in {seconds:.1} s",
         args.out.display()
     );
     Ok(())
