@@ -1,7 +1,7 @@
 //! `dol example misalignment`: the paper's Fig. 3 — a predictor fitted by MSE versus one trained
 //! through the smoothed greedy, on a two-coverage-function problem with a partition matroid.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Result, anyhow};
 use clap::Args;
@@ -14,7 +14,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{PALETTE, register_fonts};
+use crate::plot::{Figure, PALETTE, render};
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -237,7 +237,16 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
     };
     ensure_dir(&args.out)?;
     for name in ["misalignment.svg", "misalignment.png"] {
-        render_atomic(&args.out.join(name), |tmp| draw(tmp, &zs, &betas, &report))?;
+        render_atomic(&args.out.join(name), |tmp| {
+            render(
+                tmp,
+                &Plot {
+                    zs: &zs,
+                    betas: &betas,
+                    report: &report,
+                },
+            )
+        })?;
     }
     write_atomic(
         &args.out.join("misalignment.json"),
@@ -259,19 +268,18 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
     Ok(())
 }
 
-fn draw(path: &Path, zs: &[f64], betas: &[f64], report: &Report) -> Result<()> {
-    register_fonts();
-    let size = (900, 600);
-    if path.extension().is_some_and(|e| e == "png") {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw_on(&root, zs, betas, report)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
-    } else {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        draw_on(&root, zs, betas, report)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+struct Plot<'a> {
+    zs: &'a [f64],
+    betas: &'a [f64],
+    report: &'a Report,
+}
+
+impl Figure for Plot<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_on(root, self.zs, self.betas, self.report)
     }
 }
 

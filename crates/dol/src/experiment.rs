@@ -316,24 +316,10 @@ pub fn run_one(config: &ReproConfig, world: &World, n_g: usize, seed: u64) -> Re
         .map(|&m| train(&family, n_g, m, init.clone(), &train_ex, &val_ex, &tc))
         .collect::<Result<_, _>>()?;
 
-    // Context-free: the one selection best on average over the training contexts (greedy on the
-    // coverage of all their training landings).
+    // Context-free: the one selection best on average over the training contexts.
     let n_tours = world.tours.len();
-    let mut covers: Vec<Vec<u32>> = vec![Vec::new(); n_tours];
-    let mut weights = Vec::new();
-    for c in &train_data {
-        let offset = weights.len() as u32;
-        for (t, cover) in covers.iter_mut().enumerate() {
-            cover.extend(c.fit_table.landings_of(t).into_iter().map(|l| l + offset));
-        }
-        let w = 1.0 / (c.fit_table.n_rollouts() as f64 * train_data.len() as f64);
-        weights.extend(std::iter::repeat_n(w, c.fit_table.n_landings()));
-    }
-    let context_free = lazy_greedy(
-        &WeightedCoverage::new(covers, weights)?,
-        &Cardinality::new(n_tours, n_g)?,
-    )?
-    .items;
+    let train_tables: Vec<&RechargeTable> = train_data.iter().map(|c| &c.fit_table).collect();
+    let context_free = simulator_greedy(&train_tables, n_g)?;
 
     let mut values = vec![Vec::with_capacity(test_data.len()); ROWS.len()];
     let mut first_test_decision = Vec::new();
@@ -358,13 +344,7 @@ pub fn run_one(config: &ReproConfig, world: &World, n_g: usize, seed: u64) -> Re
         values[3].push(random);
         values[4].push(eval.expected(&context_free));
         values[5].push(eval.expected(&decide(&family, n_g, &c.w_true)?));
-        let covers: Vec<Vec<u32>> = (0..n_tours).map(|t| c.fit_table.landings_of(t)).collect();
-        let w = vec![1.0 / c.fit_table.n_rollouts() as f64; c.fit_table.n_landings()];
-        let sim_greedy = lazy_greedy(
-            &WeightedCoverage::new(covers, w)?,
-            &Cardinality::new(n_tours, n_g)?,
-        )?
-        .items;
+        let sim_greedy = simulator_greedy(&[&c.fit_table], n_g)?;
         values[6].push(eval.expected(&sim_greedy));
     }
     let all: Vec<&ContextData> = train_data
@@ -383,6 +363,32 @@ pub fn run_one(config: &ReproConfig, world: &World, n_g: usize, seed: u64) -> Re
         best_epochs: trained.iter().map(|t| t.best_epoch).collect(),
         first_test_decision,
     })
+}
+
+/// The simulator's expected value averaged over contexts as a weighted coverage of their landings
+/// (each landing weighs 1 / (rollouts · contexts)): with one table, that context's expected number
+/// recharged; with the training tables, the average over the training contexts.
+pub fn coverage_of(tables: &[&RechargeTable]) -> Result<WeightedCoverage> {
+    let n_tours = tables.first().map_or(0, |t| t.n_tours());
+    let mut covers: Vec<Vec<u32>> = vec![Vec::new(); n_tours];
+    let mut weights = Vec::new();
+    for t in tables {
+        let offset = weights.len() as u32;
+        for (k, cover) in covers.iter_mut().enumerate() {
+            cover.extend(t.landings_of(k).into_iter().map(|l| l + offset));
+        }
+        let w = 1.0 / (t.n_rollouts() as f64 * tables.len() as f64);
+        weights.extend(std::iter::repeat_n(w, t.n_landings()));
+    }
+    Ok(WeightedCoverage::new(covers, weights)?)
+}
+
+/// Lazy greedy on [`coverage_of`]: the simulator oracle's selection (one table) or the
+/// context-free selection (the training tables).
+pub fn simulator_greedy(tables: &[&RechargeTable], n_g: usize) -> Result<Vec<usize>> {
+    let objective = coverage_of(tables)?;
+    let n_tours = tables.first().map_or(0, |t| t.n_tours());
+    Ok(lazy_greedy(&objective, &Cardinality::new(n_tours, n_g)?)?.items)
 }
 
 /// A test-context context for the map (first test context of a run).

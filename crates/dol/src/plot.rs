@@ -37,6 +37,32 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// A figure that can be drawn on any plotters backend.
+pub trait Figure {
+    /// Pixel size of the figure.
+    const SIZE: (u32, u32) = (900, 600);
+    /// Draws the figure on `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Renders `figure` to `path` as PNG (by extension) or SVG, with the embedded font.
+pub fn render<F: Figure>(path: &Path, figure: &F) -> Result<()> {
+    register_fonts();
+    if path.extension().is_some_and(|e| e == "png") {
+        let root = BitMapBackend::new(path, F::SIZE).into_drawing_area();
+        figure.draw(&root)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    } else {
+        let root = SVGBackend::new(path, F::SIZE).into_drawing_area();
+        figure.draw(&root)?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+    }
+}
+
 /// What the map shows.
 pub struct MapData<'a> {
     /// The world.

@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use dol_sim::{
     Context, EnergyModel, Fate, Polynomial, RechargeTable, Sorbelli, World, WorldConfig, simulate,
 };
-use dol_submod::{Cardinality, Objective, WeightedCoverage, lazy_greedy};
+use dol_submod::{Cardinality, Objective, lazy_greedy};
 use rand::SeedableRng;
 use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
@@ -144,9 +144,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let k = cfg.recharge.n_ugvs;
 
     // Greedy on the simulator's own expected value: a weighted coverage of landings.
-    let covers: Vec<Vec<u32>> = (0..n_tours).map(|t| table.landings_of(t)).collect();
-    let weights = vec![1.0 / n_rollouts as f64; table.n_landings()];
-    let objective = WeightedCoverage::new(covers, weights)?;
+    let objective = crate::experiment::coverage_of(&[&table])?;
     let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
     let greedy_expected = table.expected(&greedy.items);
     debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);

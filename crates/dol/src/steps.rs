@@ -19,7 +19,7 @@ use dol_learn::{
     Example, Method, Mlp, Predictor, SelectionValue, Standardizer, decide, fit_weights, train,
 };
 use dol_sim::{Context, Fate, Landing, RechargeTable, Rollouts, World, simulate};
-use dol_submod::{Cardinality, LinearObjective, WeightedCoverage, lazy_greedy};
+use dol_submod::LinearObjective;
 use ndarray::{Array1, Array2, Array3};
 use ndarray_npy::{read_npy, write_npy};
 use rand::SeedableRng;
@@ -28,7 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::experiment::{ReproConfig, family_of, mean_sd, world_for};
+use crate::experiment::{ReproConfig, family_of, mean_sd, simulator_greedy, world_for};
 use crate::output::{ensure_dir, render_atomic, write_atomic};
 
 const SPLITS: [&str; 3] = ["train", "val", "test"];
@@ -545,35 +545,11 @@ pub fn evaluate(args: &DataArgs) -> Result<()> {
     let oracle_sim: Vec<f64> = fit_tables
         .iter()
         .zip(&eval)
-        .map(|(f, t)| {
-            let covers: Vec<Vec<u32>> = (0..n_tours).map(|k| f.0.landings_of(k)).collect();
-            let w = vec![1.0 / f.0.n_rollouts() as f64; f.0.n_landings()];
-            Ok(t.0.expected(
-                &lazy_greedy(
-                    &WeightedCoverage::new(covers, w)?,
-                    &Cardinality::new(n_tours, n_g)?,
-                )?
-                .items,
-            ))
-        })
+        .map(|(f, t)| Ok(t.0.expected(&simulator_greedy(&[&f.0], n_g)?)))
         .collect::<Result<_>>()?;
     // Context-free: the one selection best on average over the training contexts.
     let train_tables = tables(&args.data, &world, "train")?;
-    let mut covers: Vec<Vec<u32>> = vec![Vec::new(); n_tours];
-    let mut weights = Vec::new();
-    for t in &train_tables {
-        let offset = weights.len() as u32;
-        for (k, cover) in covers.iter_mut().enumerate() {
-            cover.extend(t.0.landings_of(k).into_iter().map(|l| l + offset));
-        }
-        let w = 1.0 / (t.0.n_rollouts() as f64 * train_tables.len() as f64);
-        weights.extend(std::iter::repeat_n(w, t.0.n_landings()));
-    }
-    let fixed = lazy_greedy(
-        &WeightedCoverage::new(covers, weights)?,
-        &Cardinality::new(n_tours, n_g)?,
-    )?
-    .items;
+    let fixed = simulator_greedy(&train_tables.iter().map(|t| &t.0).collect::<Vec<_>>(), n_g)?;
     let context_free: Vec<f64> = eval.iter().map(|t| t.0.expected(&fixed)).collect();
     for (name, v) in [
         ("random", &random),

@@ -1,7 +1,7 @@
 //! `dol sweep`: DOL against two-stage as the number of training contexts grows, for one setting.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use clap::Args;
@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::experiment::{ROWS, ReproConfig, ci95, mean_sd, run_one, world_for};
 use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{PALETTE, register_fonts};
+use crate::plot::{Figure, PALETTE, render};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -177,7 +177,15 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
     for name in ["sweep.svg", "sweep.png"] {
-        render_atomic(&args.out.join(name), |tmp| draw(tmp, &report, &sizes))?;
+        render_atomic(&args.out.join(name), |tmp| {
+            render(
+                tmp,
+                &Plot {
+                    report: &report,
+                    sizes: &sizes,
+                },
+            )
+        })?;
     }
     write_atomic(
         &args.out.join("config.toml"),
@@ -191,19 +199,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn draw(path: &Path, report: &SweepReport, sizes: &[usize]) -> Result<()> {
-    register_fonts();
-    let size = (900, 600);
-    if path.extension().is_some_and(|e| e == "png") {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw_on(&root, report, sizes)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
-    } else {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        draw_on(&root, report, sizes)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+struct Plot<'a> {
+    report: &'a SweepReport,
+    sizes: &'a [usize],
+}
+
+impl Figure for Plot<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_on(root, self.report, self.sizes)
     }
 }
 
