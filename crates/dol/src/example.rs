@@ -13,8 +13,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{Figure, PALETTE, render};
+use crate::output::{ensure_dir, write_atomic};
+use crate::plot::{Figure, PALETTE, save_figure};
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -236,18 +236,15 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
         training_points: n,
     };
     ensure_dir(&args.out)?;
-    for name in ["misalignment.svg", "misalignment.png"] {
-        render_atomic(&args.out.join(name), |tmp| {
-            render(
-                tmp,
-                &Plot {
-                    zs: &zs,
-                    betas: &betas,
-                    report: &report,
-                },
-            )
-        })?;
-    }
+    save_figure(
+        &args.out,
+        "misalignment",
+        &Plot {
+            zs: &zs,
+            betas: &betas,
+            report: &report,
+        },
+    )?;
     write_atomic(
         &args.out.join("misalignment.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),

@@ -63,6 +63,16 @@ pub fn render<F: Figure>(path: &Path, figure: &F) -> Result<()> {
     }
 }
 
+/// Writes `figure` as `dir/stem.svg` and `dir/stem.png`, each through a temporary file.
+pub fn save_figure<F: Figure>(dir: &Path, stem: &str, figure: &F) -> Result<()> {
+    for ext in ["svg", "png"] {
+        crate::output::render_atomic(&dir.join(format!("{stem}.{ext}")), |tmp| {
+            render(tmp, figure)
+        })?;
+    }
+    Ok(())
+}
+
 /// What the map shows.
 pub struct MapData<'a> {
     /// The world.
@@ -77,21 +87,13 @@ pub struct MapData<'a> {
     pub title: String,
 }
 
-/// Draws the map to `path` as SVG or PNG (by extension).
-pub fn draw_map(path: &Path, data: &MapData<'_>) -> Result<()> {
-    register_fonts();
-    let size = (1000, 900);
-    let png = path.extension().is_some_and(|e| e == "png");
-    if png {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        map_on(&root, data)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
-    } else {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        map_on(&root, data)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+impl Figure for MapData<'_> {
+    const SIZE: (u32, u32) = (1000, 900);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        map_on(root, self)
     }
 }
 
@@ -244,20 +246,16 @@ where
     Ok(())
 }
 
-/// The loss curves of one run (the paper's Fig. 4): validation regret per epoch of each trainer.
-pub fn draw_curves(path: &Path, run: &crate::experiment::RunResult) -> Result<()> {
-    register_fonts();
-    let size = (900, 600);
-    if path.extension().is_some_and(|e| e == "png") {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        curves_on(&root, run)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
-    } else {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        curves_on(&root, run)?;
-        root.present()
-            .map_err(|e| anyhow!("writing {}: {e}", path.display()))
+/// The loss curves of one run (the paper's Fig. 4): validation and training regret per epoch of
+/// each trainer.
+pub struct Curves<'a>(pub &'a crate::experiment::RunResult);
+
+impl Figure for Curves<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        curves_on(root, self.0)
     }
 }
 

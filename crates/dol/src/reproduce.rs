@@ -14,8 +14,8 @@ use serde::Serialize;
 use crate::experiment::{
     ROWS, ReproConfig, RunResult, ci95, first_test_context, mean_sd, run_one, world_for,
 };
-use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{MapData, draw_curves, draw_map};
+use crate::output::{ensure_dir, write_atomic};
+use crate::plot::{Curves, MapData, save_figure};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
@@ -234,9 +234,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     // Loss curves: the middle setting's first seed (the paper's Fig. 4 is for n_a = 10, n_g = 3).
     let pick = e.settings.iter().position(|s| *s == [10, 3]).unwrap_or(0);
     let run0 = &results[pick][0];
-    for name in ["curves.svg", "curves.png"] {
-        render_atomic(&args.out.join(name), |tmp| draw_curves(tmp, run0))?;
-    }
+    save_figure(&args.out, "curves", &Curves(run0))?;
     // A scenario map: the first test context of that run, with the DOL decision.
     let world = &worlds[pick];
     let ctx = first_test_context(&config, world, run0.seed);
@@ -251,9 +249,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
             run0.n_a, run0.n_g, run0.seed
         ),
     };
-    for name in ["map.svg", "map.png"] {
-        render_atomic(&args.out.join(name), |tmp| draw_map(tmp, &data))?;
-    }
+    save_figure(&args.out, "map", &data)?;
     write_atomic(&existing, resolved.as_bytes())?;
     print!("{}", markdown(&report, &info));
     println!(

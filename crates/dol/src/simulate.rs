@@ -14,8 +14,8 @@ use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{MapData, draw_map};
+use crate::output::{ensure_dir, write_atomic};
+use crate::plot::{MapData, save_figure};
 
 /// Arguments of `dol simulate`.
 #[derive(Debug, Args)]
@@ -221,9 +221,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         chosen: &greedy.items,
         title,
     };
-    for name in ["map.svg", "map.png"] {
-        render_atomic(&args.out.join(name), |tmp| draw_map(tmp, &data))?;
-    }
+    save_figure(&args.out, "map", &data)?;
     write_atomic(
         &args.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

@@ -11,8 +11,8 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::experiment::{ROWS, ReproConfig, ci95, mean_sd, run_one, world_for};
-use crate::output::{ensure_dir, render_atomic, write_atomic};
-use crate::plot::{Figure, PALETTE, render};
+use crate::output::{ensure_dir, write_atomic};
+use crate::plot::{Figure, PALETTE, save_figure};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -176,17 +176,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         &args.out.join("sweep.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
-    for name in ["sweep.svg", "sweep.png"] {
-        render_atomic(&args.out.join(name), |tmp| {
-            render(
-                tmp,
-                &Plot {
-                    report: &report,
-                    sizes: &sizes,
-                },
-            )
-        })?;
-    }
+    save_figure(
+        &args.out,
+        "sweep",
+        &Plot {
+            report: &report,
+            sizes: &sizes,
+        },
+    )?;
     write_atomic(
         &args.out.join("config.toml"),
         toml::to_string_pretty(&config)?.as_bytes(),
