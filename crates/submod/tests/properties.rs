@@ -207,6 +207,41 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Lazy greedy's buckets on large instances full of exact ties (features 0..=2, unit weights,
+    /// so many items share each gain), with bucket edges crossed at every step, under a
+    /// cardinality constraint and a partition matroid.
+    #[test]
+    fn lazy_greedy_equals_greedy_on_plateaus(seed in any::<u64>(), n in 200usize..3000, d in 1usize..7, k in 1usize..40) {
+        let mut r = rng(seed);
+        let x: Vec<f64> = (0..n * d).map(|_| f64::from(r.random_range(0..=2u32))).collect();
+        let f = FeatureBased::new(x, d, Concave::Sqrt).unwrap();
+        let card = Cardinality::new(n, k).unwrap();
+        let (g, l) = (greedy(&f, &card).unwrap(), lazy_greedy(&f, &card).unwrap());
+        prop_assert_eq!(&g.items, &l.items);
+        prop_assert_eq!(g.value, l.value);
+        prop_assert!(l.gain_evaluations <= g.gain_evaluations);
+        let (blocks, caps) = random_blocks(&mut r, n, 5);
+        let m = PartitionMatroid::new(&blocks, &caps).unwrap();
+        prop_assert_eq!(greedy(&f, &m).unwrap().items, lazy_greedy(&f, &m).unwrap().items);
+    }
+
+    /// Gains spread over far more than the 32 octaves that get buckets of their own (weights
+    /// from 1e-30 to 1e3), so most items share the lowest bucket.
+    #[test]
+    fn lazy_greedy_equals_greedy_across_scales(seed in any::<u64>(), n in 2usize..400, k in 1usize..20) {
+        let mut r = rng(seed);
+        let d = 4;
+        let x: Vec<f64> = (0..n * d).map(|_| f64::from(r.random_range(0..=3u32))).collect();
+        let w: Vec<f64> = (0..d).map(|_| 10f64.powf(r.random_range(-30.0..3.0))).collect();
+        let f = FeatureBased::new(x, d, Concave::Log1p).unwrap().with_weights(w).unwrap();
+        let card = Cardinality::new(n, k.min(n)).unwrap();
+        prop_assert_eq!(greedy(&f, &card).unwrap().items, lazy_greedy(&f, &card).unwrap().items);
+    }
+}
+
 #[test]
 fn greedy_breaks_ties_by_lowest_index() {
     let f = DecayFamily::new(&[vec![1, 0], vec![0, 1], vec![1, 0], vec![0, 1]], &[1.0]).unwrap();
@@ -299,11 +334,12 @@ proptest! {
 
     /// `FeatureBased` (table look-ups for small integer features, direct evaluation otherwise)
     /// against the formula `Σ_d w_d h_d(Σ_{i∈S} x_id)` evaluated from scratch.
+    /// Sizes up to 2000 items reach the packings of two and three dimensions per look-up.
     #[test]
-    fn feature_based_matches_its_formula(seed in any::<u64>(), n in 1usize..30, d in 1usize..8, fractional in any::<bool>()) {
+    fn feature_based_matches_its_formula(seed in any::<u64>(), n in 1usize..2000, d in 1usize..8, max in prop::sample::select(vec![1u32, 5, 7, 15]), fractional in any::<bool>()) {
         let mut r = rng(seed);
         let shift = if fractional { 0.25 } else { 0.0 };
-        let x: Vec<f64> = (0..n * d).map(|_| f64::from(r.random_range(0..=7u32)) + shift).collect();
+        let x: Vec<f64> = (0..n * d).map(|_| f64::from(r.random_range(0..=max)) + shift).collect();
         let hs: Vec<Concave> = (0..d).map(|k| [Concave::Sqrt, Concave::Log1p, Concave::Geometric(0.6), Concave::Saturate(5.0)][k % 4]).collect();
         let w: Vec<f64> = (0..d).map(|_| r.random_range(0.0..2.0)).collect();
         let f = FeatureBased::per_dim(x.clone(), d, hs.clone()).unwrap().with_weights(w.clone()).unwrap();

@@ -59,42 +59,89 @@ where
     Ok(selection)
 }
 
-/// A heap key ordering `(gain, −item)` lexicographically as one integer: the gain's bits mapped to
-/// an unsigned integer in `f64::total_cmp` order, then the complement of the index.
+/// The gain's bits mapped to an unsigned integer in `f64::total_cmp` order.
 #[inline]
-fn key(gain: f64, item: usize) -> u128 {
+fn ordered(gain: f64) -> u64 {
     let bits = gain.to_bits();
-    let ordered = if bits >> 63 == 1 {
+    if bits >> 63 == 1 {
         !bits
     } else {
         bits | (1 << 63)
-    };
-    (u128::from(ordered) << 64) | u128::from(!(item as u64))
+    }
 }
 
-/// Inverse of [`key`].
+/// A key ordering `(gain, −item)` lexicographically as one integer.
 #[inline]
-fn unkey(key: u128) -> (f64, usize) {
-    let ordered = (key >> 64) as u64;
-    let bits = if ordered >> 63 == 1 {
-        ordered & !(1 << 63)
-    } else {
-        !ordered
-    };
-    (f64::from_bits(bits), !(key as u64) as usize)
+fn key(gain: f64, item: usize) -> u128 {
+    (u128::from(ordered(gain)) << 64) | u128::from(!(item as u64))
+}
+
+/// Mantissa bits that index a bucket of [`Buckets`] within one octave: buckets are `2^-6` wide,
+/// relative. Finer buckets recompute fewer needless bounds but scatter the pushes over more
+/// buckets: on the `dol bench greedy` instance 2⁶ per octave cost 1.2 % more evaluations than 2¹⁰
+/// and ran faster (11.6 against 14.5 ms, fastest of 21).
+const MANTISSA_BITS: u32 = 6;
+/// Octaves of gain below the largest initial gain that get buckets of their own; smaller bounds
+/// share the lowest bucket.
+const OCTAVES: usize = 32;
+/// Number of buckets.
+const N_BUCKETS: usize = (OCTAVES << MANTISSA_BITS) + 1;
+/// Low bits of [`ordered`] dropped by the bucket index.
+const SHIFT: u32 = 52 - MANTISSA_BITS;
+
+/// An item waiting in a bucket, with its bound and the step at which the bound was computed
+/// (kept together so a visit touches no per-item array).
+#[derive(Clone, Copy)]
+struct Entry {
+    bound: f64,
+    item: u32,
+    step: u32,
+}
+
+/// Items by the bucket of their stale bound: bucket `b` holds the bounds whose [`ordered`] bits
+/// have their high bits (`ordered >> SHIFT`) equal to `base + b`; everything at or below `base`
+/// shares bucket 0. Bounds only fall, so the highest non-empty bucket only moves down.
+struct Buckets {
+    lists: Vec<Vec<Entry>>,
+    base: u64,
+}
+impl Buckets {
+    fn new(largest: f64) -> Self {
+        Self {
+            lists: vec![Vec::new(); N_BUCKETS],
+            base: (ordered(largest) >> SHIFT).saturating_sub(N_BUCKETS as u64 - 1),
+        }
+    }
+
+    /// The bucket of a bound.
+    #[inline]
+    fn of(&self, bound: f64) -> usize {
+        let high = (ordered(bound) >> SHIFT).saturating_sub(self.base);
+        high.min(N_BUCKETS as u64 - 1) as usize
+    }
+
+    /// Every bound in bucket `b` has `ordered(bound) < edge(b)`.
+    #[inline]
+    fn edge(&self, b: usize) -> u128 {
+        u128::from(self.base + b as u64 + 1) << SHIFT
+    }
 }
 
 /// Lazy greedy (Minoux's accelerated greedy): the same selection as [`greedy`], with far fewer gain
 /// evaluations.
 ///
 /// By submodularity an item's gain can only fall as the selection grows, so a gain computed earlier
-/// is an upper bound. Items wait in a max-heap keyed by `(bound, −index)` (packed into one integer);
-/// a stale top is recomputed in place, and a top whose bound is fresh is chosen. Because keys compare
-/// the index as well, the chosen item is exactly the greedy's (largest gain, lowest index among
-/// ties). Items that become infeasible are dropped (for a matroid they never become feasible again).
+/// is an upper bound. Items wait in buckets by the high bits of their bound (2⁶ buckets per octave,
+/// so one bucket spans a relative width of about 1.6 %). A step walks the buckets from the top and
+/// recomputes every stale bound in each, until the best fresh gain is at least the upper edge of the
+/// next bucket: then no stale bound can reach it, and the best fresh item (largest gain, lowest
+/// index among ties, compared as one packed integer) is exactly the greedy's choice. Compared with
+/// a heap, a recomputed item costs one push onto its new bucket instead of a sift through
+/// `log n` levels, at the price of recomputing the rest of the last bucket visited. Items that
+/// become infeasible are dropped (for a matroid they never become feasible again).
 ///
-/// Complexity: `n` gain evaluations to fill the heap, then typically a few per step; `O(n log n)`
-/// heap work in the worst case per step.
+/// Complexity: `n` gain evaluations to fill the buckets, then those of the items whose bound lies
+/// within one bucket of the chosen gain or above, per step; `n` per step in the worst case.
 ///
 /// Exactness needs gains that never increase in floating point as well; for the objectives of this
 /// crate a gain is computed from the same state the greedy would use, so the two agree whenever the
@@ -111,6 +158,10 @@ where
     C: Constraint + ?Sized,
 {
     let n = check_sizes(objective, constraint)?;
+    if u32::try_from(n).is_err() {
+        // Bucket entries are 32-bit; a ground set this large is beyond any memory anyway.
+        return greedy(objective, constraint);
+    }
     let mut state = objective.empty_state();
     let mut cstate = constraint.empty_state();
     let mut selection = Selection {
@@ -118,120 +169,100 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
-    let keys: Vec<u128> = (0..n)
-        .filter(|&item| constraint.can_insert(&cstate, item))
-        .map(|item| key(objective.gain(&state, item), item))
-        .collect();
-    selection.gain_evaluations = keys.len() as u64;
-    let mut heap = QuadHeap::new(keys);
-    // `fresh[item]` is the step at which the item's bound was last computed.
-    let mut fresh = vec![0usize; n];
-    let mut step = 0usize;
-    while let Some(top) = heap.peek() {
-        let (bound, item) = unkey(top);
-        if !constraint.can_insert(&cstate, item) {
-            heap.pop();
-        } else if fresh[item] == step {
-            // A fresh key at the top beats every other bound: this is the greedy's choice.
-            heap.pop();
-            objective.insert(&mut state, item);
-            constraint.insert(&mut cstate, item);
-            selection.items.push(item);
-            selection.value += bound;
-            step += 1;
-        } else {
+    let mut entries = Vec::with_capacity(n);
+    let mut largest = f64::NEG_INFINITY;
+    for item in 0..n {
+        if constraint.can_insert(&cstate, item) {
+            let bound = objective.gain(&state, item);
             selection.gain_evaluations += 1;
-            fresh[item] = step;
-            // Replacing the top sifts it down once (cheaper than a pop and a push).
-            heap.replace_top(key(objective.gain(&state, item), item));
+            if bound.total_cmp(&largest).is_gt() {
+                largest = bound;
+            }
+            // `n < 2³²` was checked above.
+            let item = item as u32;
+            entries.push(Entry {
+                bound,
+                item,
+                step: 0,
+            });
         }
+    }
+    let mut buckets = Buckets::new(largest);
+    for entry in entries {
+        let b = buckets.of(entry.bound);
+        buckets.lists[b].push(entry);
+    }
+    let mut top = N_BUCKETS - 1;
+    let mut spare = Vec::new();
+    for step in 0u32.. {
+        if selection.items.len() >= constraint.max_size() {
+            break;
+        }
+        // The best fresh (key, bucket) so far in this step.
+        let mut best: Option<(u128, usize)> = None;
+        while top > 0 && buckets.lists[top].is_empty() {
+            top -= 1;
+        }
+        let mut b = top;
+        loop {
+            while b > 0 && buckets.lists[b].is_empty() {
+                b -= 1;
+            }
+            if buckets.lists[b].is_empty() || best.is_some_and(|(k, _)| k >> 64 >= buckets.edge(b))
+            {
+                break;
+            }
+            let visiting = std::mem::take(&mut buckets.lists[b]);
+            let mut keep = std::mem::take(&mut spare);
+            for &entry in &visiting {
+                let item = entry.item as usize;
+                if !constraint.can_insert(&cstate, item) {
+                    continue;
+                }
+                let (entry, bucket) = if entry.step == step {
+                    (entry, b)
+                } else {
+                    let bound = objective.gain(&state, item);
+                    selection.gain_evaluations += 1;
+                    let bucket = buckets.of(bound).min(b);
+                    (
+                        Entry {
+                            bound,
+                            step,
+                            ..entry
+                        },
+                        bucket,
+                    )
+                };
+                let k = key(entry.bound, item);
+                if best.is_none_or(|(bk, _)| k > bk) {
+                    best = Some((k, bucket));
+                }
+                if bucket == b {
+                    keep.push(entry);
+                } else {
+                    buckets.lists[bucket].push(entry);
+                }
+            }
+            buckets.lists[b] = keep;
+            spare = visiting;
+            spare.clear();
+            if b == 0 {
+                break;
+            }
+            b -= 1;
+        }
+        let Some((k, bucket)) = best else { break };
+        let item = !(k as u64) as usize;
+        let list = &mut buckets.lists[bucket];
+        let Some(at) = list.iter().position(|e| e.item as usize == item) else {
+            break;
+        };
+        let chosen = list.swap_remove(at);
+        objective.insert(&mut state, item);
+        constraint.insert(&mut cstate, item);
+        selection.items.push(item);
+        selection.value += chosen.bound;
     }
     Ok(selection)
-}
-
-/// Children per node of [`QuadHeap`].
-const ARITY: usize = 4;
-
-/// A 4-ary max-heap of integer keys. Four children of 16 bytes share one cache line, so a sift-down
-/// touches half the levels of a binary heap at about the same cost per level; lazy greedy spends
-/// most of its time sifting recomputed bounds down.
-struct QuadHeap {
-    keys: Vec<u128>,
-}
-
-impl QuadHeap {
-    fn new(mut keys: Vec<u128>) -> Self {
-        for i in (0..keys.len().div_ceil(ARITY)).rev() {
-            Self::sift_down(&mut keys, i);
-        }
-        Self { keys }
-    }
-
-    /// The position of the largest of the four children starting at `first`, branch-free (which
-    /// child wins is unpredictable, so branches would mispredict half the time).
-    #[inline(always)]
-    fn best_of_four(keys: &[u128], first: usize) -> usize {
-        let c = &keys[first..first + ARITY];
-        let (left, m01) = if c[1] > c[0] { (1, c[1]) } else { (0, c[0]) };
-        let (right, m23) = if c[3] > c[2] { (3, c[3]) } else { (2, c[2]) };
-        first + if m23 > m01 { right } else { left }
-    }
-
-    /// The position of the largest child of `i`, if it has children.
-    #[inline(always)]
-    fn best_child(keys: &[u128], i: usize) -> Option<usize> {
-        let first = ARITY * i + 1;
-        if first + ARITY <= keys.len() {
-            return Some(Self::best_of_four(keys, first));
-        }
-        (first < keys.len()).then(|| {
-            (first + 1..keys.len()).fold(first, |b, c| if keys[c] > keys[b] { c } else { b })
-        })
-    }
-
-    fn peek(&self) -> Option<u128> {
-        self.keys.first().copied()
-    }
-
-    fn pop(&mut self) {
-        if let Some(last) = self.keys.pop()
-            && !self.keys.is_empty()
-        {
-            self.keys[0] = last;
-            Self::sift_down(&mut self.keys, 0);
-        }
-    }
-
-    /// Replaces the top by `key`, which is at most the old top: Floyd's variant, since a
-    /// recomputed bound usually sinks to the bottom (walk the larger children down to a leaf,
-    /// then move `key` up from there).
-    fn replace_top(&mut self, key: u128) {
-        let keys = &mut self.keys;
-        let mut i = 0;
-        while let Some(best) = Self::best_child(keys, i) {
-            keys[i] = keys[best];
-            i = best;
-        }
-        while i > 0 {
-            let parent = (i - 1) / ARITY;
-            if keys[parent] >= key {
-                break;
-            }
-            keys[i] = keys[parent];
-            i = parent;
-        }
-        keys[i] = key;
-    }
-
-    fn sift_down(keys: &mut [u128], mut i: usize) {
-        let moving = keys[i];
-        while let Some(best) = Self::best_child(keys, i) {
-            if keys[best] <= moving {
-                break;
-            }
-            keys[i] = keys[best];
-            i = best;
-        }
-        keys[i] = moving;
-    }
 }

@@ -79,19 +79,30 @@ pub struct FeatureBased {
     lookup: Option<Lookup>,
 }
 
+/// Small-integer features packed for table look-ups: `group` consecutive dimensions share one
+/// byte code `Σ_j x_(d+j) · width^j`, so a gain is one look-up per group.
 #[derive(Debug, Clone)]
 struct Lookup {
-    x: Vec<u8>,
-    max: usize,
+    /// `n_items × n_groups` codes.
+    codes: Vec<u8>,
+    /// Values per dimension: `max + 1`.
+    width: usize,
+    /// Dimensions per group (1, 2 or 3).
+    group: usize,
+    n_groups: usize,
+    /// Table entries per group: `width^group`.
+    span: usize,
 }
-
 /// Incremental state of a [`FeatureBased`]: the sums `s_d = Σ_{i∈S} x_id` and `h_d(s_d)`.
 #[derive(Debug, Clone)]
 pub struct FeatureState {
     /// `s_d` per dimension.
     pub sums: Vec<f64>,
     h_sums: Vec<f64>,
-    /// Lookup mode: `w_d (h_d(s_d + v) − h_d(s_d))` for `v = 0..=max`, `D × (max + 1)`.
+    /// Lookup mode: `w_d (h_d(s_d + v) − h_d(s_d))` for `v = 0..=max`, `D × width`.
+    dim_table: Vec<f64>,
+    /// Lookup mode: per group, the gain of every code (the sum of its dimensions' entries of
+    /// `dim_table`), `n_groups × span`.
     table: Vec<f64>,
 }
 
@@ -132,7 +143,7 @@ impl FeatureBased {
             hd.validate(d)?;
         }
         let uniform = h.iter().all(|&hd| hd == h[0]).then_some(h[0]);
-        let lookup = Self::small_integers(&x, n_items);
+        let lookup = Self::small_integers(&x, n_items, n_dims);
         Ok(Self {
             n_items,
             n_dims,
@@ -144,9 +155,12 @@ impl FeatureBased {
         })
     }
 
-    /// The byte copy of `x` when every feature is an integer `v ≤ 255` and the per-state tables
-    /// (`max + 1` entries per dimension, refreshed on each insert) are small next to the item count.
-    fn small_integers(x: &[f64], n_items: usize) -> Option<Lookup> {
+    /// The packed codes of `x` when every feature is an integer `v ≤ 255` and the per-state tables
+    /// (refreshed on each insert) are small next to the item count. Dimensions are packed three to
+    /// a byte when `width³ ≤ 256`, two when `width² ≤ 256`, as long as the tables stay smaller than
+    /// the codes: a gain then costs `⌈D/3⌉` look-ups instead of `D` (9 instead of 27 for counts
+    /// 0..=5 over 27 dimensions).
+    fn small_integers(x: &[f64], n_items: usize, n_dims: usize) -> Option<Lookup> {
         let mut max = 0.0f64;
         for &v in x {
             if v.fract() != 0.0 || v > 255.0 {
@@ -154,21 +168,62 @@ impl FeatureBased {
             }
             max = max.max(v);
         }
-        let max = max as usize;
-        (max < 16.max(n_items / 8)).then(|| Lookup {
-            x: x.iter().map(|&v| v as u8).collect(),
-            max,
+        let width = max as usize + 1;
+        if width > 16.max(n_items / 8) {
+            return None;
+        }
+        let group = (1..=3usize)
+            .rev()
+            .find(|&g| {
+                let span = width.pow(g as u32);
+                span <= 256 && (g == 1 || n_dims.div_ceil(g) * span <= n_items)
+            })
+            .unwrap_or(1);
+        let n_groups = n_dims.div_ceil(group);
+        let mut codes = vec![0u8; n_items * n_groups];
+        for (row, out) in x.chunks_exact(n_dims).zip(codes.chunks_exact_mut(n_groups)) {
+            for (dims, code) in row.chunks(group).zip(out.iter_mut()) {
+                // Each value is below `width` and `width^group ≤ 256`, so the code fits a byte.
+                *code = dims
+                    .iter()
+                    .rev()
+                    .fold(0usize, |c, &v| c * width + v as usize) as u8;
+            }
+        }
+        Some(Lookup {
+            codes,
+            width,
+            group,
+            n_groups,
+            span: width.pow(group as u32),
         })
     }
 
     /// Lookup mode: recomputes the gain table of dimension `d`.
-    fn refresh(&self, state: &mut FeatureState, d: usize, width: usize) {
+    fn refresh_dim(&self, state: &mut FeatureState, d: usize, width: usize) {
         let (h, w, s, hs) = (self.h[d], self.weights[d], state.sums[d], state.h_sums[d]);
-        for (v, t) in state.table[d * width..(d + 1) * width]
+        for (v, t) in state.dim_table[d * width..(d + 1) * width]
             .iter_mut()
             .enumerate()
         {
             *t = w * (h.eval(s + v as f64) - hs);
+        }
+    }
+
+    /// Lookup mode: recomputes the code table of group `j` from the dimension tables.
+    fn refresh_group(&self, state: &mut FeatureState, lookup: &Lookup, j: usize) {
+        let width = lookup.width;
+        let dims = j * lookup.group..((j + 1) * lookup.group).min(self.n_dims);
+        let table = &mut state.table[j * lookup.span..(j + 1) * lookup.span];
+        for (code, t) in table.iter_mut().enumerate() {
+            let mut rest = code;
+            let mut total = 0.0;
+            for d in dims.clone() {
+                total += state.dim_table[d * width + rest % width];
+                rest /= width;
+            }
+            // Codes that use a dimension past the last one never occur; keep them finite.
+            *t = if rest == 0 { total } else { 0.0 };
         }
     }
 
@@ -187,6 +242,18 @@ impl FeatureBased {
     #[must_use]
     pub fn n_dims(&self) -> usize {
         self.n_dims
+    }
+
+    /// The gain by evaluating `h` (features that are not small integers).
+    #[inline(never)]
+    fn direct_gain(&self, state: &FeatureState, item: usize) -> f64 {
+        let x = self.row(item);
+        match self.uniform {
+            Some(h) => uniform_gain(h, &self.weights, &state.sums, &state.h_sums, x),
+            None => (0..self.n_dims)
+                .map(|d| self.weights[d] * (self.h[d].eval(state.sums[d] + x[d]) - state.h_sums[d]))
+                .sum(),
+        }
     }
 
     fn row(&self, item: usize) -> &[f64] {
@@ -213,6 +280,26 @@ fn uniform_gain(h: Concave, w: &[f64], sums: &[f64], h_sums: &[f64], x: &[f64]) 
     }
 }
 
+/// `Σ_j table[j · span + row[j]]`, in four independent sums.
+#[inline(always)]
+fn lookup_gain(table: &[f64], span: usize, row: &[u8]) -> f64 {
+    let mut chunks = row.chunks_exact(4);
+    let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
+    let mut base = 0;
+    for q in &mut chunks {
+        a += table[base + usize::from(q[0])];
+        b += table[base + span + usize::from(q[1])];
+        c += table[base + 2 * span + usize::from(q[2])];
+        d += table[base + 3 * span + usize::from(q[3])];
+        base += 4 * span;
+    }
+    for &code in chunks.remainder() {
+        a += table[base + usize::from(code)];
+        base += span;
+    }
+    (a + c) + (b + d)
+}
+
 impl Objective for FeatureBased {
     type State = FeatureState;
 
@@ -224,35 +311,33 @@ impl Objective for FeatureBased {
         let mut state = FeatureState {
             sums: vec![0.0; self.n_dims],
             h_sums: vec![0.0; self.n_dims],
+            dim_table: Vec::new(),
             table: Vec::new(),
         };
         if let Some(lookup) = &self.lookup {
-            let width = lookup.max + 1;
-            state.table = vec![0.0; self.n_dims * width];
+            state.dim_table = vec![0.0; self.n_dims * lookup.width];
+            state.table = vec![0.0; lookup.n_groups * lookup.span];
             for d in 0..self.n_dims {
-                self.refresh(&mut state, d, width);
+                self.refresh_dim(&mut state, d, lookup.width);
+            }
+            for j in 0..lookup.n_groups {
+                self.refresh_group(&mut state, lookup, j);
             }
         }
         state
     }
 
+    #[inline(always)]
     fn gain(&self, state: &FeatureState, item: usize) -> f64 {
         if let Some(lookup) = &self.lookup {
-            let width = lookup.max + 1;
-            let row = &lookup.x[item * self.n_dims..(item + 1) * self.n_dims];
-            let mut acc = [0.0; 4];
-            for (d, (&v, t)) in row.iter().zip(state.table.chunks_exact(width)).enumerate() {
-                acc[d & 3] += t[v as usize];
-            }
-            return (acc[0] + acc[2]) + (acc[1] + acc[3]);
+            let g = lookup.n_groups;
+            return lookup_gain(
+                &state.table,
+                lookup.span,
+                &lookup.codes[item * g..(item + 1) * g],
+            );
         }
-        let x = self.row(item);
-        match self.uniform {
-            Some(h) => uniform_gain(h, &self.weights, &state.sums, &state.h_sums, x),
-            None => (0..self.n_dims)
-                .map(|d| self.weights[d] * (self.h[d].eval(state.sums[d] + x[d]) - state.h_sums[d]))
-                .sum(),
-        }
+        self.direct_gain(state, item)
     }
 
     fn insert(&self, state: &mut FeatureState, item: usize) {
@@ -268,9 +353,14 @@ impl Objective for FeatureBased {
             *hs = h.eval(*s);
         }
         if let Some(lookup) = &self.lookup {
-            for (d, &xd) in x.iter().enumerate() {
-                if xd != 0.0 {
-                    self.refresh(state, d, lookup.max + 1);
+            for (j, dims) in x.chunks(lookup.group).enumerate() {
+                if dims.iter().any(|&v| v != 0.0) {
+                    for (offset, &v) in dims.iter().enumerate() {
+                        if v != 0.0 {
+                            self.refresh_dim(state, j * lookup.group + offset, lookup.width);
+                        }
+                    }
+                    self.refresh_group(state, lookup, j);
                 }
             }
         }
