@@ -351,3 +351,59 @@ proptest! {
         prop_assert!((v - direct).abs() <= 1e-9 * (1.0 + direct.abs()), "{} vs {}", v, direct);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// On instances large enough for the lookup layout to pack two or three parts per byte, the
+    /// batched gains and the expectation histogram agree with one-by-one evaluation at every
+    /// state along a random sequence, and the smoothed greedy draws the same selections with the
+    /// same gradients as with the sparse layout.
+    #[test]
+    fn packed_lookup_batches_agree(seed in any::<u64>(), n in 200usize..1500, p in 1usize..12, max_count in prop::sample::select(vec![1u32, 3, 5, 7, 15])) {
+        use dol_submod::{GradSample, Layout, Regularizer, Scratch, SmoothedGreedy};
+        let mut r = rng(seed);
+        let c = counts(&mut r, n, p, max_count);
+        let w: Vec<f64> = (0..p * 3).map(|_| r.random_range(0.0..2.0)).collect();
+        let lookup = DecayFamily::with_layout(&c, &paper_gammas(), Layout::Lookup).unwrap();
+        let sparse = DecayFamily::with_layout(&c, &paper_gammas(), Layout::Sparse).unwrap();
+        let f = lookup.with_weights(&w).unwrap();
+        let items: Vec<usize> = (0..n).collect();
+        let scales: Vec<f64> = (0..n).map(|_| if r.random_bool(0.5) { 0.0 } else { r.random_range(0.0..1.0) }).collect();
+        let mut state = f.empty_state();
+        let mut order = items.clone();
+        order.shuffle(&mut r);
+        for &next in &order[..5.min(n)] {
+            let mut batch = vec![0.0; n];
+            f.gains(&state, &items, &mut batch);
+            for (u, &b) in batch.iter().enumerate() {
+                let single = f.gain(&state, u);
+                prop_assert!((b - single).abs() <= 1e-12 * (1.0 + single.abs()), "item {}: {} vs {}", u, b, single);
+            }
+            let mut summed = vec![0.0; w.len()];
+            f.add_gain_features_sum(&state, &items, &scales, &mut summed);
+            let mut one_by_one = vec![0.0; w.len()];
+            for (&u, &s) in items.iter().zip(&scales) {
+                f.add_gain_features(&state, u, s, &mut one_by_one);
+            }
+            for (a, b) in summed.iter().zip(&one_by_one) {
+                prop_assert!((a - b).abs() <= 1e-10 * (1.0 + b.abs()), "{} vs {}", a, b);
+            }
+            f.insert(&mut state, next);
+        }
+        let card = Cardinality::new(n, 4).unwrap();
+        let sg = SmoothedGreedy::new(Regularizer::Entropy, 1.0).unwrap();
+        let draws: Vec<Vec<GradSample>> = [&lookup, &sparse].iter().map(|fam| {
+            let obj = fam.with_weights(&w).unwrap();
+            let mut out = vec![GradSample::default(); 4];
+            sg.sample_many_with_gradient(&obj, &card, &mut rng(seed ^ 3), &mut Scratch::new(), &mut out).unwrap();
+            out
+        }).collect();
+        for (a, b) in draws[0].iter().zip(&draws[1]) {
+            prop_assert_eq!(&a.items, &b.items);
+            for (x, y) in a.grad_ln_prob.iter().zip(&b.grad_ln_prob) {
+                prop_assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()));
+            }
+        }
+    }
+}

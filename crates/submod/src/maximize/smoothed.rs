@@ -106,8 +106,10 @@ pub struct Scratch {
     candidates: Vec<usize>,
     gains: Vec<f64>,
     probs: Vec<f64>,
+    support: Vec<usize>,
     sorted: Vec<f64>,
     chosen: Vec<bool>,
+    items: Vec<usize>,
     scales: Vec<f64>,
     delta: Vec<f64>,
     nodes: Vec<Node>,
@@ -124,6 +126,8 @@ struct Node {
     gains: Vec<f64>,
     /// Their unnormalised weights (`p = weight / dist.total`).
     probs: Vec<f64>,
+    /// The positions of positive weight, increasing.
+    support: Vec<usize>,
     /// Normaliser and log-normaliser of the weights.
     dist: StepDist,
     /// `Σ_u c_u Δ(u)`: `p_u` (entropy) or `1/|A|` on the support (quadratic).
@@ -188,11 +192,13 @@ impl SmoothedGreedy {
         self.epsilon
     }
 
-    /// Fills `probs` with the unnormalised weights of `gains` (same length, ≥ 1).
+    /// Fills `probs` with the unnormalised weights of `gains` (same length, ≥ 1) and `support`
+    /// with the positions of positive weight, in increasing order.
     fn probabilities(
         &self,
         gains: &[f64],
         probs: &mut Vec<f64>,
+        support: &mut Vec<usize>,
         sorted: &mut Vec<f64>,
     ) -> StepDist {
         let m_max = max_of(gains);
@@ -201,13 +207,23 @@ impl SmoothedGreedy {
         match self.regularizer {
             Regularizer::Entropy => {
                 // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows. The weights stay
-                // unnormalised (the largest is 1); users divide by `total`.
+                // unnormalised (the largest is 1); users divide by `total`. The support is
+                // gathered first without branches (which item passes the flush test is
+                // unpredictable), then `exp` runs over it alone.
+                support.clear();
+                support.resize(gains.len(), 0);
+                let mut len = 0;
+                for (i, &m) in gains.iter().enumerate() {
+                    support[len] = i;
+                    len += usize::from((m - m_max) * inv_eps >= FLUSH_LOG);
+                }
+                support.truncate(len);
+                probs.resize(gains.len(), 0.0);
                 let mut total = 0.0;
-                for &m in gains {
-                    let z = (m - m_max) * inv_eps;
-                    let e = if z < FLUSH_LOG { 0.0 } else { z.exp() };
+                for &i in support.iter() {
+                    let e = ((gains[i] - m_max) * inv_eps).exp();
+                    probs[i] = e;
                     total += e;
-                    probs.push(e);
                 }
                 StepDist {
                     log_norm: total.ln(),
@@ -235,6 +251,8 @@ impl SmoothedGreedy {
                         .iter()
                         .map(|&m| ((m - m_max) * inv_eps - tau).max(0.0)),
                 );
+                support.clear();
+                support.extend((0..probs.len()).filter(|&i| probs[i] > 0.0));
                 StepDist {
                     log_norm: f64::NAN,
                     m_max,
@@ -252,19 +270,17 @@ impl SmoothedGreedy {
         }
     }
 
-    /// Draws a candidate position from the weights `probs` (summing to `total`) with one uniform
-    /// draw.
-    fn draw<R: Rng + ?Sized>(probs: &[f64], total: f64, rng: &mut R) -> usize {
+    /// Draws a candidate position from the weights `probs` (summing to `total`, positive at the
+    /// positions `support`) with one uniform draw.
+    fn draw<R: Rng + ?Sized>(probs: &[f64], support: &[usize], total: f64, rng: &mut R) -> usize {
         let r: f64 = rng.random::<f64>() * total;
         let mut cum = 0.0;
         let mut last_positive = 0;
-        for (i, &p) in probs.iter().enumerate() {
-            if p > 0.0 {
-                cum += p;
-                last_positive = i;
-                if r < cum {
-                    return i;
-                }
+        for &i in support {
+            cum += probs[i];
+            last_positive = i;
+            if r < cum {
+                return i;
             }
         }
         // Rounding left the total just below r: the last candidate with positive probability.
@@ -285,13 +301,14 @@ impl SmoothedGreedy {
         C: Constraint + ?Sized,
     {
         scratch.candidates.clear();
-        scratch.gains.clear();
         for item in 0..scratch.chosen.len() {
             if !scratch.chosen[item] && cons.can_insert(cstate, item) {
                 scratch.candidates.push(item);
-                scratch.gains.push(obj.gain(state, item));
             }
         }
+        scratch.gains.clear();
+        scratch.gains.resize(scratch.candidates.len(), 0.0);
+        obj.gains(state, &scratch.candidates, &mut scratch.gains);
         !scratch.candidates.is_empty()
     }
 
@@ -315,8 +332,13 @@ impl SmoothedGreedy {
             ln_prob: 0.0,
         };
         while Self::candidates(obj, cons, &state, &cstate, &mut scratch) {
-            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
-            let pos = Self::draw(&scratch.probs, dist.total, rng);
+            let dist = self.probabilities(
+                &scratch.gains,
+                &mut scratch.probs,
+                &mut scratch.support,
+                &mut scratch.sorted,
+            );
+            let pos = Self::draw(&scratch.probs, &scratch.support, dist.total, rng);
             out.ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
             let item = scratch.candidates[pos];
             scratch.chosen[item] = true;
@@ -395,7 +417,7 @@ impl SmoothedGreedy {
             let mut node = root;
             while !scratch.nodes[node].candidates.is_empty() {
                 let here = &scratch.nodes[node];
-                let pos = Self::draw(&here.probs, here.dist.total, rng);
+                let pos = Self::draw(&here.probs, &here.support, here.dist.total, rng);
                 let item = here.candidates[pos];
                 s.ln_prob += self.ln_p(&here.dist, here.gains[pos], here.probs[pos]);
                 let coef = self.step_coefficient(here.probs[pos] / here.dist.total);
@@ -459,14 +481,21 @@ impl SmoothedGreedy {
         node.expected.clear();
         node.expected.resize(dim, 0.0);
         if Self::candidates(obj, cons, state, cstate, scratch) {
-            node.dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            node.dist = self.probabilities(
+                &scratch.gains,
+                &mut scratch.probs,
+                &mut scratch.support,
+                &mut scratch.sorted,
+            );
             self.expectation(obj, state, scratch, node.dist.total, &mut node.expected);
         } else {
             scratch.probs.clear();
+            scratch.support.clear();
         }
         std::mem::swap(&mut node.candidates, &mut scratch.candidates);
         std::mem::swap(&mut node.gains, &mut scratch.gains);
         std::mem::swap(&mut node.probs, &mut scratch.probs);
+        std::mem::swap(&mut node.support, &mut scratch.support);
         scratch.nodes[idx] = node;
         idx
     }
@@ -482,31 +511,30 @@ impl SmoothedGreedy {
         total: f64,
         out: &mut [f64],
     ) {
-        let scales: &[f64] = match self.regularizer {
-            // The weights themselves; the 1/total is applied to the (short) result.
-            Regularizer::Entropy => &scratch.probs,
-            Regularizer::Quadratic => {
-                let support = scratch.probs.iter().filter(|&&p| p > 0.0).count() as f64;
-                let c = 1.0 / support;
-                scratch.scales.clear();
-                scratch
-                    .scales
-                    .extend(scratch.probs.iter().map(|&p| if p > 0.0 { c } else { 0.0 }));
-                &scratch.scales
-            }
-        };
+        // The support's items and their scales: the weights themselves (entropy; the 1/total is
+        // applied to the short result) or 1/|A| (quadratic).
+        scratch.items.clear();
+        scratch.scales.clear();
+        let uniform = 1.0 / scratch.support.len() as f64;
+        for &pos in &scratch.support {
+            scratch.items.push(scratch.candidates[pos]);
+            scratch.scales.push(match self.regularizer {
+                Regularizer::Entropy => scratch.probs[pos],
+                Regularizer::Quadratic => uniform,
+            });
+        }
         if self.regularizer == Regularizer::Entropy && total != 1.0 {
             let mut partial = std::mem::take(&mut scratch.delta);
             partial.clear();
             partial.resize(out.len(), 0.0);
-            obj.add_gain_features_sum(state, &scratch.candidates, scales, &mut partial);
+            obj.add_gain_features_sum(state, &scratch.items, &scratch.scales, &mut partial);
             let inv_total = 1.0 / total;
             for (o, p) in out.iter_mut().zip(&partial) {
                 *o += p * inv_total;
             }
             scratch.delta = partial;
         } else {
-            obj.add_gain_features_sum(state, &scratch.candidates, scales, out);
+            obj.add_gain_features_sum(state, &scratch.items, &scratch.scales, out);
         }
     }
 
@@ -546,7 +574,12 @@ impl SmoothedGreedy {
                     reason: "not feasible at its step of the sequence",
                 });
             };
-            let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+            let dist = self.probabilities(
+                &scratch.gains,
+                &mut scratch.probs,
+                &mut scratch.support,
+                &mut scratch.sorted,
+            );
             ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
             on_step(&state, &mut scratch, pos, &dist);
             scratch.chosen[item] = true;
@@ -665,7 +698,12 @@ impl SmoothedGreedy {
             });
             return;
         }
-        let dist = self.probabilities(&scratch.gains, &mut scratch.probs, &mut scratch.sorted);
+        let dist = self.probabilities(
+            &scratch.gains,
+            &mut scratch.probs,
+            &mut scratch.support,
+            &mut scratch.sorted,
+        );
         for pos in 0..scratch.candidates.len() {
             let p = scratch.probs[pos];
             if p <= 0.0 {

@@ -36,6 +36,11 @@ pub fn geometric_basis(gamma: f64, x: f64) -> f64 {
 ///   `Σ_i T_i[c_ui]`: `P` table look-ups and adds, no multiplications, over one byte per count; the
 ///   smoothed greedy's expectation `Σ_u p_u Δ(u)` becomes a histogram of `p` over `(i, c_ui)`.
 ///   Inserting an item refreshes the tables of the parts it touches (`(c_max + 1) |Γ|` each).
+///   When `(c_max + 1)³ ≤ 256` (or `²`) and there are enough items, the counts of three (or two)
+///   consecutive parts are also packed into one byte: a batch of gains ([`Objective::gains`])
+///   builds each group's table of code gains once and then costs one look-up per group (3
+///   instead of 9 for the paper's 9 parts with counts ≤ 5), and the expectation's histogram takes
+///   one update per group.
 /// - [`Layout::Dense`]: an `n × P|Γ|` table of basis values, so gains are dense dot products that
 ///   the compiler vectorises.
 ///
@@ -96,7 +101,156 @@ enum Storage {
         offsets: Vec<u32>,
         max_count: usize,
         basis_by_count: Vec<f64>,
+        groups: Option<Groups>,
     },
+}
+
+/// Counts of consecutive parts packed into one byte per group, for [`Objective::gains`]: a batch
+/// builds, per group, the table of every code's gain (the sum of its parts' table entries) and a
+/// gain is then one look-up per group (3 instead of 9 for the paper's 9 parts with counts ≤ 5).
+#[derive(Debug, Clone)]
+struct Groups {
+    /// `n_items × n_groups` codes `Σ_k c_(g·size+k) · width^k`.
+    codes: Vec<u8>,
+    /// Parts per group (2 or 3).
+    size: usize,
+    n_groups: usize,
+    /// Codes per group: `width^size`.
+    span: usize,
+}
+
+impl Groups {
+    /// Packs the counts when `width^size ≤ 256` for a group size of 3 or 2 and the batch tables
+    /// (`n_groups · span` entries, built once per batch) are no larger than the item count.
+    fn pack(offsets: &[u32], n_items: usize, n_parts: usize, width: usize) -> Option<Self> {
+        let size = [3usize, 2].into_iter().find(|&size| {
+            let span = width.pow(size as u32);
+            span <= 256 && n_parts > 1 && n_parts.div_ceil(size) * span <= n_items
+        })?;
+        let n_groups = n_parts.div_ceil(size);
+        let mut codes = vec![0u8; n_items * n_groups];
+        for (row, out) in offsets
+            .chunks_exact(n_parts)
+            .zip(codes.chunks_exact_mut(n_groups))
+        {
+            for (g, (parts, code)) in row.chunks(size).zip(out.iter_mut()).enumerate() {
+                // Offsets are `part · width + count`; the code keeps the counts.
+                let packed = parts
+                    .iter()
+                    .enumerate()
+                    .rev()
+                    .fold(0usize, |acc, (k, &at)| {
+                        acc * width + (at as usize - (g * size + k) * width)
+                    });
+                // Each count is below `width` and `width^size ≤ 256`.
+                *code = packed as u8;
+            }
+        }
+        Some(Self {
+            codes,
+            size,
+            n_groups,
+            span: width.pow(size as u32),
+        })
+    }
+
+    /// Adds `scales[t]` to `hist[i][c_(items[t], i)]` for every part `i` (`hist` is
+    /// `n_parts × width`, zeroed): one update per group and item into a histogram over codes, whose
+    /// cells are far apart enough that consecutive updates rarely touch the same one, then summed
+    /// out onto each part's counts.
+    fn histogram(
+        &self,
+        items: &[usize],
+        scales: &[f64],
+        n_parts: usize,
+        width: usize,
+        hist: &mut [f64],
+    ) {
+        const STACK: usize = 1024;
+        let size = self.n_groups * self.span;
+        let mut heap;
+        let mut stack = [0.0; STACK];
+        let by_code: &mut [f64] = if size <= STACK {
+            &mut stack[..size]
+        } else {
+            heap = vec![0.0; size];
+            &mut heap
+        };
+        let g = self.n_groups;
+        for (&item, &scale) in items.iter().zip(scales) {
+            for (j, &code) in self.codes[item * g..(item + 1) * g].iter().enumerate() {
+                by_code[j * self.span + usize::from(code)] += scale;
+            }
+        }
+        // Sum the code histogram out onto the parts: code `a + width·b (+ width²·c)`.
+        for (j, h) in by_code.chunks_exact(self.span).enumerate() {
+            let (mut ha, mut hb, mut hc) = ([0.0; 16], [0.0; 16], [0.0; 16]);
+            if self.size == 2 {
+                for (row, b) in h.chunks_exact(width).zip(&mut hb) {
+                    for (&v, a) in row.iter().zip(&mut ha) {
+                        *a += v;
+                        *b += v;
+                    }
+                }
+            } else {
+                for (plane, c) in h.chunks_exact(width * width).zip(&mut hc) {
+                    for (row, b) in plane.chunks_exact(width).zip(&mut hb) {
+                        let mut sum = 0.0;
+                        for (&v, a) in row.iter().zip(&mut ha) {
+                            *a += v;
+                            sum += v;
+                        }
+                        *b += sum;
+                        *c += sum;
+                    }
+                }
+            }
+            let first = j * self.size;
+            for (k, local) in [ha, hb, hc].iter().take(self.size).enumerate() {
+                if first + k < n_parts {
+                    let part = &mut hist[(first + k) * width..(first + k + 1) * width];
+                    for (o, &v) in part.iter_mut().zip(local) {
+                        *o += v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Fills `out` (`n_groups · span`) with each group's code gains from the per-part tables
+    /// `table` (`n_parts × width`): entry `a + width·b (+ width²·c)` is `T_a + T_b (+ T_c)`.
+    fn tables(&self, table: &[f64], n_parts: usize, width: usize, out: &mut [f64]) {
+        const ZERO: [f64; 16] = [0.0; 16];
+        // Part `part`'s table, or zeros past the last part (codes naming it never occur).
+        let part_table = |part: usize| -> &[f64] {
+            if part < n_parts {
+                &table[part * width..(part + 1) * width]
+            } else {
+                &ZERO[..width]
+            }
+        };
+        for (g, t) in out.chunks_exact_mut(self.span).enumerate() {
+            let first = g * self.size;
+            let (ta, tb) = (part_table(first), part_table(first + 1));
+            if self.size == 2 {
+                for (row, &b) in t.chunks_exact_mut(width).zip(tb) {
+                    for (entry, &a) in row.iter_mut().zip(ta) {
+                        *entry = b + a;
+                    }
+                }
+                continue;
+            }
+            let tc = part_table(first + 2);
+            for (plane, &c) in t.chunks_exact_mut(width * width).zip(tc) {
+                for (row, &b) in plane.chunks_exact_mut(width).zip(tb) {
+                    let cb = c + b;
+                    for (entry, &a) in row.iter_mut().zip(ta) {
+                        *entry = cb + a;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Dense tables above this many entries are never built.
@@ -212,10 +366,12 @@ impl DecayFamily {
                     .iter()
                     .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
                     .collect();
+                let groups = Groups::pack(&offsets, n_items, n_parts, width);
                 Storage::Lookup {
                     offsets,
                     max_count,
                     basis_by_count,
+                    groups,
                 }
             }
             Layout::Sparse | Layout::Auto => Storage::Sparse,
@@ -422,6 +578,53 @@ impl Objective for DecayObjective<'_> {
         total
     }
 
+    /// Lookup layout with packed groups: builds each group's code table once, then one look-up
+    /// per group and item.
+    fn gains(&self, state: &DecayState, items: &[usize], out: &mut [f64]) {
+        const STACK: usize = 1024;
+        let fam = self.family;
+        let Storage::Lookup {
+            max_count,
+            groups: Some(groups),
+            ..
+        } = &fam.storage
+        else {
+            for (o, &item) in out.iter_mut().zip(items) {
+                *o = self.gain(state, item);
+            }
+            return;
+        };
+        let size = groups.n_groups * groups.span;
+        let mut heap;
+        let mut stack = [0.0; STACK];
+        let tables: &mut [f64] = if size <= STACK {
+            &mut stack[..size]
+        } else {
+            heap = vec![0.0; size];
+            &mut heap
+        };
+        groups.tables(&state.table, fam.n_parts, max_count + 1, tables);
+        let g = groups.n_groups;
+        if g == 3 {
+            // The paper's 9 parts, unrolled.
+            let (t0, rest) = tables.split_at(groups.span);
+            let (t1, t2) = rest.split_at(groups.span);
+            for (o, &item) in out.iter_mut().zip(items) {
+                let c = &groups.codes[item * 3..item * 3 + 3];
+                *o = t0[usize::from(c[0])] + t1[usize::from(c[1])] + t2[usize::from(c[2])];
+            }
+            return;
+        }
+        for (o, &item) in out.iter_mut().zip(items) {
+            let codes = &groups.codes[item * g..(item + 1) * g];
+            *o = codes
+                .iter()
+                .zip(tables.chunks_exact(groups.span))
+                .map(|(&c, t)| t[usize::from(c)])
+                .sum();
+        }
+    }
+
     fn insert(&self, state: &mut DecayState, item: usize) {
         let fam = self.family;
         let g = fam.gammas.len();
@@ -435,6 +638,29 @@ impl Objective for DecayObjective<'_> {
             }
             if !state.table.is_empty() {
                 self.refresh_table(state, part);
+            }
+        }
+    }
+}
+
+impl DecayObjective<'_> {
+    /// Lookup layout: `out_ij += γ_j^{ψ_i} Σ_c hist[i][c] g_{γ_j}(c)` from a histogram of scales
+    /// over `(part, count)` (`P × width`).
+    fn add_from_histogram(
+        &self,
+        state: &DecayState,
+        hist: &[f64],
+        width: usize,
+        basis_by_count: &[f64],
+        out: &mut [f64],
+    ) {
+        let g = self.family.gammas.len();
+        for (i, h) in hist.chunks_exact(width).enumerate() {
+            for j in 0..g {
+                let b = &basis_by_count[j * width..(j + 1) * width];
+                // c = 0 contributes g(0) = 0.
+                let sum: f64 = h[1..].iter().zip(&b[1..]).map(|(x, y)| x * y).sum();
+                out[i * g + j] += state.pow[i * g + j] * sum;
             }
         }
     }
@@ -457,7 +683,6 @@ impl LinearObjective for DecayObjective<'_> {
     ) {
         const STACK: usize = 256;
         let fam = self.family;
-        let g = fam.gammas.len();
         let stride = state.pow.len();
         match &fam.storage {
             Storage::Sparse => {
@@ -492,8 +717,23 @@ impl LinearObjective for DecayObjective<'_> {
                 offsets,
                 max_count,
                 basis_by_count,
+                groups,
             } => {
                 let (p, width) = (fam.n_parts, max_count + 1);
+                if let Some(groups) = groups {
+                    let mut heap;
+                    let mut stack = [0.0; 1024];
+                    let size = p * width;
+                    let hist: &mut [f64] = if size <= 1024 {
+                        &mut stack[..size]
+                    } else {
+                        heap = vec![0.0; size];
+                        &mut heap
+                    };
+                    groups.histogram(items, scales, p, width, hist);
+                    self.add_from_histogram(state, hist, width, basis_by_count, out);
+                    return;
+                }
                 // Two histograms, for alternate items, so that updates of one cell by consecutive
                 // items do not wait on each other.
                 let size = p * width;
@@ -520,16 +760,7 @@ impl LinearObjective for DecayObjective<'_> {
                 for (e, o) in even.iter_mut().zip(odd.iter()) {
                     *e += o;
                 }
-                let hist = even;
-                for i in 0..p {
-                    let h = &hist[i * width..(i + 1) * width];
-                    for j in 0..g {
-                        let b = &basis_by_count[j * width..(j + 1) * width];
-                        // c = 0 contributes g(0) = 0.
-                        let sum: f64 = h[1..].iter().zip(&b[1..]).map(|(x, y)| x * y).sum();
-                        out[i * g + j] += state.pow[i * g + j] * sum;
-                    }
-                }
+                self.add_from_histogram(state, even, width, basis_by_count, out);
             }
         }
     }

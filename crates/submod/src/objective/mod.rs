@@ -73,6 +73,16 @@ pub trait Objective {
     /// Moves the state from `S` to `S ∪ {item}`.
     fn insert(&self, state: &mut Self::State, item: usize);
 
+    /// The gains of many items at one state: `out[t] = gain(state, items[t])` up to rounding
+    /// (`out.len() == items.len()`). The smoothed greedy calls this once per step for all its
+    /// candidates; the default loops over [`gain`](Objective::gain), and objectives override it
+    /// where a batch can share work (the decay family builds larger tables once per batch).
+    fn gains(&self, state: &Self::State, items: &[usize], out: &mut [f64]) {
+        for (o, &item) in out.iter_mut().zip(items) {
+            *o = self.gain(state, item);
+        }
+    }
+
     /// `f(selection)`, by inserting the items one by one and summing their gains.
     ///
     /// # Errors
