@@ -32,6 +32,17 @@ fn gains(c: &mut Criterion) {
         group.bench_function(BenchmarkId::from_parameter(format!("{layout:?}")), |b| {
             b.iter(|| (0..1000).map(|u| f.gain(black_box(&state), u)).sum::<f64>())
         });
+        if layout == Layout::Lookup {
+            // One batch: the packed codes (three parts per byte) with tables built per call.
+            let items: Vec<usize> = (0..1000).collect();
+            let mut out = vec![0.0; 1000];
+            group.bench_function(BenchmarkId::from_parameter("Lookup batch"), |b| {
+                b.iter(|| {
+                    f.gains(black_box(&state), &items, &mut out);
+                    out.iter().sum::<f64>()
+                })
+            });
+        }
     }
     group.finish();
 }
