@@ -166,16 +166,21 @@ impl Groups {
         width: usize,
         hist: &mut [f64],
     ) {
-        const STACK: usize = 1024;
-        let size = self.n_groups * self.span;
-        let mut heap;
-        let mut stack = [0.0; STACK];
-        let by_code: &mut [f64] = if size <= STACK {
-            &mut stack[..size]
-        } else {
-            heap = vec![0.0; size];
-            &mut heap
-        };
+        with_zeroed(self.n_groups * self.span, |by_code| {
+            self.histogram_by_code(items, scales, n_parts, width, by_code, hist);
+        });
+    }
+
+    /// [`Groups::histogram`] with its code histogram `by_code` (`n_groups × span`, zeroed).
+    fn histogram_by_code(
+        &self,
+        items: &[usize],
+        scales: &[f64],
+        n_parts: usize,
+        width: usize,
+        by_code: &mut [f64],
+        hist: &mut [f64],
+    ) {
         let g = self.n_groups;
         for (&item, &scale) in items.iter().zip(scales) {
             for (j, &code) in self.codes[item * g..(item + 1) * g].iter().enumerate() {
@@ -214,6 +219,29 @@ impl Groups {
                     }
                 }
             }
+        }
+    }
+
+    /// `out[t]` = the gain of `items[t]` from the groups' code tables (`n_groups × span`).
+    fn gains(&self, tables: &[f64], items: &[usize], out: &mut [f64]) {
+        let g = self.n_groups;
+        if g == 3 {
+            // The paper's 9 parts, unrolled.
+            let (t0, rest) = tables.split_at(self.span);
+            let (t1, t2) = rest.split_at(self.span);
+            for (o, &item) in out.iter_mut().zip(items) {
+                let c = &self.codes[item * 3..item * 3 + 3];
+                *o = t0[usize::from(c[0])] + t1[usize::from(c[1])] + t2[usize::from(c[2])];
+            }
+            return;
+        }
+        for (o, &item) in out.iter_mut().zip(items) {
+            let codes = &self.codes[item * g..(item + 1) * g];
+            *o = codes
+                .iter()
+                .zip(tables.chunks_exact(self.span))
+                .map(|(&c, t)| t[usize::from(c)])
+                .sum();
         }
     }
 
@@ -581,7 +609,6 @@ impl Objective for DecayObjective<'_> {
     /// Lookup layout with packed groups: builds each group's code table once, then one look-up
     /// per group and item.
     fn gains(&self, state: &DecayState, items: &[usize], out: &mut [f64]) {
-        const STACK: usize = 1024;
         let fam = self.family;
         let Storage::Lookup {
             max_count,
@@ -594,35 +621,10 @@ impl Objective for DecayObjective<'_> {
             }
             return;
         };
-        let size = groups.n_groups * groups.span;
-        let mut heap;
-        let mut stack = [0.0; STACK];
-        let tables: &mut [f64] = if size <= STACK {
-            &mut stack[..size]
-        } else {
-            heap = vec![0.0; size];
-            &mut heap
-        };
-        groups.tables(&state.table, fam.n_parts, max_count + 1, tables);
-        let g = groups.n_groups;
-        if g == 3 {
-            // The paper's 9 parts, unrolled.
-            let (t0, rest) = tables.split_at(groups.span);
-            let (t1, t2) = rest.split_at(groups.span);
-            for (o, &item) in out.iter_mut().zip(items) {
-                let c = &groups.codes[item * 3..item * 3 + 3];
-                *o = t0[usize::from(c[0])] + t1[usize::from(c[1])] + t2[usize::from(c[2])];
-            }
-            return;
-        }
-        for (o, &item) in out.iter_mut().zip(items) {
-            let codes = &groups.codes[item * g..(item + 1) * g];
-            *o = codes
-                .iter()
-                .zip(tables.chunks_exact(groups.span))
-                .map(|(&c, t)| t[usize::from(c)])
-                .sum();
-        }
+        with_zeroed(groups.n_groups * groups.span, |tables| {
+            groups.tables(&state.table, fam.n_parts, max_count + 1, tables);
+            groups.gains(tables, items, out);
+        });
     }
 
     fn insert(&self, state: &mut DecayState, item: usize) {
@@ -681,7 +683,6 @@ impl LinearObjective for DecayObjective<'_> {
         scales: &[f64],
         out: &mut [f64],
     ) {
-        const STACK: usize = 256;
         let fam = self.family;
         let stride = state.pow.len();
         match &fam.storage {
@@ -692,15 +693,7 @@ impl LinearObjective for DecayObjective<'_> {
                     }
                 }
             }
-            Storage::Dense(table) => {
-                let mut heap;
-                let mut stack = [0.0; STACK];
-                let acc: &mut [f64] = if stride <= STACK {
-                    &mut stack[..stride]
-                } else {
-                    heap = vec![0.0; stride];
-                    &mut heap
-                };
+            Storage::Dense(table) => with_zeroed(stride, |acc| {
                 for (&item, &scale) in items.iter().zip(scales) {
                     if scale != 0.0 {
                         let row = &table[item * stride..(item + 1) * stride];
@@ -712,7 +705,7 @@ impl LinearObjective for DecayObjective<'_> {
                 for ((o, pw), a) in out.iter_mut().zip(&state.pow).zip(acc.iter()) {
                     *o += pw * a;
                 }
-            }
+            }),
             Storage::Lookup {
                 offsets,
                 max_count,
@@ -720,47 +713,34 @@ impl LinearObjective for DecayObjective<'_> {
                 groups,
             } => {
                 let (p, width) = (fam.n_parts, max_count + 1);
+                let size = p * width;
                 if let Some(groups) = groups {
-                    let mut heap;
-                    let mut stack = [0.0; 1024];
-                    let size = p * width;
-                    let hist: &mut [f64] = if size <= 1024 {
-                        &mut stack[..size]
-                    } else {
-                        heap = vec![0.0; size];
-                        &mut heap
-                    };
-                    groups.histogram(items, scales, p, width, hist);
-                    self.add_from_histogram(state, hist, width, basis_by_count, out);
+                    with_zeroed(size, |hist| {
+                        groups.histogram(items, scales, p, width, hist);
+                        self.add_from_histogram(state, hist, width, basis_by_count, out);
+                    });
                     return;
                 }
                 // Two histograms, for alternate items, so that updates of one cell by consecutive
                 // items do not wait on each other.
-                let size = p * width;
-                let mut heap;
-                let mut stack = [0.0; STACK];
-                let hist: &mut [f64] = if 2 * size <= STACK {
-                    &mut stack[..2 * size]
-                } else {
-                    heap = vec![0.0; 2 * size];
-                    &mut heap
-                };
-                let (even, odd) = hist.split_at_mut(size);
-                let mut flip = false;
-                for (&item, &scale) in items.iter().zip(scales) {
-                    if scale == 0.0 {
-                        continue;
+                with_zeroed(2 * size, |hist| {
+                    let (even, odd) = hist.split_at_mut(size);
+                    let mut flip = false;
+                    for (&item, &scale) in items.iter().zip(scales) {
+                        if scale == 0.0 {
+                            continue;
+                        }
+                        let h: &mut [f64] = if flip { odd } else { even };
+                        flip = !flip;
+                        for &at in &offsets[item * p..(item + 1) * p] {
+                            h[at as usize] += scale;
+                        }
                     }
-                    let h: &mut [f64] = if flip { odd } else { even };
-                    flip = !flip;
-                    for &at in &offsets[item * p..(item + 1) * p] {
-                        h[at as usize] += scale;
+                    for (e, o) in even.iter_mut().zip(odd.iter()) {
+                        *e += o;
                     }
-                }
-                for (e, o) in even.iter_mut().zip(odd.iter()) {
-                    *e += o;
-                }
-                self.add_from_histogram(state, even, width, basis_by_count, out);
+                    self.add_from_histogram(state, even, width, basis_by_count, out);
+                });
             }
         }
     }
@@ -785,6 +765,18 @@ impl LinearObjective for DecayObjective<'_> {
                 *o += scale * pw * b;
             }
         }
+    }
+}
+
+/// Runs `f` on a zeroed buffer of `len` entries, on the stack up to 1024 entries (the tables and
+/// histograms here have a few hundred), else on the heap.
+fn with_zeroed<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    if len <= 64 {
+        f(&mut [0.0; 64][..len])
+    } else if len <= 1024 {
+        f(&mut [0.0; 1024][..len])
+    } else {
+        f(&mut vec![0.0; len])
     }
 }
 
