@@ -242,6 +242,10 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
     let step = |step_index: u64| -> Result<Vec<Vec<f64>>, dol_submod::Error> {
         instances
             .par_iter()
+            // At most four pieces per thread: an instance takes a few µs, and finer splits
+            // cost more in stealing than they gain in balance (measured: 2-thread speed-up
+            // 1.76-1.94× by median step, against 1.57-1.90× with rayon's default splitting).
+            .with_min_len(args.batch.div_ceil(4 * args.threads))
             .enumerate()
             .map(|(b, inst)| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % workspaces.len();
