@@ -287,8 +287,11 @@ pub fn train<F: LinearFamily, P: Predictor>(
         order.shuffle(&mut shuffle_rng);
         for (b, batch) in order.chunks(config.batch).enumerate() {
             let scale = 1.0 / batch.len() as f64;
+            // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer
+            // splits of a few-µs items cost more in stealing than they gain).
             let grads: Vec<Vec<f64>> = batch
                 .par_iter()
+                .with_min_len(batch.len().div_ceil(4 * rayon::current_num_threads()))
                 .map(|&i| {
                     let ex = &train[i];
                     let w_hat = model.predict(&ex.z);
