@@ -228,6 +228,20 @@ proptest! {
         prop_assert_eq!(greedy(&f, &m).unwrap().items, lazy_greedy(&f, &m).unwrap().items);
     }
 
+    /// The same on the decay family with its packed batches (three parts per byte, n ≥ 648):
+    /// counts 0..=2 and weights from {0.5, 1} give many exact ties.
+    #[test]
+    fn lazy_greedy_equals_greedy_on_packed_decay_plateaus(seed in any::<u64>(), n in 700usize..2000, k in 1usize..25) {
+        let mut r = rng(seed);
+        let family = DecayFamily::new(&counts(&mut r, n, 9, 2), &paper_gammas()).unwrap();
+        let w: Vec<f64> = (0..27).map(|_| if r.random_bool(0.5) { 0.5 } else { 1.0 }).collect();
+        let f = family.with_weights(&w).unwrap();
+        let card = Cardinality::new(n, k).unwrap();
+        let (g, l) = (greedy(&f, &card).unwrap(), lazy_greedy(&f, &card).unwrap());
+        prop_assert_eq!(&g.items, &l.items);
+        prop_assert_eq!(g.value, l.value);
+    }
+
     /// Gains spread over far more than the 32 octaves that get buckets of their own (weights
     /// from 1e-30 to 1e3), so most items share the lowest bucket.
     #[test]

@@ -9,7 +9,8 @@ use crate::objective::Objective;
 /// can be added.
 ///
 /// Ties are broken by the lowest item index, so the output is deterministic. Items of zero gain are
-/// still added while the constraint allows (a monotone objective never loses by it).
+/// still added while the constraint allows (a monotone objective never loses by it). Each step's
+/// gains are computed as one batch ([`Objective::gains`]).
 ///
 /// Guarantees for monotone submodular `f`: `f(S) ≥ (1 − 1/e) f(OPT)` under a cardinality constraint
 /// and `f(S) ≥ ½ f(OPT)` under a matroid.
@@ -37,14 +38,17 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
+    let (mut candidates, mut gains) = (Vec::with_capacity(n), Vec::with_capacity(n));
     loop {
+        candidates.clear();
+        candidates
+            .extend((0..n).filter(|&item| !chosen[item] && constraint.can_insert(&cstate, item)));
+        gains.clear();
+        gains.resize(candidates.len(), 0.0);
+        objective.gains(&state, &candidates, &mut gains);
+        selection.gain_evaluations += candidates.len() as u64;
         let mut best: Option<(usize, f64)> = None;
-        for (item, &taken) in chosen.iter().enumerate() {
-            if taken || !constraint.can_insert(&cstate, item) {
-                continue;
-            }
-            let g = objective.gain(&state, item);
-            selection.gain_evaluations += 1;
+        for (&item, &g) in candidates.iter().zip(&gains) {
             if best.is_none_or(|(_, b)| g > b) {
                 best = Some((item, g));
             }
@@ -133,7 +137,7 @@ impl Buckets {
 /// By submodularity an item's gain can only fall as the selection grows, so a gain computed earlier
 /// is an upper bound. Items wait in buckets by the high bits of their bound (2⁶ buckets per octave,
 /// so one bucket spans a relative width of about 1.6 %). A step walks the buckets from the top and
-/// recomputes every stale bound in each, until the best fresh gain is at least the upper edge of the
+/// recomputes every stale bound in each (as one batch, [`Objective::gains`]), until the best fresh gain is at least the upper edge of the
 /// next bucket: then no stale bound can reach it, and the best fresh item (largest gain, lowest
 /// index among ties, compared as one packed integer) is exactly the greedy's choice. Compared with
 /// a heap, a recomputed item costs one push onto its new bucket instead of a sift through
@@ -143,9 +147,9 @@ impl Buckets {
 /// Complexity: `n` gain evaluations to fill the buckets, then those of the items whose bound lies
 /// within one bucket of the chosen gain or above, per step; `n` per step in the worst case.
 ///
-/// Exactness needs gains that never increase in floating point as well; for the objectives of this
-/// crate a gain is computed from the same state the greedy would use, so the two agree whenever the
-/// true gains are submodular (the tests check this on random instances).
+/// Exactness needs gains that never increase in floating point as well; both this and [`greedy`]
+/// compute gains through [`Objective::gains`] from the same states, so the two agree whenever the
+/// computed gains are submodular (the tests check this on random instances).
 ///
 /// # Errors
 /// As [`greedy`].
@@ -169,12 +173,20 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
+    // The initial bounds, in batches of a few thousand items.
+    const BATCH: usize = 4096;
     let mut entries = Vec::with_capacity(n);
+    let (mut batch, mut bounds) = (Vec::with_capacity(BATCH), vec![0.0; BATCH]);
     let mut largest = f64::NEG_INFINITY;
-    for item in 0..n {
-        if constraint.can_insert(&cstate, item) {
-            let bound = objective.gain(&state, item);
-            selection.gain_evaluations += 1;
+    for start in (0..n).step_by(BATCH) {
+        batch.clear();
+        batch.extend(
+            (start..(start + BATCH).min(n)).filter(|&item| constraint.can_insert(&cstate, item)),
+        );
+        let bounds = &mut bounds[..batch.len()];
+        objective.gains(&state, &batch, bounds);
+        selection.gain_evaluations += batch.len() as u64;
+        for (&item, &bound) in batch.iter().zip(bounds.iter()) {
             if bound.total_cmp(&largest).is_gt() {
                 largest = bound;
             }
@@ -194,6 +206,7 @@ where
     }
     let mut top = N_BUCKETS - 1;
     let mut spare = Vec::new();
+    let (mut stale, mut fresh_gains) = (Vec::new(), Vec::new());
     for step in 0u32.. {
         if selection.items.len() >= constraint.max_size() {
             break;
@@ -214,30 +227,39 @@ where
             }
             let visiting = std::mem::take(&mut buckets.lists[b]);
             let mut keep = std::mem::take(&mut spare);
+            // Fresh entries stay; the stale ones are recomputed in one batch.
+            stale.clear();
             for &entry in &visiting {
                 let item = entry.item as usize;
                 if !constraint.can_insert(&cstate, item) {
                     continue;
                 }
-                let (entry, bucket) = if entry.step == step {
-                    (entry, b)
+                if entry.step == step {
+                    let k = key(entry.bound, item);
+                    if best.is_none_or(|(bk, _)| k > bk) {
+                        best = Some((k, b));
+                    }
+                    keep.push(entry);
                 } else {
-                    let bound = objective.gain(&state, item);
-                    selection.gain_evaluations += 1;
-                    let bucket = buckets.of(bound).min(b);
-                    (
-                        Entry {
-                            bound,
-                            step,
-                            ..entry
-                        },
-                        bucket,
-                    )
-                };
-                let k = key(entry.bound, item);
+                    stale.push(item);
+                }
+            }
+            fresh_gains.clear();
+            fresh_gains.resize(stale.len(), 0.0);
+            objective.gains(&state, &stale, &mut fresh_gains);
+            selection.gain_evaluations += stale.len() as u64;
+            for (&item, &bound) in stale.iter().zip(&fresh_gains) {
+                let bucket = buckets.of(bound).min(b);
+                let k = key(bound, item);
                 if best.is_none_or(|(bk, _)| k > bk) {
                     best = Some((k, bucket));
                 }
+                // `n < 2³²` was checked above.
+                let entry = Entry {
+                    bound,
+                    item: item as u32,
+                    step,
+                };
                 if bucket == b {
                     keep.push(entry);
                 } else {

@@ -340,6 +340,23 @@ impl Objective for FeatureBased {
         self.direct_gain(state, item)
     }
 
+    fn gains(&self, state: &FeatureState, items: &[usize], out: &mut [f64]) {
+        let Some(lookup) = &self.lookup else {
+            for (o, &item) in out.iter_mut().zip(items) {
+                *o = self.direct_gain(state, item);
+            }
+            return;
+        };
+        let g = lookup.n_groups;
+        for (o, &item) in out.iter_mut().zip(items) {
+            *o = lookup_gain(
+                &state.table,
+                lookup.span,
+                &lookup.codes[item * g..(item + 1) * g],
+            );
+        }
+    }
+
     fn insert(&self, state: &mut FeatureState, item: usize) {
         let x = self.row(item);
         for (((s, hs), &xd), h) in state

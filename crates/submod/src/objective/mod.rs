@@ -74,9 +74,13 @@ pub trait Objective {
     fn insert(&self, state: &mut Self::State, item: usize);
 
     /// The gains of many items at one state: `out[t] = gain(state, items[t])` up to rounding
-    /// (`out.len() == items.len()`). The smoothed greedy calls this once per step for all its
-    /// candidates; the default loops over [`gain`](Objective::gain), and objectives override it
-    /// where a batch can share work (the decay family builds larger tables once per batch).
+    /// (`out.len() == items.len()`). The maximisers call this once per step (lazy greedy once per
+    /// bucket of bounds); the default loops over [`gain`](Objective::gain), and objectives
+    /// override it where a batch can share work (the decay family builds larger tables once per
+    /// batch).
+    ///
+    /// Contract: `out[t]` depends only on the state and `items[t]`, not on the rest of the batch,
+    /// so that greedy and lazy greedy, which batch differently, compare the same numbers.
     fn gains(&self, state: &Self::State, items: &[usize], out: &mut [f64]) {
         for (o, &item) in out.iter_mut().zip(items) {
             *o = self.gain(state, item);
