@@ -93,11 +93,22 @@ const N_BUCKETS: usize = (OCTAVES << MANTISSA_BITS) + 1;
 /// Low bits of [`ordered`] dropped by the bucket index.
 const SHIFT: u32 = 52 - MANTISSA_BITS;
 
-/// An item waiting in a bucket, with its bound and the step at which the bound was computed
-/// (kept together so a visit touches no per-item array).
+/// The inverse of [`ordered`].
+#[inline]
+fn unordered(bits: u64) -> f64 {
+    f64::from_bits(if bits >> 63 == 1 {
+        bits & !(1 << 63)
+    } else {
+        !bits
+    })
+}
+
+/// An item waiting in a bucket and the step at which its bound was computed. The bound itself is
+/// not kept: the bucket places it closely enough, and a fresh bound has already been compared
+/// with the step's best when it was computed. Eight bytes, so a visit touches no per-item array
+/// and streams half the memory a stored bound would.
 #[derive(Clone, Copy)]
 struct Entry {
-    bound: f64,
     item: u32,
     step: u32,
 }
@@ -175,9 +186,8 @@ where
     };
     // The initial bounds, in batches of a few thousand items.
     const BATCH: usize = 4096;
-    let mut entries = Vec::with_capacity(n);
+    let mut initial: Vec<(u32, f64)> = Vec::with_capacity(n);
     let (mut batch, mut bounds) = (Vec::with_capacity(BATCH), vec![0.0; BATCH]);
-    let mut largest = f64::NEG_INFINITY;
     for start in (0..n).step_by(BATCH) {
         batch.clear();
         batch.extend(
@@ -186,23 +196,30 @@ where
         let bounds = &mut bounds[..batch.len()];
         objective.gains(&state, &batch, bounds);
         selection.gain_evaluations += batch.len() as u64;
-        for (&item, &bound) in batch.iter().zip(bounds.iter()) {
-            if bound.total_cmp(&largest).is_gt() {
-                largest = bound;
-            }
-            // `n < 2³²` was checked above.
-            let item = item as u32;
-            entries.push(Entry {
-                bound,
-                item,
-                step: 0,
-            });
-        }
+        // `n < 2³²` was checked above.
+        initial.extend(
+            batch
+                .iter()
+                .zip(bounds.iter())
+                .map(|(&i, &b)| (i as u32, b)),
+        );
     }
+    let largest = initial
+        .iter()
+        .map(|&(_, b)| b)
+        .fold(f64::NEG_INFINITY, |m, b| {
+            if b.total_cmp(&m).is_gt() { b } else { m }
+        });
     let mut buckets = Buckets::new(largest);
-    for entry in entries {
-        let b = buckets.of(entry.bound);
-        buckets.lists[b].push(entry);
+    // The best (key, bucket) of step 0, whose bounds are all fresh.
+    let mut first_best: Option<(u128, usize)> = None;
+    for (item, bound) in initial {
+        let b = buckets.of(bound);
+        let k = key(bound, item as usize);
+        if first_best.is_none_or(|(bk, _)| k > bk) {
+            first_best = Some((k, b));
+        }
+        buckets.lists[b].push(Entry { item, step: 0 });
     }
     let mut top = N_BUCKETS - 1;
     let mut spare = Vec::new();
@@ -212,7 +229,7 @@ where
             break;
         }
         // The best fresh (key, bucket) so far in this step.
-        let mut best: Option<(u128, usize)> = None;
+        let mut best = if step == 0 { first_best } else { None };
         while top > 0 && buckets.lists[top].is_empty() {
             top -= 1;
         }
@@ -227,7 +244,8 @@ where
             }
             let visiting = std::mem::take(&mut buckets.lists[b]);
             let mut keep = std::mem::take(&mut spare);
-            // Fresh entries stay; the stale ones are recomputed in one batch.
+            // Fresh entries stay (they met `best` when computed); the stale ones are
+            // recomputed in one batch.
             stale.clear();
             for &entry in &visiting {
                 let item = entry.item as usize;
@@ -235,10 +253,6 @@ where
                     continue;
                 }
                 if entry.step == step {
-                    let k = key(entry.bound, item);
-                    if best.is_none_or(|(bk, _)| k > bk) {
-                        best = Some((k, b));
-                    }
                     keep.push(entry);
                 } else {
                     stale.push(item);
@@ -256,7 +270,6 @@ where
                 }
                 // `n < 2³²` was checked above.
                 let entry = Entry {
-                    bound,
                     item: item as u32,
                     step,
                 };
@@ -280,11 +293,11 @@ where
         let Some(at) = list.iter().position(|e| e.item as usize == item) else {
             break;
         };
-        let chosen = list.swap_remove(at);
+        list.swap_remove(at);
         objective.insert(&mut state, item);
         constraint.insert(&mut cstate, item);
         selection.items.push(item);
-        selection.value += chosen.bound;
+        selection.value += unordered((k >> 64) as u64);
     }
     Ok(selection)
 }
