@@ -14,7 +14,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::output::{ensure_dir, write_atomic};
-use crate::plot::{Figure, PALETTE, save_figure};
+use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -368,13 +368,6 @@ where
         .map_err(err)?
         .label(format!("optimal boundary z* = {Z_STAR}"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }

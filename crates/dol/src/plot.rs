@@ -47,6 +47,28 @@ pub trait Figure {
         DB::ErrorType: 'static;
 }
 
+/// Draws a chart's legend in the project's style (white, translucent, thin border) at `position`.
+///
+/// # Errors
+/// If the backend fails to draw.
+pub fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("drawing the legend: {e}"))
+}
+
 /// Renders `figure` to `path` as PNG (by extension) or SVG, with the embedded font.
 pub fn render<F: Figure>(path: &Path, figure: &F) -> Result<()> {
     register_fonts();
@@ -235,14 +257,7 @@ where
         .map_err(err)?
         .label("depot")
         .legend(|(x, y)| TriangleMarker::new((x + 9, y), 7, BLACK.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -319,12 +334,6 @@ where
             .label(format!("{} (training)", names[k]))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.mix(0.5)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }

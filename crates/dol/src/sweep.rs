@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::experiment::{ROWS, ReproConfig, ci95, mean_sd, run_one, world_for};
 use crate::output::{ensure_dir, write_atomic};
-use crate::plot::{Figure, PALETTE, save_figure};
+use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -282,13 +282,6 @@ where
             }))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     Ok(())
 }
