@@ -10,6 +10,15 @@ fn dol(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Asserts that `name` is byte-identical in the folders `a` and `b`.
+fn assert_same_file(a: &std::path::Path, b: &std::path::Path, name: &str, why: &str) {
+    assert_eq!(
+        std::fs::read(a.join(name)).unwrap(),
+        std::fs::read(b.join(name)).unwrap(),
+        "{name}: {why}"
+    );
+}
+
 fn json(args: &[&str]) -> serde_json::Value {
     let out = dol(args);
     assert!(
@@ -135,11 +144,7 @@ fn simulate_writes_map_summary_and_config_deterministically() {
         summary["context_vector"].as_array().unwrap().len(),
         3 * 10 + 3
     );
-    assert_eq!(
-        std::fs::read(a.join("summary.json")).unwrap(),
-        std::fs::read(b.join("summary.json")).unwrap(),
-        "same seed, different summary"
-    );
+    assert_same_file(&a, &b, "summary.json", "same seed, different summary");
 }
 
 #[test]
@@ -323,10 +328,11 @@ fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() 
     }
     let md = std::fs::read_to_string(a.join("table.md")).unwrap();
     assert!(md.contains("| model-free DOL |") && md.contains("paper"));
-    assert_eq!(
-        std::fs::read(a.join("table.json")).unwrap(),
-        std::fs::read(b.join("table.json")).unwrap(),
-        "table.json differs between 1 and 2 threads"
+    assert_same_file(
+        &a,
+        &b,
+        "table.json",
+        "table.json differs between 1 and 2 threads",
     );
 }
 
@@ -483,9 +489,11 @@ fn the_printed_experiment_config_is_the_default() {
         b.to_str().unwrap(),
     ]);
     assert!(without.status.success());
-    assert_eq!(
-        std::fs::read(a.join("table.json")).unwrap(),
-        std::fs::read(b.join("table.json")).unwrap()
+    assert_same_file(
+        &a,
+        &b,
+        "table.json",
+        "the printed config differs from the default",
     );
 }
 

@@ -17,6 +17,17 @@ fn load(nodes: &str, edges: &str, depot: i64) -> Result<RoadNetwork, SimError> {
     RoadNetwork::from_csv(&fixture(nodes), &fixture(edges), depot)
 }
 
+/// The default world's road: the 11 × 11 grid at 2 km with 70 nodes removed.
+fn default_grid(seed: u64) -> RoadNetwork {
+    RoadNetwork::grid(
+        11,
+        2000.0,
+        70,
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+    )
+    .unwrap()
+}
+
 #[test]
 fn a_valid_network_loads_with_default_lengths() {
     let road = load("nodes_ok.csv", "edges_ok.csv", 0).unwrap();
@@ -90,13 +101,7 @@ fn each_malformed_file_has_its_own_error() {
 #[test]
 fn the_default_grid_has_51_connected_nodes_and_the_depot_at_the_origin() {
     for seed in 0..5 {
-        let road = RoadNetwork::grid(
-            11,
-            2000.0,
-            70,
-            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
-        )
-        .unwrap();
+        let road = default_grid(seed);
         assert_eq!(road.n_vertices(), 51);
         assert_eq!(road.xy[road.depot], [0.0, 0.0]);
         assert!(road.edges.iter().all(|e| (e.2 - 2000.0).abs() < 1e-9));
@@ -110,13 +115,7 @@ fn the_default_grid_has_51_connected_nodes_and_the_depot_at_the_origin() {
 #[test]
 fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
     for seed in 0..5 {
-        let road = RoadNetwork::grid(
-            11,
-            2000.0,
-            70,
-            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
-        )
-        .unwrap();
+        let road = default_grid(seed);
         let p = partition(&road, 9, 0).unwrap();
         assert_eq!(p.part.len(), road.n_vertices());
         assert!(p.part.iter().all(|&x| x < 9));
@@ -132,13 +131,7 @@ fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
             p.part
         );
     }
-    let road = RoadNetwork::grid(
-        11,
-        2000.0,
-        70,
-        &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
-    )
-    .unwrap();
+    let road = default_grid(0);
     assert!(matches!(
         partition(&road, 52, 0),
         Err(SimError::Config { .. })
