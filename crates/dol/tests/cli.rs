@@ -19,14 +19,19 @@ fn assert_same_file(a: &std::path::Path, b: &std::path::Path, name: &str, why: &
     );
 }
 
-fn json(args: &[&str]) -> serde_json::Value {
+/// Runs `dol` and asserts that it succeeded, showing its stderr otherwise.
+fn dol_ok(args: &[&str]) -> std::process::Output {
     let out = dol(args);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap()
+    out
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    serde_json::from_slice(&dol_ok(args).stdout).unwrap()
 }
 
 #[test]
@@ -105,7 +110,7 @@ fn fixture(name: &str) -> String {
 fn simulate_writes_map_summary_and_config_deterministically() {
     let (a, b) = (temp_dir("sim-a"), temp_dir("sim-b"));
     for dir in [&a, &b] {
-        let out = dol(&[
+        dol_ok(&[
             "simulate",
             "--rollouts",
             "20",
@@ -114,11 +119,6 @@ fn simulate_writes_map_summary_and_config_deterministically() {
             "--out",
             dir.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
     }
     for name in ["map.svg", "map.png", "summary.json", "config.toml"] {
         assert!(a.join(name).is_file(), "{name} missing");
@@ -265,7 +265,7 @@ fn simulate_bench_reports_rollouts_per_second() {
 fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() {
     let (a, b) = (temp_dir("repro-1"), temp_dir("repro-2"));
     for (dir, threads) in [(&a, "1"), (&b, "2")] {
-        let out = dol(&[
+        dol_ok(&[
             "reproduce",
             "--quick",
             "--threads",
@@ -273,11 +273,6 @@ fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() 
             "--out",
             dir.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
     }
     for name in [
         "table.md",
@@ -339,12 +334,7 @@ fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() 
 #[test]
 fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
     let dir = temp_dir("repro-other");
-    let out = dol(&["reproduce", "--quick", "--out", dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    dol_ok(&["reproduce", "--quick", "--out", dir.to_str().unwrap()]);
     let before = std::fs::read(dir.join("table.json")).unwrap();
     let other = dol(&[
         "reproduce",
@@ -392,7 +382,7 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
 #[test]
 fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
     let dir = temp_dir("misalignment");
-    let out = dol(&[
+    dol_ok(&[
         "example",
         "misalignment",
         "--steps",
@@ -400,11 +390,6 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     for name in ["misalignment.svg", "misalignment.png", "misalignment.json"] {
         assert!(dir.join(name).is_file(), "{name} missing");
     }
@@ -430,12 +415,7 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
 #[test]
 fn sweep_quick_writes_its_table_and_plot() {
     let dir = temp_dir("sweep");
-    let out = dol(&["sweep", "--quick", "--out", dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    dol_ok(&["sweep", "--quick", "--out", dir.to_str().unwrap()]);
     for name in [
         "sweep.md",
         "sweep.csv",
@@ -465,7 +445,7 @@ fn the_printed_experiment_config_is_the_default() {
     let path = dir.join("exp.toml");
     std::fs::write(&path, &out.stdout).unwrap();
     let (a, b) = (dir.join("a"), dir.join("b"));
-    let with = dol(&[
+    dol_ok(&[
         "reproduce",
         "--quick",
         "--threads",
@@ -475,11 +455,6 @@ fn the_printed_experiment_config_is_the_default() {
         "--out",
         a.to_str().unwrap(),
     ]);
-    assert!(
-        with.status.success(),
-        "{}",
-        String::from_utf8_lossy(&with.stderr)
-    );
     let without = dol(&[
         "reproduce",
         "--quick",
