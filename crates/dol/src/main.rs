@@ -2,12 +2,15 @@
 //! line. See `dol --help`.
 
 mod bench;
+mod config;
 mod example;
-mod experiment;
 mod output;
+mod pipeline;
 mod plot;
 mod reproduce;
+mod runtime;
 mod simulate;
+mod stats;
 mod steps;
 mod sweep;
 
@@ -23,7 +26,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Time the project's kernels and print the figures (the performance targets are checked here).
+    /// Time the project's kernels and print the figures (median and minimum over repetitions).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     /// Step 1: contexts and raw simulator values, as `.npy` files in a data folder.

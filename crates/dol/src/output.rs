@@ -1,8 +1,10 @@
-//! Writing results: atomically (temporary file, then rename), so nothing is ever half-written.
+//! Writing results: atomically (a uniquely named temporary file in the same folder, then a
+//! rename), so nothing is ever half-written and two runs never share a temporary file.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result};
+use serde::Serialize;
 
 /// Creates `dir` (and parents) if needed.
 pub fn ensure_dir(dir: &Path) -> Result<()> {
@@ -10,34 +12,58 @@ pub fn ensure_dir(dir: &Path) -> Result<()> {
         .with_context(|| format!("creating output folder {}", dir.display()))
 }
 
-/// The temporary sibling of `path` that [`write_atomic`] writes first: `name.tmp.ext`, keeping the
-/// extension (image encoders choose the format by it).
-pub fn temp_path(path: &Path) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    match path.extension() {
-        Some(ext) => path.with_file_name(format!("{stem}.tmp.{}", ext.to_string_lossy())),
-        None => path.with_file_name(format!("{stem}.tmp")),
-    }
-}
-
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temp_path(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    render_atomic(path, |tmp| {
+        std::fs::write(tmp, bytes).with_context(|| format!("writing {}", tmp.display()))
+    })
 }
 
-/// Renders into a temporary file with `render(tmp_path)` and renames it into place.
+/// Renders into a fresh temporary file beside `path` with `render(tmp_path)` and renames it into
+/// place. The temporary file keeps `path`'s extension (image encoders choose the format by it) and
+/// is removed if `render` fails.
 pub fn render_atomic(path: &Path, render: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let tmp = temp_path(path);
-    if let Err(e) = render(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let suffix = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}.tmp"))
+        .suffix(&suffix)
+        .tempfile_in(dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+    render(tmp.path())?;
+    // tempfile creates its files readable by their owner only; results are for everyone to read.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644))
+            .with_context(|| format!("setting the permissions of {}", tmp.path().display()))?;
     }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    tmp.persist(path)
+        .map_err(|e| e.error)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes `records` as CSV (a header from the record's field names) to `path`, atomically.
+pub fn write_csv<T: Serialize>(path: &Path, records: impl IntoIterator<Item = T>) -> Result<()> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for r in records {
+        writer
+            .serialize(r)
+            .with_context(|| format!("formatting {}", path.display()))?;
+    }
+    let bytes = writer
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("formatting {}: {e}", path.display()))?;
+    write_atomic(path, &bytes)
 }

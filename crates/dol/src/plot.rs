@@ -263,7 +263,7 @@ where
 
 /// The loss curves of one run (the paper's Fig. 4): validation and training regret per epoch of
 /// each trainer.
-pub struct Curves<'a>(pub &'a crate::experiment::RunResult);
+pub struct Curves<'a>(pub &'a crate::pipeline::CellResult);
 
 impl Figure for Curves<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
@@ -276,19 +276,24 @@ impl Figure for Curves<'_> {
 
 fn curves_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    run: &crate::experiment::RunResult,
+    run: &crate::pipeline::CellResult,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the curves: {e}");
     root.fill(&WHITE).map_err(err)?;
-    let names = ["DOL", "model-free DOL", "two-stage"];
-    let epochs = run.logs.iter().map(Vec::len).max().unwrap_or(1).max(1);
-    let ymax = run
-        .logs
+    let epochs = run
+        .training
         .iter()
-        .flatten()
+        .map(|t| t.log.len())
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let ymax = run
+        .training
+        .iter()
+        .flat_map(|t| &t.log)
         .flat_map(|l| [l.train_regret, l.val_regret])
         .fold(0.0f64, f64::max)
         .max(1e-6)
@@ -296,8 +301,8 @@ where
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "decision loss per epoch (n_a = {}, n_g = {}, seed {})",
-                run.n_a, run.n_g, run.seed
+                "decision loss per epoch ({}, seed {})",
+                run.setting, run.seed
             ),
             ("sans-serif", 22),
         )
@@ -313,15 +318,15 @@ where
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;
-    for (k, log) in run.logs.iter().enumerate() {
-        let colour = PALETTE[k];
+    for (k, t) in run.training.iter().enumerate() {
+        let (colour, log, name) = (PALETTE[k % PALETTE.len()], &t.log, t.method.label());
         chart
             .draw_series(LineSeries::new(
                 log.iter().map(|l| (l.epoch as f64, l.val_regret)),
                 colour.stroke_width(2),
             ))
             .map_err(err)?
-            .label(format!("{} (validation)", names[k]))
+            .label(format!("{name} (validation)"))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
             });
@@ -331,7 +336,7 @@ where
                 colour.mix(0.5).stroke_width(1),
             ))
             .map_err(err)?
-            .label(format!("{} (training)", names[k]))
+            .label(format!("{name} (training)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.mix(0.5)));
     }
     draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;

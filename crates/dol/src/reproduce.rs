@@ -2,20 +2,21 @@
 //! scenario map.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use dol_sim::simulate;
-use indicatif::{ProgressBar, ProgressStyle};
+use dol_learn::Method;
+use dol_sim::{World, simulate};
 use serde::Serialize;
 
-use crate::experiment::{
-    ROWS, ReproConfig, RunResult, ci95, first_test_context, mean_sd, run_one, world_for,
-};
-use crate::output::{ensure_dir, write_atomic};
+use crate::config::{self, ReproConfig, Setting};
+use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::pipeline::{self, CellResult, Row};
 use crate::plot::{Curves, MapData, save_figure};
+use crate::runtime::{progress, thread_pool};
+use crate::stats::{ci95, mean_sd};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
@@ -37,19 +38,48 @@ pub struct ReproduceArgs {
     out: PathBuf,
 }
 
-/// The paper's Table I (avg # UAVs recharged: DOL, two-stage, random), for comparison only.
-/// Mean ± sd as the paper prints it.
-type PaperCell = (f64, f64);
+/// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
+#[derive(Debug, Clone, Copy, Serialize)]
+struct MeanSd(f64, f64);
 
-const PAPER: [([usize; 2], [PaperCell; 3]); 3] = [
-    ([6, 3], [(5.3, 0.5), (4.6, 0.4), (2.1, 1.4)]),
-    ([10, 3], [(9.2, 0.7), (8.5, 0.6), (4.5, 1.3)]),
-    ([15, 4], [(14.1, 0.8), (13.2, 0.7), (7.5, 1.6)]),
-];
+/// The paper's Table I (avg # UAVs recharged), for comparison only.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct PaperRow {
+    dol: MeanSd,
+    two_stage: MeanSd,
+    random: MeanSd,
+}
+
+impl PaperRow {
+    /// The paper's numbers for `setting`, if it reports it.
+    fn of(setting: Setting) -> Option<Self> {
+        let row = |d: (f64, f64), t: (f64, f64), r: (f64, f64)| PaperRow {
+            dol: MeanSd(d.0, d.1),
+            two_stage: MeanSd(t.0, t.1),
+            random: MeanSd(r.0, r.1),
+        };
+        match (setting.n_a, setting.n_g) {
+            (6, 3) => Some(row((5.3, 0.5), (4.6, 0.4), (2.1, 1.4))),
+            (10, 3) => Some(row((9.2, 0.7), (8.5, 0.6), (4.5, 1.3))),
+            (15, 4) => Some(row((14.1, 0.8), (13.2, 0.7), (7.5, 1.6))),
+            _ => None,
+        }
+    }
+
+    /// The paper's figure for `row`, where it has one.
+    fn cell(&self, row: Row) -> Option<MeanSd> {
+        match row {
+            Row::Trained(Method::Dol) => Some(self.dol),
+            Row::Trained(Method::TwoStage) => Some(self.two_stage),
+            Row::Random => Some(self.random),
+            _ => None,
+        }
+    }
+}
 
 #[derive(Serialize)]
 struct Cell {
-    row: String,
+    row: &'static str,
     /// Mean over seeds of the per-seed mean over test contexts.
     mean: f64,
     /// Mean over seeds of the per-seed standard deviation over test contexts.
@@ -75,13 +105,6 @@ struct SettingTable {
     paper: Option<PaperRow>,
 }
 
-#[derive(Serialize)]
-struct PaperRow {
-    dol: (f64, f64),
-    two_stage: (f64, f64),
-    random: (f64, f64),
-}
-
 /// `table.json`: results only, so the same seed gives the same file whatever the thread count
 /// (wall time and threads go to `run.json`).
 #[derive(Serialize)]
@@ -97,19 +120,45 @@ struct RunInfo {
     threads: usize,
 }
 
+/// One row of `table.csv`.
+#[derive(Serialize)]
+struct CsvRow {
+    n_a: usize,
+    n_g: usize,
+    method: &'static str,
+    mean: f64,
+    sd_over_contexts: f64,
+    ci95_over_seeds: f64,
+    normalized_regret: f64,
+    seeds: usize,
+    test_contexts: usize,
+}
+
+/// One row of `curves.csv`: one epoch of one trainer in one cell.
+#[derive(Serialize)]
+struct CurveRow {
+    n_a: usize,
+    n_g: usize,
+    seed: u64,
+    method: &'static str,
+    epoch: usize,
+    train_regret: f64,
+    val_regret: f64,
+    train_mse: f64,
+    val_mse: f64,
+    val_value: f64,
+    seconds: f64,
+    kept_epoch: usize,
+}
+
+/// One setting's world and its cells (one per seed).
+struct SettingRuns {
+    world: World,
+    cells: Vec<CellResult>,
+}
+
 fn load(args: &ReproduceArgs) -> Result<ReproConfig> {
-    let mut config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<ReproConfig>(&text)
-                .with_context(|| format!("config {}", path.display()))?
-        }
-        None => ReproConfig::default(),
-    };
-    if args.quick {
-        config = config.quick();
-    }
+    let mut config = config::load(args.config.as_deref(), args.quick)?;
     if let Some(s) = args.seeds {
         config.experiment.seeds = s;
     }
@@ -117,77 +166,66 @@ fn load(args: &ReproduceArgs) -> Result<ReproConfig> {
     Ok(config)
 }
 
-/// Runs `dol reproduce`.
-pub fn run(args: &ReproduceArgs) -> Result<()> {
-    let config = load(args)?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 {
-        bail!("--threads must be at least 1");
-    }
-    // An --out folder holding another config's results is an error, not silently mixed.
-    let resolved = toml::to_string_pretty(&config)?;
-    let existing = args.out.join("config.toml");
+/// Refuses an `--out` folder that holds another config's results (they would be mixed).
+fn check_out_folder(out: &Path, resolved: &str) -> Result<()> {
+    let existing = out.join("config.toml");
     if existing.exists() {
         let previous = std::fs::read_to_string(&existing)
             .with_context(|| format!("reading {}", existing.display()))?;
         if previous != resolved {
             bail!(
                 "{} holds results of another config ({}); choose another --out or remove it",
-                args.out.display(),
+                out.display(),
                 existing.display()
             );
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("thread pool")?;
-    let start = Instant::now();
-    let e = &config.experiment;
-    let total = (e.settings.len() * e.seeds) as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let mut results: Vec<Vec<RunResult>> = Vec::new();
-    let mut worlds = Vec::new();
-    pool.install(|| -> Result<()> {
-        for s in &e.settings {
-            let world = world_for(&config, s[0], s[1])?;
-            let mut runs = Vec::new();
-            for k in 0..e.seeds {
-                let seed = e.first_seed + k as u64;
-                bar.set_message(format!("n_a = {}, n_g = {}, seed {seed}", s[0], s[1]));
-                runs.push(run_one(&config, &world, s[1], seed)?);
-                bar.inc(1);
-            }
-            results.push(runs);
-            worlds.push(world);
-        }
-        Ok(())
-    })?;
-    bar.finish_and_clear();
-    let seconds = start.elapsed().as_secs_f64();
+    Ok(())
+}
 
-    let tables: Vec<SettingTable> = results
-        .iter()
-        .map(|runs| summarise(runs, e.test_contexts))
-        .collect();
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+/// Every (setting, seed) cell, one after the other, each parallel inside.
+fn run_cells(config: &ReproConfig) -> Result<Vec<SettingRuns>> {
+    let e = &config.experiment;
+    let bar = progress((e.settings.len() * e.seeds) as u64, "runs");
+    let mut runs = Vec::new();
+    for setting in config.settings() {
+        let world = setting.world(config)?;
+        let mut cells = Vec::new();
+        for k in 0..e.seeds {
+            let seed = e.first_seed + k as u64;
+            bar.set_message(format!("{setting}, seed {seed}"));
+            cells.push(pipeline::run_cell(config, &world, setting, seed)?);
+            bar.inc(1);
+        }
+        runs.push(SettingRuns { world, cells });
+    }
+    bar.finish_and_clear();
+    Ok(runs)
+}
+
+/// Runs `dol reproduce`.
+pub fn run(args: &ReproduceArgs) -> Result<()> {
+    let config = load(args)?;
+    let (pool, threads) = thread_pool(args.threads)?;
+    let resolved = toml::to_string_pretty(&config)?;
+    check_out_folder(&args.out, &resolved)?;
+    let start = Instant::now();
+    let runs = pool.install(|| run_cells(&config))?;
+    let seconds = start.elapsed().as_secs_f64();
     let report = Report {
         quick: args.quick,
-        tables,
+        tables: runs
+            .iter()
+            .map(|r| summarise(&r.cells, config.experiment.test_contexts))
+            .collect(),
     };
     let info = RunInfo {
-        command,
+        command: std::env::args().collect::<Vec<_>>().join(" "),
         seconds,
         threads,
     };
 
-    // Everything computed: now write, each file atomically.
+    // Everything computed: now write, each file atomically, the config last.
     ensure_dir(&args.out)?;
     write_atomic(
         &args.out.join("table.md"),
@@ -197,60 +235,14 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         &args.out.join("run.json"),
         serde_json::to_string_pretty(&info)?.as_bytes(),
     )?;
-    write_atomic(&args.out.join("table.csv"), csv_text(&report).as_bytes())?;
+    write_csv(&args.out.join("table.csv"), csv_rows(&report))?;
     write_atomic(
         &args.out.join("table.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
-    // Every run's per-epoch log: decision loss (regret), MSE, validation value, wall time.
-    let mut log_csv = String::from(
-        "n_a,n_g,seed,method,epoch,train_regret,val_regret,train_mse,val_mse,val_value,seconds,kept_epoch\n",
-    );
-    for runs in &results {
-        for r in runs {
-            for (m, log) in r.logs.iter().enumerate() {
-                for l in log {
-                    let _ = writeln!(
-                        log_csv,
-                        "{},{},{},{},{},{},{},{},{},{},{},{}",
-                        r.n_a,
-                        r.n_g,
-                        r.seed,
-                        ROWS[m],
-                        l.epoch,
-                        l.train_regret,
-                        l.val_regret,
-                        l.train_mse,
-                        l.val_mse,
-                        l.val_value,
-                        l.seconds,
-                        r.best_epochs[m]
-                    );
-                }
-            }
-        }
-    }
-    write_atomic(&args.out.join("curves.csv"), log_csv.as_bytes())?;
-    // Loss curves: the middle setting's first seed (the paper's Fig. 4 is for n_a = 10, n_g = 3).
-    let pick = e.settings.iter().position(|s| *s == [10, 3]).unwrap_or(0);
-    let run0 = &results[pick][0];
-    save_figure(&args.out, "curves", &Curves(run0))?;
-    // A scenario map: the first test context of that run, with the DOL decision.
-    let world = &worlds[pick];
-    let ctx = first_test_context(&config, world, run0.seed);
-    let rollouts = pool.install(|| simulate(world, &ctx, e.eval_rollouts, run0.seed, 7))?;
-    let data = MapData {
-        world,
-        context: &ctx,
-        rollouts: &rollouts,
-        chosen: &run0.first_test_decision,
-        title: format!(
-            "test scenario (n_a = {}, n_g = {}, seed {}): DOL's tours",
-            run0.n_a, run0.n_g, run0.seed
-        ),
-    };
-    save_figure(&args.out, "map", &data)?;
-    write_atomic(&existing, resolved.as_bytes())?;
+    write_csv(&args.out.join("curves.csv"), curve_rows(&runs))?;
+    pool.install(|| write_figures(&args.out, &config, &runs))?;
+    write_atomic(&args.out.join("config.toml"), resolved.as_bytes())?;
     print!("{}", markdown(&report, &info));
     println!(
         "wrote {}/{{table.md, table.csv, table.json, run.json, curves.csv, curves.svg, curves.png, map.svg, map.png, config.toml}} in {seconds:.1} s",
@@ -259,61 +251,105 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     Ok(())
 }
 
-fn summarise(runs: &[RunResult], test_contexts: usize) -> SettingTable {
-    let seeds = runs.len();
-    let oracle_row = 6;
-    let cells = ROWS
+/// The loss curves and the map of the (10, 3) setting's first seed (the paper's Fig. 4 is for
+/// n_a = 10, n_g = 3), or of the first setting: the first test context with DOL's decision.
+fn write_figures(out: &Path, config: &ReproConfig, runs: &[SettingRuns]) -> Result<()> {
+    let Some(pick) = runs
         .iter()
-        .enumerate()
-        .map(|(row, name)| {
-            let per_seed: Vec<(f64, f64)> = runs.iter().map(|r| mean_sd(&r.values[row])).collect();
-            let means: Vec<f64> = per_seed.iter().map(|p| p.0).collect();
-            let (mean, sd_seeds) = mean_sd(&means);
-            let nreg: Vec<f64> = runs
-                .iter()
-                .map(|r| {
-                    let opt: f64 = r.values[oracle_row].iter().sum();
-                    let got: f64 = r.values[row].iter().sum();
-                    if opt > 0.0 { (opt - got) / opt } else { 0.0 }
-                })
-                .collect();
-            Cell {
-                row: (*name).to_string(),
-                mean,
-                sd_over_contexts: per_seed.iter().map(|p| p.1).sum::<f64>() / seeds as f64,
-                ci95_over_seeds: ci95(sd_seeds, seeds),
-                normalized_regret: mean_sd(&nreg).0,
-            }
+        .find(|r| {
+            r.cells
+                .first()
+                .is_some_and(|c| (c.setting.n_a, c.setting.n_g) == (10, 3))
         })
-        .collect();
-    let diff = |a: usize, b: usize| {
-        let d: Vec<f64> = runs
-            .iter()
-            .map(|r| mean_sd(&r.values[a]).0 - mean_sd(&r.values[b]).0)
-            .collect();
-        let (m, sd) = mean_sd(&d);
-        (m, ci95(sd, seeds))
+        .or_else(|| runs.first())
+    else {
+        return Ok(());
     };
-    let (d, dci) = diff(0, 2);
-    let (mf, mfci) = diff(1, 2);
-    let (n_a, n_g) = (runs[0].n_a, runs[0].n_g);
-    let paper = PAPER.iter().find(|p| p.0 == [n_a, n_g]).map(|p| PaperRow {
-        dol: p.1[0],
-        two_stage: p.1[1],
-        random: p.1[2],
-    });
+    let Some(cell) = pick.cells.first() else {
+        return Ok(());
+    };
+    save_figure(out, "curves", &Curves(cell))?;
+    let e = &config.experiment;
+    let [_, _, test] = pipeline::contexts(&pick.world, e, cell.seed);
+    let Some(ctx) = test.first() else {
+        return Ok(());
+    };
+    let rollouts = simulate(&pick.world, ctx, e.eval_rollouts, cell.seed, 7)?;
+    let data = MapData {
+        world: &pick.world,
+        context: ctx,
+        rollouts: &rollouts,
+        chosen: &cell.first_test_decision,
+        title: format!(
+            "test scenario ({}, seed {}): DOL's tours",
+            cell.setting, cell.seed
+        ),
+    };
+    save_figure(out, "map", &data)
+}
+
+/// A row's per-seed mean over test contexts.
+fn per_seed_means(cells: &[CellResult], row: Row) -> Vec<f64> {
+    cells
+        .iter()
+        .map(|c| mean_sd(c.evaluation.values(row)).0)
+        .collect()
+}
+
+/// The paired difference `a − b` over seeds, with its 95 % half-width.
+fn paired(cells: &[CellResult], a: Row, b: Row) -> (f64, f64) {
+    let d: Vec<f64> = per_seed_means(cells, a)
+        .iter()
+        .zip(per_seed_means(cells, b))
+        .map(|(x, y)| x - y)
+        .collect();
+    let (m, sd) = mean_sd(&d);
+    (m, ci95(sd, cells.len()))
+}
+
+fn summarise(cells: &[CellResult], test_contexts: usize) -> SettingTable {
+    let seeds = cells.len();
+    let cell_of = |row: Row| {
+        let per_seed: Vec<(f64, f64)> = cells
+            .iter()
+            .map(|c| mean_sd(c.evaluation.values(row)))
+            .collect();
+        let means: Vec<f64> = per_seed.iter().map(|p| p.0).collect();
+        let (mean, sd_seeds) = mean_sd(&means);
+        let nreg: Vec<f64> = cells
+            .iter()
+            .map(|c| {
+                let opt: f64 = c.evaluation.values(Row::OracleSimulator).iter().sum();
+                let got: f64 = c.evaluation.values(row).iter().sum();
+                if opt > 0.0 { (opt - got) / opt } else { 0.0 }
+            })
+            .collect();
+        Cell {
+            row: row.label(),
+            mean,
+            sd_over_contexts: per_seed.iter().map(|p| p.1).sum::<f64>() / seeds as f64,
+            ci95_over_seeds: ci95(sd_seeds, seeds),
+            normalized_regret: mean_sd(&nreg).0,
+        }
+    };
+    let two_stage = Row::Trained(Method::TwoStage);
+    let (d, dci) = paired(cells, Row::Trained(Method::Dol), two_stage);
+    let (mf, mfci) = paired(cells, Row::Trained(Method::ModelFree), two_stage);
+    let setting = cells
+        .first()
+        .map_or(Setting { n_a: 0, n_g: 0 }, |c| c.setting);
     SettingTable {
-        n_a,
-        n_g,
+        n_a: setting.n_a,
+        n_g: setting.n_g,
         seeds,
         test_contexts,
-        cells,
+        cells: Row::all().into_iter().map(cell_of).collect(),
         dol_minus_two_stage: d,
         dol_minus_two_stage_ci95: dci,
         model_free_minus_two_stage: mf,
         model_free_minus_two_stage_ci95: mfci,
-        mean_fit_r2: runs.iter().map(|r| r.mean_fit_r2).sum::<f64>() / seeds as f64,
-        paper,
+        mean_fit_r2: cells.iter().map(|c| c.mean_fit_r2).sum::<f64>() / seeds as f64,
+        paper: PaperRow::of(setting),
     }
 }
 
@@ -334,13 +370,11 @@ fn markdown(report: &Report, info: &RunInfo) -> String {
             "| method | recharged | 95 % CI (seeds) | normalised regret | paper |"
         );
         let _ = writeln!(out, "|---|---|---|---|---|");
-        for (i, c) in t.cells.iter().enumerate() {
-            let paper = match (&t.paper, i) {
-                (Some(p), 0) => format!("{:.1} ± {:.1}", p.dol.0, p.dol.1),
-                (Some(p), 2) => format!("{:.1} ± {:.1}", p.two_stage.0, p.two_stage.1),
-                (Some(p), 3) => format!("{:.1} ± {:.1}", p.random.0, p.random.1),
-                _ => "—".into(),
-            };
+        for (row, c) in Row::all().into_iter().zip(&t.cells) {
+            let paper = t
+                .paper
+                .and_then(|p| p.cell(row))
+                .map_or_else(|| "—".into(), |p| format!("{:.1} ± {:.1}", p.0, p.1));
             let _ = writeln!(
                 out,
                 "| {} | {:.2} ± {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
@@ -373,26 +407,46 @@ fn markdown(report: &Report, info: &RunInfo) -> String {
     out
 }
 
-fn csv_text(report: &Report) -> String {
-    let mut out = String::from(
-        "n_a,n_g,method,mean,sd_over_contexts,ci95_over_seeds,normalized_regret,seeds,test_contexts\n",
-    );
-    for t in &report.tables {
-        for c in &t.cells {
-            let _ = writeln!(
-                out,
-                "{},{},{},{},{},{},{},{},{}",
-                t.n_a,
-                t.n_g,
-                c.row,
-                c.mean,
-                c.sd_over_contexts,
-                c.ci95_over_seeds,
-                c.normalized_regret,
-                t.seeds,
-                t.test_contexts
-            );
+fn csv_rows(report: &Report) -> Vec<CsvRow> {
+    report
+        .tables
+        .iter()
+        .flat_map(|t| {
+            t.cells.iter().map(|c| CsvRow {
+                n_a: t.n_a,
+                n_g: t.n_g,
+                method: c.row,
+                mean: c.mean,
+                sd_over_contexts: c.sd_over_contexts,
+                ci95_over_seeds: c.ci95_over_seeds,
+                normalized_regret: c.normalized_regret,
+                seeds: t.seeds,
+                test_contexts: t.test_contexts,
+            })
+        })
+        .collect()
+}
+
+/// Every run's per-epoch log: decision loss (regret), MSE, validation value, wall time.
+fn curve_rows(runs: &[SettingRuns]) -> Vec<CurveRow> {
+    let mut rows = Vec::new();
+    for cell in runs.iter().flat_map(|r| &r.cells) {
+        for t in &cell.training {
+            rows.extend(t.log.iter().map(|l| CurveRow {
+                n_a: cell.setting.n_a,
+                n_g: cell.setting.n_g,
+                seed: cell.seed,
+                method: t.method.label(),
+                epoch: l.epoch,
+                train_regret: l.train_regret,
+                val_regret: l.val_regret,
+                train_mse: l.train_mse,
+                val_mse: l.val_mse,
+                val_value: l.val_value,
+                seconds: l.seconds,
+                kept_epoch: t.best_epoch,
+            }));
         }
     }
-    out
+    rows
 }

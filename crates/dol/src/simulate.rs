@@ -144,7 +144,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let k = cfg.recharge.n_ugvs;
 
     // Greedy on the simulator's own expected value: a weighted coverage of landings.
-    let objective = crate::experiment::coverage_of(&[&table])?;
+    let objective = crate::pipeline::coverage_of(&[&table])?;
     let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
     let greedy_expected = table.expected(&greedy.items);
     debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);

@@ -3,16 +3,19 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{Context as _, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use dol_learn::Method;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::experiment::{ROWS, ReproConfig, ci95, mean_sd, run_one, world_for};
-use crate::output::{ensure_dir, write_atomic};
+use crate::config::{self, ReproConfig, Setting};
+use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::pipeline::{Row, run_cell};
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
+use crate::runtime::{progress, thread_pool};
+use crate::stats::{Interval, mean_sd};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -24,8 +27,8 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',', default_value = "50,100,200,500,1000")]
     sizes: Vec<usize>,
     /// The setting `n_a,n_g`.
-    #[arg(long, value_delimiter = ',', default_value = "10,3")]
-    setting: Vec<usize>,
+    #[arg(long, default_value = "10,3")]
+    setting: Setting,
     /// Seeds per size.
     #[arg(long, default_value_t = 5)]
     seeds: usize,
@@ -40,12 +43,21 @@ pub struct SweepArgs {
     out: PathBuf,
 }
 
+/// One row's mean at one training-set size.
 #[derive(Serialize)]
 struct Point {
     train_contexts: usize,
-    row: String,
+    row: &'static str,
     mean: f64,
     ci95_over_seeds: f64,
+}
+
+/// DOL − two-stage at one training-set size, paired over seeds.
+#[derive(Serialize)]
+struct Difference {
+    train_contexts: usize,
+    mean: f64,
+    ci95: f64,
 }
 
 #[derive(Serialize)]
@@ -54,124 +66,134 @@ struct SweepReport {
     n_g: usize,
     seeds: usize,
     points: Vec<Point>,
-    dol_minus_two_stage: Vec<(usize, f64, f64)>,
+    dol_minus_two_stage: Vec<Difference>,
 }
 
-const SHOWN: [usize; 4] = [0, 1, 2, 4];
+/// The rows the sweep shows.
+const SHOWN: [Row; 4] = [
+    Row::Trained(Method::Dol),
+    Row::Trained(Method::ModelFree),
+    Row::Trained(Method::TwoStage),
+    Row::ContextFree,
+];
 
-/// Runs `dol sweep`.
-pub fn run(args: &SweepArgs) -> Result<()> {
-    let mut config = match &args.config {
-        Some(p) => toml::from_str::<ReproConfig>(
-            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        )
-        .with_context(|| format!("config {}", p.display()))?,
-        None => ReproConfig::default(),
+/// The sweep's config, sizes and seeds: `--quick` shrinks all three.
+fn load(args: &SweepArgs) -> Result<(ReproConfig, Vec<usize>, usize)> {
+    let config = config::load(args.config.as_deref(), args.quick)?;
+    let (sizes, seeds) = if args.quick {
+        (vec![20, 40], 2)
+    } else {
+        (args.sizes.clone(), args.seeds)
     };
-    let mut sizes = args.sizes.clone();
-    let mut seeds = args.seeds;
-    if args.quick {
-        config = config.quick();
-        sizes = vec![20, 40];
-        seeds = 2;
-    }
     if sizes.is_empty() || sizes.contains(&0) {
         bail!("--sizes must list positive training-set sizes");
     }
     if seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let [n_a, n_g] = match args.setting.as_slice() {
-        [a, g] if *a > 0 && *g > 0 => [*a, *g],
-        _ => bail!("--setting must be two positive numbers n_a,n_g"),
-    };
     config.validate()?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .context("thread pool")?;
-    let world = world_for(&config, n_a, n_g)?;
-    let bar = ProgressBar::new((sizes.len() * seeds) as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} runs  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    config.check_setting(args.setting)?;
+    Ok((config, sizes, seeds))
+}
+
+/// Runs every (size, seed) cell; per size, every shown row's interval over seeds and the paired
+/// DOL − two-stage difference.
+fn run_sizes(
+    config: &ReproConfig,
+    setting: Setting,
+    sizes: &[usize],
+    seeds: usize,
+) -> Result<(Vec<Point>, Vec<Difference>)> {
+    let world = setting.world(config)?;
+    let bar = progress((sizes.len() * seeds) as u64, "runs");
     let mut points = Vec::new();
     let mut diffs = Vec::new();
-    pool.install(|| -> Result<()> {
-        for &size in &sizes {
-            let mut c = config.clone();
-            c.experiment.train_contexts = size;
-            let mut per_row: Vec<Vec<f64>> = vec![Vec::new(); ROWS.len()];
-            for k in 0..seeds {
-                bar.set_message(format!("{size} training contexts, seed {k}"));
-                let r = run_one(&c, &world, n_g, c.experiment.first_seed + k as u64)?;
-                for (row, v) in r.values.iter().enumerate() {
-                    per_row[row].push(mean_sd(v).0);
-                }
-                bar.inc(1);
-            }
-            for (row, means) in per_row.iter().enumerate() {
-                let (m, sd) = mean_sd(means);
-                points.push(Point {
-                    train_contexts: size,
-                    row: ROWS[row].into(),
-                    mean: m,
-                    ci95_over_seeds: ci95(sd, seeds),
-                });
-            }
-            let d: Vec<f64> = per_row[0]
-                .iter()
-                .zip(&per_row[2])
-                .map(|(a, b)| a - b)
-                .collect();
-            let (m, sd) = mean_sd(&d);
-            diffs.push((size, m, ci95(sd, seeds)));
+    for &size in sizes {
+        let mut c = config.clone();
+        c.experiment.train_contexts = size;
+        let mut cells = Vec::new();
+        for k in 0..seeds {
+            bar.set_message(format!("{size} training contexts, seed {k}"));
+            cells.push(run_cell(
+                &c,
+                &world,
+                setting,
+                c.experiment.first_seed + k as u64,
+            )?);
+            bar.inc(1);
         }
-        Ok(())
-    })?;
+        let means = |row: Row| -> Vec<f64> {
+            cells
+                .iter()
+                .map(|cell| mean_sd(cell.evaluation.values(row)).0)
+                .collect()
+        };
+        for row in SHOWN {
+            let i = Interval::of(&means(row));
+            points.push(Point {
+                train_contexts: size,
+                row: row.label(),
+                mean: i.mean,
+                ci95_over_seeds: i.ci95,
+            });
+        }
+        let d: Vec<f64> = means(Row::Trained(Method::Dol))
+            .iter()
+            .zip(means(Row::Trained(Method::TwoStage)))
+            .map(|(a, b)| a - b)
+            .collect();
+        let i = Interval::of(&d);
+        diffs.push(Difference {
+            train_contexts: size,
+            mean: i.mean,
+            ci95: i.ci95,
+        });
+    }
     bar.finish_and_clear();
-    let report = SweepReport {
-        n_a,
-        n_g,
-        seeds,
-        points,
-        dol_minus_two_stage: diffs,
-    };
+    Ok((points, diffs))
+}
+
+fn markdown(report: &SweepReport, sizes: &[usize]) -> String {
     let mut md = format!(
-        "Average number of UAVs recharged on held-out contexts vs training-set size (n_a = {n_a}, n_g = {n_g}; mean over {seeds} seeds [95 % CI]).\n\n| training contexts |"
+        "Average number of UAVs recharged on held-out contexts vs training-set size (n_a = {}, n_g = {}; mean over {} seeds [95 % CI]).\n\n| training contexts |",
+        report.n_a, report.n_g, report.seeds
     );
-    for &r in &SHOWN {
-        let _ = write!(md, " {} |", ROWS[r]);
+    for r in SHOWN {
+        let _ = write!(md, " {} |", r.label());
     }
     md.push_str(" DOL − two-stage |\n|---|");
     for _ in SHOWN {
         md.push_str("---|");
     }
     md.push_str("---|\n");
-    let mut csv = String::from("train_contexts,method,mean,ci95_over_seeds\n");
     for (i, &size) in sizes.iter().enumerate() {
         let _ = write!(md, "| {size} |");
-        for &r in &SHOWN {
-            let p = &report.points[i * ROWS.len() + r];
+        for p in &report.points[i * SHOWN.len()..(i + 1) * SHOWN.len()] {
             let _ = write!(md, " {:.2} [± {:.2}] |", p.mean, p.ci95_over_seeds);
         }
-        let d = report.dol_minus_two_stage[i];
-        let _ = writeln!(md, " {:+.3} [± {:.3}] |", d.1, d.2);
+        let d = &report.dol_minus_two_stage[i];
+        let _ = writeln!(md, " {:+.3} [± {:.3}] |", d.mean, d.ci95);
     }
-    for p in &report.points {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{}",
-            p.train_contexts, p.row, p.mean, p.ci95_over_seeds
-        );
-    }
+    md
+}
+
+/// Runs `dol sweep`.
+pub fn run(args: &SweepArgs) -> Result<()> {
+    let (config, sizes, seeds) = load(args)?;
+    let (pool, _) = thread_pool(args.threads)?;
+    let setting = args.setting;
+    let (points, diffs) = pool.install(|| run_sizes(&config, setting, &sizes, seeds))?;
+    let report = SweepReport {
+        n_a: setting.n_a,
+        n_g: setting.n_g,
+        seeds,
+        points,
+        dol_minus_two_stage: diffs,
+    };
+    let md = markdown(&report, &sizes);
     ensure_dir(&args.out)?;
     write_atomic(&args.out.join("sweep.md"), md.as_bytes())?;
-    write_atomic(&args.out.join("sweep.csv"), csv.as_bytes())?;
+    write_csv(&args.out.join("sweep.csv"), &report.points)?;
     write_atomic(
         &args.out.join("sweep.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
@@ -224,10 +246,13 @@ where
         .points
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            (
-                l.min(p.mean - p.ci95_over_seeds),
-                h.max(p.mean + p.ci95_over_seeds),
-            )
+            // One seed has no interval (NaN): the range is the means'.
+            let half = if p.ci95_over_seeds.is_finite() {
+                p.ci95_over_seeds
+            } else {
+                0.0
+            };
+            (l.min(p.mean - half), h.max(p.mean + half))
         });
     let pad = 0.05 * (hi - lo).max(0.1);
     let x_hi = sizes.iter().copied().max().unwrap_or(1) as f64;
@@ -260,7 +285,7 @@ where
         let pts: Vec<(f64, f64, f64)> = report
             .points
             .iter()
-            .filter(|p| p.row == ROWS[row])
+            .filter(|p| p.row == row.label())
             .map(|p| (p.train_contexts as f64, p.mean, p.ci95_over_seeds.max(0.0)))
             .collect();
         chart
@@ -269,7 +294,7 @@ where
                 colour.stroke_width(2),
             ))
             .map_err(err)?
-            .label(ROWS[row])
+            .label(row.label())
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
             });

@@ -517,8 +517,8 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
     assert_eq!(
         names,
         [
-            "dol",
-            "model-free",
+            "DOL",
+            "model-free DOL",
             "two-stage",
             "random",
             "context-free",
@@ -531,4 +531,63 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
     let bad = dol(&["evaluate", "--data", d]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("test_z.npy"));
+}
+
+/// The step-by-step commands and a `dol reproduce` cell with the same config and seed give the
+/// same numbers: they are one pipeline, with files in between.
+#[test]
+fn the_steps_and_a_reproduce_cell_agree() {
+    let dir = temp_dir("steps-vs-reproduce");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("small.toml");
+    std::fs::write(
+        &cfg,
+        "[experiment]\nsettings = [[6, 2]]\nseeds = 1\nfirst_seed = 3\ntrain_contexts = 24\n\
+         val_contexts = 8\ntest_contexts = 10\nfit_rollouts = 15\neval_rollouts = 25\n\
+         fit_selections = 20\nrandom_selections = 7\n[train]\nepochs = 4\n",
+    )
+    .unwrap();
+    let (c, data, out) = (
+        cfg.to_str().unwrap(),
+        dir.join("data"),
+        dir.join("reproduce"),
+    );
+    let d = data.to_str().unwrap();
+    dol_ok(&[
+        "generate",
+        "--config",
+        c,
+        "--setting",
+        "6,2",
+        "--seed",
+        "3",
+        "--data",
+        d,
+    ]);
+    dol_ok(&["fit", "--data", d]);
+    for m in ["dol", "model-free", "two-stage"] {
+        dol_ok(&["train", "--data", d, "--method", m]);
+    }
+    dol_ok(&["evaluate", "--data", d]);
+    dol_ok(&["reproduce", "--config", c, "--out", out.to_str().unwrap()]);
+    let steps: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(data.join("evaluation.json")).unwrap()).unwrap();
+    let table: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("table.json")).unwrap()).unwrap();
+    let cells = table["tables"][0]["cells"].as_array().unwrap();
+    let steps = steps.as_array().unwrap();
+    assert_eq!(steps.len(), cells.len());
+    let mut differ = 0;
+    for (s, c) in steps.iter().zip(cells) {
+        assert_eq!(s["row"], c["row"]);
+        let (a, b) = (s["mean"].as_f64().unwrap(), c["mean"].as_f64().unwrap());
+        assert!(
+            (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+            "{}: steps {a}, reproduce {b}",
+            s["row"]
+        );
+        // Guard against a vacuous pass: the rows are not all one number.
+        differ += usize::from((a - steps[0]["mean"].as_f64().unwrap()).abs() > 1e-9);
+    }
+    assert!(differ >= 2, "the rows are suspiciously equal");
 }

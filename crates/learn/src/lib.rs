@@ -4,17 +4,22 @@
 //!   squares (the paper's §Generate Training Data), with R²;
 //! - [`mlp`]: the predictor `g_θ(z)` (one hidden layer of 64 ReLU units, softplus output), Adam, input
 //!   standardisation;
-//! - [`train`]: the DOL, model-free DOL and two-stage trainers (SPEC §5), generic over any
-//!   objective family linear in its weights ([`LinearFamily`]).
+//! - [`loss`]: each method's per-example gradient `∂L/∂ŵ`;
+//! - [`train`]: the loop shared by the DOL, model-free DOL and two-stage trainers (one epoch, the
+//!   early-stopping rule), generic over any objective family linear in its weights
+//!   ([`LinearFamily`]).
 
 mod error;
 pub mod fit;
+pub mod loss;
 pub mod mlp;
 pub mod train;
 
 pub use error::{LearnError, Result};
 pub use fit::{Fit, fit_weights, fit_weights_projected_gradient};
+pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use train::{
-    EpochLog, Example, LinearFamily, Method, SelectionValue, TrainConfig, Trained, decide, train,
+    EarlyStopping, EpochLog, Example, LinearFamily, Method, SelectionValue, TrainConfig, Trained,
+    decide, run_epoch, train,
 };

@@ -19,16 +19,63 @@ pub trait Predictor: Clone + Send + Sync {
 /// `z → W₂ relu(W₁ z + b₁) + b₂ → softplus`: the paper's network (one hidden layer of 64 ReLU
 /// units), with a softplus output so the weights stay nonnegative. Written by hand in `f64`
 /// (ARCHITECTURE.md says why). Parameters are laid out `[W₁ (h×d), b₁ (h), W₂ (o×h), b₂ (o)]`.
+///
+/// Its fields are private: a saved network is checked when it is read (`theta` must have
+/// `h·d + h + o·h + o` finite entries), so a loaded one cannot index out of bounds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "MlpFile")]
 pub struct Mlp {
-    /// Inputs `d`.
-    pub inputs: usize,
-    /// Hidden units `h`.
-    pub hidden: usize,
-    /// Outputs `o`.
-    pub outputs: usize,
-    /// The flat parameters.
-    pub theta: Vec<f64>,
+    inputs: usize,
+    hidden: usize,
+    outputs: usize,
+    theta: Vec<f64>,
+}
+
+/// The saved form of an [`Mlp`], validated into one by `TryFrom`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MlpFile {
+    inputs: usize,
+    hidden: usize,
+    outputs: usize,
+    theta: Vec<f64>,
+}
+
+impl TryFrom<MlpFile> for Mlp {
+    type Error = String;
+    fn try_from(f: MlpFile) -> Result<Self, String> {
+        let expected = f
+            .hidden
+            .checked_mul(f.inputs)
+            .and_then(|a| a.checked_add(f.hidden))
+            .and_then(|a| {
+                f.outputs
+                    .checked_mul(f.hidden)
+                    .and_then(|b| a.checked_add(b))
+            })
+            .and_then(|a| a.checked_add(f.outputs));
+        if f.inputs == 0 || f.hidden == 0 || f.outputs == 0 {
+            return Err("inputs, hidden and outputs must be at least 1".into());
+        }
+        if expected != Some(f.theta.len()) {
+            return Err(format!(
+                "theta has {} entries; {} inputs, {} hidden and {} outputs need h·d + h + o·h + o",
+                f.theta.len(),
+                f.inputs,
+                f.hidden,
+                f.outputs
+            ));
+        }
+        if let Some(i) = f.theta.iter().position(|v| !v.is_finite()) {
+            return Err(format!("theta[{i}] = {} is not finite", f.theta[i]));
+        }
+        Ok(Self {
+            inputs: f.inputs,
+            hidden: f.hidden,
+            outputs: f.outputs,
+            theta: f.theta,
+        })
+    }
 }
 
 /// `ln(1 + eᵃ)`, stable for large `|a|`.
@@ -64,6 +111,24 @@ impl Mlp {
             outputs,
             theta,
         }
+    }
+
+    /// Inputs `d`.
+    #[must_use]
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// Hidden units `h`.
+    #[must_use]
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// Outputs `o`.
+    #[must_use]
+    pub fn outputs(&self) -> usize {
+        self.outputs
     }
 
     fn split(&self) -> (&[f64], &[f64], &[f64], &[f64]) {

@@ -3,10 +3,7 @@
 
 use std::time::Instant;
 
-use dol_submod::{
-    Baseline, Cardinality, DecayFamily, GradSample, LinearObjective, Objective, Regularizer,
-    Scratch, SmoothedGreedy, lazy_greedy, score_function,
-};
+use dol_submod::{Cardinality, DecayFamily, LinearObjective, Objective, lazy_greedy};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -14,6 +11,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
+use crate::loss::Loss;
 use crate::mlp::{Adam, Predictor};
 
 /// A family of objectives linear in their weights, over a fixed ground set (the trainers are
@@ -71,7 +69,7 @@ pub struct Example<'a> {
 }
 
 /// How the network is trained.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Decision loss through the smoothed greedy, `Q(S) = f(S, w_true)` (the paper).
@@ -80,6 +78,31 @@ pub enum Method {
     ModelFree,
     /// Mean squared error between `ŵ` and `w_true`.
     TwoStage,
+}
+
+impl Method {
+    /// Every method, in the order tables list them.
+    pub const ALL: [Self; 3] = [Self::Dol, Self::ModelFree, Self::TwoStage];
+
+    /// The name tables print.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Dol => "DOL",
+            Self::ModelFree => "model-free DOL",
+            Self::TwoStage => "two-stage",
+        }
+    }
+
+    /// The name on the command line and in file names (`dol train --method …`, `model_….json`).
+    #[must_use]
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Dol => "dol",
+            Self::ModelFree => "model-free",
+            Self::TwoStage => "two-stage",
+        }
+    }
 }
 
 /// Training options, shared by all methods.
@@ -230,19 +253,100 @@ fn evaluate<F: LinearFamily, P: Predictor>(
     })
 }
 
-/// Trains `init` by `method` on `train`, keeping the parameters of the epoch with the best mean
-/// simulator value of its decisions on `val` (the same rule for every method), and stopping after
-/// `patience` epochs without improvement.
+/// The early-stopping rule (the same for every method): keep the parameters of the epoch with the
+/// best validation value, stop after `patience` epochs without a better one.
+#[derive(Debug, Clone)]
+pub struct EarlyStopping<P> {
+    patience: usize,
+    best_value: f64,
+    best_epoch: usize,
+    best: P,
+}
+
+impl<P: Clone> EarlyStopping<P> {
+    /// Starts from the initial parameters `model` (epoch 0) and their validation value.
+    pub fn new(patience: usize, value: f64, model: &P) -> Self {
+        Self {
+            patience,
+            best_value: value,
+            best_epoch: 0,
+            best: model.clone(),
+        }
+    }
+
+    /// Records `epoch`'s validation value; keeps `model` if it is strictly better than every
+    /// earlier one. Returns whether to stop.
+    pub fn observe(&mut self, epoch: usize, value: f64, model: &P) -> bool {
+        if value > self.best_value {
+            self.best_value = value;
+            self.best_epoch = epoch;
+            self.best = model.clone();
+            false
+        } else {
+            epoch - self.best_epoch >= self.patience
+        }
+    }
+
+    /// The kept parameters and their epoch.
+    pub fn into_best(self) -> (P, usize) {
+        (self.best, self.best_epoch)
+    }
+}
+
+/// One pass over the training contexts in `order`, in batches of `config.batch`: per batch, every
+/// context's `∂L/∂ŵ` from `loss` chained through `model`, averaged over the batch (summed in
+/// context order, so the thread count does not change the result), then one Adam step.
 ///
-/// Per step, for each context of the batch: DOL and model-free draw `samples` smoothed-greedy
-/// selections under `ŵ = g_θ(z)`, form the score-function gradient of `E[Q(S)]` with the
-/// leave-one-out baseline, and back-propagate `−∇_ŵ E[Q]` through the network; two-stage
-/// back-propagates `∇_ŵ ‖ŵ − w‖² / d`. Gradients are averaged over the batch (summed in context
-/// order, so results do not depend on the thread count).
+/// # Errors
+/// As [`Loss::gradient`].
+pub fn run_epoch<F: LinearFamily, P: Predictor>(
+    loss: &Loss<'_, F>,
+    model: &mut P,
+    adam: &mut Adam,
+    train: &[Example<'_>],
+    order: &[usize],
+    epoch: usize,
+    config: &TrainConfig,
+) -> Result<()> {
+    let n_params = model.params().len();
+    for (b, batch) in order.chunks(config.batch).enumerate() {
+        let scale = 1.0 / batch.len() as f64;
+        let current = &*model;
+        // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer splits of
+        // a few-µs items cost more in stealing than they gain).
+        let grads: Vec<Vec<f64>> = batch
+            .par_iter()
+            .with_min_len(batch.len().div_ceil(4 * rayon::current_num_threads()))
+            .map(|&i| {
+                let ex = &train[i];
+                let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
+                let upstream: Vec<f64> = loss
+                    .gradient(&current.predict(&ex.z), ex, stream)?
+                    .iter()
+                    .map(|g| g * scale)
+                    .collect();
+                let mut grad = vec![0.0; n_params];
+                current.accumulate_gradient(&ex.z, &upstream, &mut grad);
+                Ok(grad)
+            })
+            .collect::<Result<_>>()?;
+        let mut total = vec![0.0; n_params];
+        for g in &grads {
+            for (t, v) in total.iter_mut().zip(g) {
+                *t += v;
+            }
+        }
+        adam.step(model.params_mut(), &total);
+    }
+    Ok(())
+}
+
+/// Trains `init` by `method` on `train` with [`run_epoch`], keeping the parameters of the epoch
+/// with the best mean simulator value of its decisions on `val` and stopping after `patience`
+/// epochs without improvement ([`EarlyStopping`], the same rule for every method).
 ///
 /// # Errors
 /// Invalid options, empty data, or weights the family rejects.
-#[allow(clippy::too_many_arguments)]
 pub fn train<F: LinearFamily, P: Predictor>(
     family: &F,
     k: usize,
@@ -258,93 +362,19 @@ pub fn train<F: LinearFamily, P: Predictor>(
             "training and validation sets must be nonempty".into(),
         ));
     }
-    let optimum = |examples: &[Example<'_>]| -> Result<Vec<f64>> {
-        examples
-            .par_iter()
-            .map(|ex| {
-                let truth = family.objective(&ex.w_true)?;
-                let sel = decide(family, k, &ex.w_true)?;
-                Ok(truth.value(&sel)?)
-            })
-            .collect()
-    };
-    let (opt_train, opt_val) = (optimum(train)?, optimum(val)?);
-    let sg = SmoothedGreedy::new(Regularizer::Entropy, config.epsilon)?;
-    let card = Cardinality::new(family.n_items(), k)?;
-    let n_params = init.params().len();
+    let (opt_train, opt_val) = (optima(family, k, train)?, optima(family, k, val)?);
+    let loss = Loss::new(family, k, method, config)?;
     let mut model = init;
-    let mut adam = Adam::new(n_params, config.lr);
-    let mut best = (
-        evaluate(family, k, &model, val, &opt_val)?.value,
-        0,
-        model.clone(),
-    );
+    let mut adam = Adam::new(model.params().len(), config.lr);
+    let initial = evaluate(family, k, &model, val, &opt_val)?.value;
+    let mut stopping = EarlyStopping::new(config.patience, initial, &model);
     let mut log = Vec::with_capacity(config.epochs);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
     for epoch in 1..=config.epochs {
         let start = Instant::now();
         order.shuffle(&mut shuffle_rng);
-        for (b, batch) in order.chunks(config.batch).enumerate() {
-            let scale = 1.0 / batch.len() as f64;
-            // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer
-            // splits of a few-µs items cost more in stealing than they gain).
-            let grads: Vec<Vec<f64>> = batch
-                .par_iter()
-                .with_min_len(batch.len().div_ceil(4 * rayon::current_num_threads()))
-                .map(|&i| {
-                    let ex = &train[i];
-                    let w_hat = model.predict(&ex.z);
-                    let upstream: Vec<f64> = match method {
-                        Method::TwoStage => {
-                            let d = w_hat.len() as f64;
-                            w_hat
-                                .iter()
-                                .zip(&ex.w_true)
-                                .map(|(a, b)| 2.0 * (a - b) / d * scale)
-                                .collect()
-                        }
-                        Method::Dol | Method::ModelFree => {
-                            let obj = family.objective(&w_hat)?;
-                            let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-                            rng.set_stream(((epoch as u64) << 40) | ((b as u64) << 20) | i as u64);
-                            let mut samples = vec![GradSample::default(); config.samples];
-                            sg.sample_many_with_gradient(
-                                &obj,
-                                &card,
-                                &mut rng,
-                                &mut Scratch::new(),
-                                &mut samples,
-                            )?;
-                            let q: Vec<f64> = samples
-                                .iter()
-                                .map(|s| match method {
-                                    Method::ModelFree => ex.oracle.value(&s.items),
-                                    _ => {
-                                        s.features.iter().zip(&ex.w_true).map(|(p, w)| p * w).sum()
-                                    }
-                                })
-                                .collect();
-                            let scores: Vec<&[f64]> =
-                                samples.iter().map(|s| s.grad_ln_prob.as_slice()).collect();
-                            let mut g = vec![0.0; w_hat.len()];
-                            score_function(&q, &scores, Baseline::LeaveOneOut, &mut g)?;
-                            g.iter().map(|v| -v * scale).collect()
-                        }
-                    };
-                    let mut grad = vec![0.0; n_params];
-                    model.accumulate_gradient(&ex.z, &upstream, &mut grad);
-                    Ok(grad)
-                })
-                .collect::<Result<_>>()?;
-            let mut total = vec![0.0; n_params];
-            for g in &grads {
-                for (t, v) in total.iter_mut().zip(g) {
-                    *t += v;
-                }
-            }
-            adam.step(model.params_mut(), &total);
-        }
+        run_epoch(&loss, &mut model, &mut adam, train, &order, epoch, config)?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
             evaluate(family, k, &model, train, &opt_train)?,
@@ -359,15 +389,26 @@ pub fn train<F: LinearFamily, P: Predictor>(
             val_value: va.value,
             seconds,
         });
-        if va.value > best.0 {
-            best = (va.value, epoch, model.clone());
-        } else if epoch - best.1 >= config.patience {
+        if stopping.observe(epoch, va.value, &model) {
             break;
         }
     }
+    let (model, best_epoch) = stopping.into_best();
     Ok(Trained {
-        model: best.2,
+        model,
         log,
-        best_epoch: best.1,
+        best_epoch,
     })
+}
+
+/// `f(greedy(w), w)` for each example's true weights: the reference of the regret.
+fn optima<F: LinearFamily>(family: &F, k: usize, examples: &[Example<'_>]) -> Result<Vec<f64>> {
+    examples
+        .par_iter()
+        .map(|ex| {
+            let truth = family.objective(&ex.w_true)?;
+            let sel = decide(family, k, &ex.w_true)?;
+            Ok(truth.value(&sel)?)
+        })
+        .collect()
 }

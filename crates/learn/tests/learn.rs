@@ -110,8 +110,8 @@ fn the_network_gradient_matches_finite_differences() {
     let mut worst: f64 = 0.0;
     for (k, &g) in grad.iter().enumerate() {
         let (mut p, mut m) = (mlp.clone(), mlp.clone());
-        p.theta[k] += h;
-        m.theta[k] -= h;
+        p.params_mut()[k] += h;
+        m.params_mut()[k] -= h;
         let fd = (loss(&p) - loss(&m)) / (2.0 * h);
         worst = worst.max((fd - g).abs() / (1e-8 + fd.abs().max(g.abs())));
     }

@@ -1,0 +1,224 @@
+//! The experiment's configuration: one place that loads it, checks it, and names its settings.
+
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+use anyhow::{Context as _, Result, bail};
+use dol_learn::TrainConfig;
+use dol_sim::{World, WorldConfig};
+use serde::{Deserialize, Serialize};
+
+/// The experiment's own options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentConfig {
+    /// `(n_a, n_g)` settings: UAVs and UGVs.
+    pub settings: Vec<[usize; 2]>,
+    /// Independent seeds per setting (contexts, rollouts, initialisation).
+    pub seeds: usize,
+    /// First seed.
+    pub first_seed: u64,
+    /// Training contexts per seed.
+    pub train_contexts: usize,
+    /// Validation contexts per seed (early stopping).
+    pub val_contexts: usize,
+    /// Test contexts per seed.
+    pub test_contexts: usize,
+    /// Rollouts per context for the fit and the training values.
+    pub fit_rollouts: usize,
+    /// Fresh rollouts per test context for evaluation (never used in fitting or training).
+    pub eval_rollouts: usize,
+    /// Random feasible selections evaluated per context for the fit (plus every single tour).
+    pub fit_selections: usize,
+    /// Ridge ξ of the fit.
+    pub ridge: f64,
+    /// Random selections averaged for the random baseline, per test context.
+    pub random_selections: usize,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        Self {
+            settings: vec![[6, 3], [10, 3], [15, 4]],
+            seeds: 10,
+            first_seed: 0,
+            train_contexts: 200,
+            val_contexts: 50,
+            test_contexts: 100,
+            fit_rollouts: 100,
+            eval_rollouts: 200,
+            fit_selections: 60,
+            ridge: 0.01,
+            random_selections: 100,
+        }
+    }
+}
+
+impl ExperimentConfig {
+    /// Checks the options.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("experiment.seeds", self.seeds),
+            ("experiment.train_contexts", self.train_contexts),
+            ("experiment.val_contexts", self.val_contexts),
+            ("experiment.test_contexts", self.test_contexts),
+            ("experiment.fit_rollouts", self.fit_rollouts),
+            ("experiment.eval_rollouts", self.eval_rollouts),
+            ("experiment.random_selections", self.random_selections),
+        ];
+        for (field, v) in positive {
+            if v == 0 {
+                bail!("config field `{field}`: must be at least 1");
+            }
+        }
+        if self.settings.is_empty() {
+            bail!("config field `experiment.settings`: needs at least one [n_a, n_g] pair");
+        }
+        for (i, s) in self.settings.iter().enumerate() {
+            if s[0] == 0 || s[1] == 0 {
+                bail!("config field `experiment.settings[{i}]`: n_a and n_g must be at least 1");
+            }
+        }
+        if !(self.ridge >= 0.0 && self.ridge.is_finite()) {
+            bail!("config field `experiment.ridge`: must be finite and ≥ 0");
+        }
+        Ok(())
+    }
+}
+
+/// Everything `dol reproduce` runs from: the world, the experiment and the training options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReproConfig {
+    /// The world (`n_uavs` and `n_ugvs` are set per setting).
+    pub world: WorldConfig,
+    /// The experiment.
+    pub experiment: ExperimentConfig,
+    /// Training, identical for every method.
+    pub train: TrainConfig,
+}
+
+impl ReproConfig {
+    /// The `--quick` variant: small enough for CI.
+    #[must_use]
+    pub fn quick(mut self) -> Self {
+        let e = &mut self.experiment;
+        e.seeds = e.seeds.min(2);
+        e.train_contexts = 40;
+        e.val_contexts = 10;
+        e.test_contexts = 10;
+        e.fit_rollouts = 20;
+        e.eval_rollouts = 30;
+        e.fit_selections = 30;
+        e.random_selections = 20;
+        self.train.epochs = self.train.epochs.min(5);
+        self
+    }
+
+    /// Validates every part.
+    pub fn validate(&self) -> Result<()> {
+        self.world.validate()?;
+        self.experiment.validate()?;
+        self.train.validate()?;
+        for s in &self.experiment.settings {
+            self.check_setting(Setting::of(*s))?;
+        }
+        Ok(())
+    }
+
+    /// Checks that `setting` fits the world: `n_g` tours can be chosen from the candidates.
+    ///
+    /// # Errors
+    /// `n_g` above `world.tours.n_candidates`.
+    pub fn check_setting(&self, setting: Setting) -> Result<()> {
+        if setting.n_g > self.world.tours.n_candidates {
+            bail!(
+                "config field `experiment.settings`: n_g = {} exceeds world.tours.n_candidates = {}",
+                setting.n_g,
+                self.world.tours.n_candidates
+            );
+        }
+        Ok(())
+    }
+
+    /// The settings of `experiment.settings`.
+    #[must_use]
+    pub fn settings(&self) -> Vec<Setting> {
+        self.experiment
+            .settings
+            .iter()
+            .map(|&s| Setting::of(s))
+            .collect()
+    }
+}
+
+/// Reads an experiment config from `path` (TOML), or the bundled defaults without one; `--quick`
+/// shrinks it. Validation is the caller's, after its own overrides ([`ReproConfig::validate`]).
+///
+/// # Errors
+/// An unreadable file or a TOML error (naming the file, the line and the field).
+pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
+    let config = match path {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str::<ReproConfig>(&text)
+                .with_context(|| format!("config {}", p.display()))?
+        }
+        None => ReproConfig::default(),
+    };
+    Ok(if quick { config.quick() } else { config })
+}
+
+/// One `(n_a, n_g)` setting: UAVs and UGVs. On the command line, `n_a,n_g` (`--setting 10,3`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Setting {
+    /// UAVs.
+    pub n_a: usize,
+    /// UGVs: tours chosen per context.
+    pub n_g: usize,
+}
+
+impl Setting {
+    /// The setting of a config's `experiment.settings` entry.
+    #[must_use]
+    pub fn of(pair: [usize; 2]) -> Self {
+        Self {
+            n_a: pair[0],
+            n_g: pair[1],
+        }
+    }
+
+    /// The world of this setting: `config.world` with `n_uavs = n_a` and `n_ugvs = n_g`.
+    ///
+    /// # Errors
+    /// Any world-building error (naming the config field).
+    pub fn world(self, config: &ReproConfig) -> Result<World> {
+        let mut w = config.world.clone();
+        w.uav.n_uavs = self.n_a;
+        w.recharge.n_ugvs = self.n_g;
+        Ok(World::new(&w)?)
+    }
+}
+
+impl FromStr for Setting {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        let parse = |p: &str| p.parse::<usize>().ok().filter(|&v| v > 0);
+        match parts.as_slice() {
+            [a, g] => match (parse(a), parse(g)) {
+                (Some(n_a), Some(n_g)) => Ok(Self { n_a, n_g }),
+                _ => Err(format!("`{s}`: n_a and n_g must be positive whole numbers")),
+            },
+            _ => Err(format!("`{s}`: expected two numbers n_a,n_g (e.g. 10,3)")),
+        }
+    }
+}
+
+impl fmt::Display for Setting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "n_a = {}, n_g = {}", self.n_a, self.n_g)
+    }
+}
