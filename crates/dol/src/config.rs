@@ -130,11 +130,11 @@ impl ReproConfig {
     /// Checks that `setting` fits the world: `n_g` tours can be chosen from the candidates.
     ///
     /// # Errors
-    /// `n_g` above `world.tours.n_candidates`.
+    /// `n_g` above `world.tours().n_candidates`.
     pub fn check_setting(&self, setting: Setting) -> Result<()> {
         if setting.n_g > self.world.tours.n_candidates {
             bail!(
-                "config field `experiment.settings`: n_g = {} exceeds world.tours.n_candidates = {}",
+                "config field `experiment.settings`: n_g = {} exceeds world.tours().n_candidates = {}",
                 setting.n_g,
                 self.world.tours.n_candidates
             );

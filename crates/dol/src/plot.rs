@@ -128,7 +128,7 @@ where
     let world = data.world;
     let km = |p: [f64; 2]| (p[0] / 1000.0, p[1] / 1000.0);
     // Extent: the road network, the UAV circles and the landings.
-    let mut b = world.road.bounds();
+    let mut b = world.road().bounds();
     for c in &data.context.circles {
         b[0] = b[0].min(c.centre_m[0] - c.radius_m);
         b[1] = b[1].min(c.centre_m[1] - c.radius_m);
@@ -158,10 +158,10 @@ where
         .draw()
         .map_err(err)?;
     // Candidate tours, faint.
-    for (i, tour) in world.tours.iter().enumerate() {
+    for (i, tour) in world.tours().iter().enumerate() {
         let series = chart
             .draw_series(LineSeries::new(
-                tour.path.iter().map(|&v| km(world.road.xy[v])),
+                tour.path.iter().map(|&v| km(world.road().xy()[v])),
                 RGBColor(200, 200, 200).stroke_width(4),
             ))
             .map_err(err)?;
@@ -176,9 +176,9 @@ where
     }
     // Road edges.
     chart
-        .draw_series(world.road.edges.iter().map(|&(a, b, _)| {
+        .draw_series(world.road().edges().iter().map(|&(a, b, _)| {
             PathElement::new(
-                vec![km(world.road.xy[a]), km(world.road.xy[b])],
+                vec![km(world.road().xy()[a]), km(world.road().xy()[b])],
                 BLACK.mix(0.35).stroke_width(1),
             )
         }))
@@ -190,7 +190,10 @@ where
         let colour = PALETTE[(k + 3) % PALETTE.len()];
         chart
             .draw_series(LineSeries::new(
-                world.tours[t].path.iter().map(|&v| km(world.road.xy[v])),
+                world.tours()[t]
+                    .path
+                    .iter()
+                    .map(|&v| km(world.road().xy()[v])),
                 colour.stroke_width(3),
             ))
             .map_err(err)?
@@ -201,14 +204,14 @@ where
     }
     // Vertices coloured by partition.
     chart
-        .draw_series(world.road.xy.iter().enumerate().map(|(v, &p)| {
-            let colour = PALETTE[world.partition.part[v] % PALETTE.len()];
+        .draw_series(world.road().xy().iter().enumerate().map(|(v, &p)| {
+            let colour = PALETTE[world.partition().part[v] % PALETTE.len()];
             Circle::new(km(p), 5, colour.filled())
         }))
         .map_err(err)?
         .label(format!(
             "road vertex (colour: partition of {})",
-            world.partition.n_parts
+            world.partition().n_parts
         ))
         .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[0].filled()));
     // UAV circles and centres.
@@ -247,7 +250,7 @@ where
         .label("30 % SoC points (all rollouts)")
         .legend(|(x, y)| Circle::new((x + 9, y), 3, RGBColor(220, 20, 60).filled()));
     // Depot.
-    let depot = km(world.road.xy[world.road.depot]);
+    let depot = km(world.road().xy()[world.road().depot()]);
     chart
         .draw_series(std::iter::once(TriangleMarker::new(
             depot,

@@ -140,7 +140,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         cfg.recharge.mode,
         cfg.recharge.max_wait_s,
     );
-    let n_tours = world.tours.len();
+    let n_tours = world.tours().len();
     let k = cfg.recharge.n_ugvs;
 
     // Greedy on the simulator's own expected value: a weighted coverage of landings.
@@ -167,16 +167,16 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         .filter(|l| l.fate == Fate::Landed)
         .map(|l| l.soc)
         .collect();
-    let lengths: Vec<f64> = world.tours.iter().map(|t| t.length_m / 1000.0).collect();
+    let lengths: Vec<f64> = world.tours().iter().map(|t| t.length_m / 1000.0).collect();
     let summary = Summary {
         seed: args.seed,
         road: RoadSummary {
-            vertices: world.road.n_vertices(),
-            edges: world.road.edges.len(),
-            partition_sizes: world.partition.sizes.clone(),
-            partition_edge_cut: world.partition.edge_cut,
-            partition_imbalance: world.partition.imbalance,
-            partition_contiguous: world.partition.contiguous,
+            vertices: world.road().n_vertices(),
+            edges: world.road().edges().len(),
+            partition_sizes: world.partition().sizes.clone(),
+            partition_edge_cut: world.partition().edge_cut,
+            partition_imbalance: world.partition().imbalance,
+            partition_contiguous: world.partition().contiguous,
         },
         tours: TourSummary {
             candidates: n_tours,
@@ -232,10 +232,10 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     )?;
     println!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",
-        world.road.n_vertices(),
-        world.partition.n_parts,
-        world.partition.sizes,
-        world.partition.edge_cut,
+        world.road().n_vertices(),
+        world.partition().n_parts,
+        world.partition().sizes,
+        world.partition().edge_cut,
         n_tours,
         rollouts.n_uavs,
         n_rollouts,

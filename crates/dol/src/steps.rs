@@ -299,7 +299,7 @@ pub fn fit(args: &DataArgs) -> Result<()> {
     let mut summary = String::new();
     for split in Split::ALL {
         let name = split.name();
-        let evaluated = read_evaluated(&args.data, split, world.tours.len())?;
+        let evaluated = read_evaluated(&args.data, split, world.tours().len())?;
         let fits = fit_all(
             &family,
             &evaluated.iter().collect::<Vec<_>>(),
@@ -323,10 +323,13 @@ fn tables(data: &Path, world: &World, prefix: &str) -> Result<Vec<RechargeTable>
     if v.dim() != t.dim() {
         bail!("{prefix}_landing_vertex.npy and {prefix}_landing_time_s.npy differ in shape");
     }
-    let (mode, wait) = (world.config.recharge.mode, world.config.recharge.max_wait_s);
+    let (mode, wait) = (
+        world.config().recharge.mode,
+        world.config().recharge.max_wait_s,
+    );
     (0..v.dim().0)
         .map(|c| {
-            let rollouts = rollouts_of(&v, &t, c, world.road.n_vertices())
+            let rollouts = rollouts_of(&v, &t, c, world.road().n_vertices())
                 .with_context(|| format!("{prefix}_landing_vertex.npy"))?;
             Ok(RechargeTable::new(world, &rollouts, mode, wait))
         })

@@ -25,11 +25,11 @@
 //! use rand::SeedableRng;
 //!
 //! let world = World::new(&WorldConfig::default())?;
-//! assert_eq!(world.road.n_vertices(), 121 - 70);
+//! assert_eq!(world.road().n_vertices(), 121 - 70);
 //! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
 //! let context = Context::sample(&world, &mut rng);
 //! let rollouts = simulate(&world, &context, 20, 7, 0)?;
-//! let table = RechargeTable::new(&world, &rollouts, world.config.recharge.mode, 3600.0);
+//! let table = RechargeTable::new(&world, &rollouts, world.config().recharge.mode, 3600.0);
 //! let expected = table.expected(&[0, 1, 2]);
 //! assert!((0.0..=10.0).contains(&expected));
 //! # Ok::<(), dol_sim::SimError>(())

@@ -43,7 +43,10 @@ pub fn simulate(
     context_index: u64,
 ) -> Result<Rollouts> {
     context.validate()?;
-    let model = Model::new(world.config.energy.model, world.config.energy.payload_kg);
+    let model = Model::new(
+        world.config().energy.model,
+        world.config().energy.payload_kg,
+    );
     let landings: Vec<Vec<Landing>> = (0..n_rollouts)
         .into_par_iter()
         .map(|r| {
@@ -55,9 +58,9 @@ pub fn simulate(
                     fly(
                         c,
                         &context.wind,
-                        &world.config.uav,
+                        &world.config().uav,
                         &model,
-                        &world.road,
+                        world.road(),
                         &mut rng,
                     )
                 })
@@ -117,10 +120,10 @@ impl RechargeTable {
     pub fn new(world: &World, rollouts: &Rollouts, mode: RechargeMode, max_wait_s: f64) -> Self {
         let n_landings = rollouts.landings.len();
         let words = n_landings.div_ceil(64).max(1);
-        let n_tours = world.tours.len();
+        let n_tours = world.tours().len();
         let mut bits = vec![0u64; n_tours * words];
-        let n = world.road.n_vertices();
-        for (t, tour) in world.tours.iter().enumerate() {
+        let n = world.road().n_vertices();
+        for (t, tour) in world.tours().iter().enumerate() {
             // Occurrence times of each vertex along one loop of the tour.
             let mut on_tour = vec![false; n];
             let mut times: Vec<Vec<f64>> = vec![Vec::new(); n];

@@ -105,7 +105,7 @@ pub fn measure(road: &RoadNetwork, part: Vec<usize>, n_parts: usize) -> Partitio
         sizes[p] += 1;
     }
     let edge_cut = road
-        .edges
+        .edges()
         .iter()
         .filter(|&&(a, b, _)| part[a] != part[b])
         .count();

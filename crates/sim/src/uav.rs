@@ -52,8 +52,8 @@ impl Context {
     /// Draws a context: centres uniform in the world's area, radii uniform in the configured
     /// range, wind shape and scale uniform in their ranges, direction uniform on [0, 2π).
     pub fn sample<R: Rng + ?Sized>(world: &World, rng: &mut R) -> Self {
-        let (u, w) = (&world.config.uav, &world.config.wind);
-        let a = world.area_m;
+        let (u, w) = (&world.config().uav, &world.config().wind);
+        let a = world.area_m();
         let circles = (0..u.n_uavs)
             .map(|_| Circle {
                 centre_m: [uniform(rng, a[0], a[2]), uniform(rng, a[1], a[3])],
@@ -251,7 +251,7 @@ pub(crate) fn fly<R: Rng + ?Sized>(
         time += d / v;
         left = trigger;
         let (vertex, to_vertex) = road.nearest(at);
-        let target = road.xy[vertex];
+        let target = road.xy()[vertex];
         let cost = if to_vertex > 0.0 {
             let h = (target[1] - at[1]).atan2(target[0] - at[0]);
             energy.energy_per_m_j(v, w, h - wind.direction_rad).max(0.0) * to_vertex

@@ -35,20 +35,18 @@ pub struct Tour {
 }
 
 /// The road network, its partition, shortest paths and the candidate tours.
+///
+/// Built only by [`World::new`] / [`World::with_road`], which check the config against the
+/// network; the fields are private so that the tours' count vectors and paths cannot drift from
+/// the network and partition they were computed on.
 #[derive(Debug, Clone)]
 pub struct World {
-    /// The configuration it was built from.
-    pub config: WorldConfig,
-    /// The road network.
-    pub road: RoadNetwork,
-    /// All-pairs shortest paths on it.
-    pub paths: ShortestPaths,
-    /// The partition of its vertices.
-    pub partition: Partition,
-    /// The candidate tours.
-    pub tours: Vec<Tour>,
-    /// The area of UAV circle centres `[x_min, y_min, x_max, y_max]` (m).
-    pub area_m: [f64; 4],
+    config: WorldConfig,
+    road: RoadNetwork,
+    paths: ShortestPaths,
+    partition: Partition,
+    tours: Vec<Tour>,
+    area_m: [f64; 4],
 }
 
 impl World {
@@ -102,7 +100,7 @@ impl World {
             Some(a) => a,
             None => road.bounds(),
         };
-        let depot = road.xy[road.depot];
+        let depot = road.xy()[road.depot()];
         if depot[0] < area_m[0]
             || depot[0] > area_m[2]
             || depot[1] < area_m[1]
@@ -117,11 +115,11 @@ impl World {
             ));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(t.seed);
-        let others: Vec<usize> = (0..n).filter(|&v| v != road.depot).collect();
+        let others: Vec<usize> = (0..n).filter(|&v| v != road.depot()).collect();
         let stop_sets: Vec<Vec<usize>> = (0..t.n_candidates)
             .map(|_| {
                 let k = rng.random_range(t.min_stops..=t.max_stops);
-                let mut stops = vec![road.depot];
+                let mut stops = vec![road.depot()];
                 stops.extend(sample(&mut rng, others.len(), k).iter().map(|i| others[i]));
                 stops
             })
@@ -145,6 +143,43 @@ impl World {
             tours,
             area_m,
         })
+    }
+
+    /// The configuration it was built from.
+    #[must_use]
+    pub fn config(&self) -> &WorldConfig {
+        &self.config
+    }
+
+    /// The road network.
+    #[must_use]
+    pub fn road(&self) -> &RoadNetwork {
+        &self.road
+    }
+
+    /// Shortest paths on it (all pairs up to [`ALL_PAIRS_MAX_VERTICES`], from the tour stops
+    /// beyond).
+    #[must_use]
+    pub fn paths(&self) -> &ShortestPaths {
+        &self.paths
+    }
+
+    /// The partition of its vertices.
+    #[must_use]
+    pub fn partition(&self) -> &Partition {
+        &self.partition
+    }
+
+    /// The candidate tours.
+    #[must_use]
+    pub fn tours(&self) -> &[Tour] {
+        &self.tours
+    }
+
+    /// The area of UAV circle centres `[x_min, y_min, x_max, y_max]` (m).
+    #[must_use]
+    pub fn area_m(&self) -> [f64; 4] {
+        self.area_m
     }
 
     /// The count vectors of the tours (one per tour, `n_parts` entries each).

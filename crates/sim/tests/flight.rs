@@ -23,7 +23,7 @@ fn context(world: &World, seed: u64) -> Context {
 /// spent up to the trigger point and the trigger point itself.
 fn reference_trigger(world: &World, ctx: &Context, seed: u64, r: u64, u: usize) -> ([f64; 2], f64) {
     let model = Sorbelli::default();
-    let cfg = &world.config.uav;
+    let cfg = &world.config().uav;
     let mut rng = rollout_rng(seed, 0, r);
     // Earlier UAVs of the rollout consume the stream first: replay them.
     let mut result = ([0.0; 2], 0.0);
@@ -87,7 +87,7 @@ fn the_trigger_is_at_exactly_30_percent_and_the_energy_adds_up() {
             assert!((l.energy_used_j - battery * (1.0 - l.soc)).abs() < 1e-6);
             if l.fate == Fate::Landed {
                 let v = l.vertex.unwrap();
-                let (nearest, d) = world.road.nearest(l.trigger_m);
+                let (nearest, d) = world.road().nearest(l.trigger_m);
                 assert_eq!(v, nearest);
                 assert!(l.soc <= 0.3 + 1e-12 && l.soc >= 0.0);
                 // The cost of the last flight lies between calm-air and strong-headwind costs.
@@ -175,7 +175,7 @@ fn recharge_table_counts_like_brute_force_and_timed_is_stricter() {
             .iter()
             .filter(|l| {
                 l.vertex
-                    .is_some_and(|v| sel.iter().any(|&t| world.tours[t].vertices.contains(&v)))
+                    .is_some_and(|v| sel.iter().any(|&t| world.tours()[t].vertices.contains(&v)))
             })
             .count() as f64
             / 50.0;

@@ -32,8 +32,8 @@ fn default_grid(seed: u64) -> RoadNetwork {
 fn a_valid_network_loads_with_default_lengths() {
     let road = load("nodes_ok.csv", "edges_ok.csv", 0).unwrap();
     assert_eq!(road.n_vertices(), 4);
-    assert_eq!(road.edges.len(), 4);
-    assert!(road.edges.iter().all(|e| (e.2 - 1000.0).abs() < 1e-9));
+    assert_eq!(road.edges().len(), 4);
+    assert!(road.edges().iter().all(|e| (e.2 - 1000.0).abs() < 1e-9));
     let sp = road.all_pairs();
     assert!((sp.dist(0, 2) - 2000.0).abs() < 1e-9);
     assert_eq!(sp.path(0, 2).len(), 3);
@@ -103,10 +103,10 @@ fn the_default_grid_has_51_connected_nodes_and_the_depot_at_the_origin() {
     for seed in 0..5 {
         let road = default_grid(seed);
         assert_eq!(road.n_vertices(), 51);
-        assert_eq!(road.xy[road.depot], [0.0, 0.0]);
-        assert!(road.edges.iter().all(|e| (e.2 - 2000.0).abs() < 1e-9));
+        assert_eq!(road.xy()[road.depot()], [0.0, 0.0]);
+        assert!(road.edges().iter().all(|e| (e.2 - 2000.0).abs() < 1e-9));
         // Connected: every vertex reachable from the depot.
-        let (d, _) = road.dijkstra(road.depot);
+        let (d, _) = road.dijkstra(road.depot());
         assert!(d.iter().all(|x| x.is_finite()));
     }
     assert!(RoadNetwork::grid(3, 1.0, 8, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0)).is_err());
@@ -141,16 +141,20 @@ fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
 #[test]
 fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
     let world = World::new(&WorldConfig::default()).unwrap();
-    assert_eq!(world.tours.len(), 30);
-    let depot = world.road.depot;
-    for tour in &world.tours {
+    assert_eq!(world.tours().len(), 30);
+    let depot = world.road().depot();
+    for tour in world.tours() {
         assert_eq!(tour.path[0], depot);
         assert_eq!(*tour.path.last().unwrap(), depot);
         assert_eq!(tour.stops[0], depot);
         assert!((4..=7).contains(&tour.stops.len()));
         for w in tour.path.windows(2) {
             assert!(
-                world.road.neighbours(w[0]).iter().any(|&(v, _)| v == w[1]),
+                world
+                    .road()
+                    .neighbours(w[0])
+                    .iter()
+                    .any(|&(v, _)| v == w[1]),
                 "{} – {} is not a road edge",
                 w[0],
                 w[1]
@@ -166,7 +170,7 @@ fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
         let len: f64 = tour
             .path
             .windows(2)
-            .map(|w| world.paths.dist(w[0], w[1]))
+            .map(|w| world.paths().dist(w[0], w[1]))
             .sum();
         assert!((len - tour.length_m).abs() < 1e-6);
         assert!((tour.duration_s - tour.length_m / 4.5).abs() < 1e-6);
@@ -228,7 +232,7 @@ fn large_networks_use_the_spatial_index_and_source_trees_correctly() {
     // 60 × 60 grid with jittered coordinates (4 % of the nodes removed).
     let road = RoadNetwork::grid(60, 100.0, 150, &mut rng).unwrap();
     let jittered: Vec<[f64; 2]> = road
-        .xy
+        .xy()
         .iter()
         .map(|p| {
             [
@@ -237,8 +241,8 @@ fn large_networks_use_the_spatial_index_and_source_trees_correctly() {
             ]
         })
         .collect();
-    let edges = road.edges.clone();
-    let road = RoadNetwork::new(road.ids.clone(), jittered, edges, road.depot).unwrap();
+    let edges = road.edges().to_vec();
+    let road = RoadNetwork::new(road.ids().to_vec(), jittered, edges, road.depot()).unwrap();
     for _ in 0..2000 {
         let p = [
             rng.random_range(-500.0..6500.0),
@@ -247,29 +251,35 @@ fn large_networks_use_the_spatial_index_and_source_trees_correctly() {
         assert_eq!(road.nearest(p), road.nearest_linear(p), "at {p:?}");
     }
     // Exact ties go to the lowest index, as in the scan.
-    let q = road.xy[17];
+    let q = road.xy()[17];
     assert_eq!(road.nearest(q).0, road.nearest_linear(q).0);
 
     let mut config = WorldConfig::default();
     config.partition.n_parts = 12;
     let world = World::with_road(&config, road).unwrap();
-    assert!(world.road.n_vertices() > dol_sim::world::ALL_PAIRS_MAX_VERTICES);
-    for tour in &world.tours {
+    assert!(world.road().n_vertices() > dol_sim::world::ALL_PAIRS_MAX_VERTICES);
+    for tour in world.tours() {
         for w in tour.path.windows(2) {
-            assert!(world.road.neighbours(w[0]).iter().any(|&(v, _)| v == w[1]));
+            assert!(
+                world
+                    .road()
+                    .neighbours(w[0])
+                    .iter()
+                    .any(|&(v, _)| v == w[1])
+            );
         }
     }
     // Distances and paths between non-sources fall back to a Dijkstra on the spot.
     let (a, b) = (5, 3000);
-    let (d, _) = world.road.dijkstra(a);
-    assert!((world.paths.dist(a, b) - d[b]).abs() < 1e-9);
-    let path = world.paths.path(a, b);
+    let (d, _) = world.road().dijkstra(a);
+    assert!((world.paths().dist(a, b) - d[b]).abs() < 1e-9);
+    let path = world.paths().path(a, b);
     assert_eq!((path[0], *path.last().unwrap()), (a, b));
     let len: f64 = path
         .windows(2)
         .map(|w| {
             world
-                .road
+                .road()
                 .neighbours(w[0])
                 .iter()
                 .find(|e| e.0 == w[1])

@@ -100,7 +100,7 @@ impl RawData {
 #[must_use]
 pub fn contexts(world: &World, e: &ExperimentConfig, seed: u64) -> [Vec<Context>; 3] {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(world.config.uav.n_uavs as u64);
+    rng.set_stream(world.config().uav.n_uavs as u64);
     Split::ALL.map(|s| {
         (0..s.size(e))
             .map(|_| Context::sample(world, &mut rng))
@@ -116,8 +116,11 @@ pub fn contexts(world: &World, e: &ExperimentConfig, seed: u64) -> [Vec<Context>
 /// # Errors
 /// An invalid context (cannot happen for sampled ones).
 pub fn generate(world: &World, e: &ExperimentConfig, n_g: usize, seed: u64) -> Result<RawData> {
-    let (mode, wait) = (world.config.recharge.mode, world.config.recharge.max_wait_s);
-    let n_tours = world.tours.len();
+    let (mode, wait) = (
+        world.config().recharge.mode,
+        world.config().recharge.max_wait_s,
+    );
+    let n_tours = world.tours().len();
     let per_split = |split: Split, ctxs: &[Context]| -> Result<Vec<RawContext>> {
         ctxs.par_iter()
             .enumerate()

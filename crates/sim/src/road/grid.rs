@@ -1,0 +1,132 @@
+//! The default synthetic network (from the authors' related code).
+
+use std::collections::{BTreeMap, VecDeque};
+
+use rand::Rng;
+use rand::seq::SliceRandom;
+
+use super::RoadNetwork;
+use crate::error::Result;
+
+impl RoadNetwork {
+    /// The default synthetic network (from the authors' related code): a `size × size` grid with
+    /// `spacing_m` between neighbours, with `removed` random non-depot nodes deleted one at a time
+    /// as long as the rest stays connected. The depot is the node at (0, 0). Node ids are
+    /// `row * size + column` of the full grid.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] if `size < 2`, `spacing_m` is not positive, or `removed` nodes cannot
+    /// be removed while keeping the grid connected.
+    pub fn grid<R: Rng + ?Sized>(
+        size: usize,
+        spacing_m: f64,
+        removed: usize,
+        rng: &mut R,
+    ) -> Result<Self> {
+        if size < 2 {
+            return Err(crate::error::config_err(
+                "road.grid_size",
+                "must be at least 2",
+            ));
+        }
+        if !(spacing_m > 0.0 && spacing_m.is_finite()) {
+            return Err(crate::error::config_err(
+                "road.spacing_m",
+                "must be finite and > 0",
+            ));
+        }
+        let total = size * size;
+        if removed + 2 > total {
+            return Err(crate::error::config_err(
+                "road.removed_nodes",
+                format!("{removed} of {total} grid nodes leaves fewer than 2"),
+            ));
+        }
+        let mut alive = vec![true; total];
+        let neighbours = |v: usize| {
+            let (r, c) = (v / size, v % size);
+            let mut out = Vec::with_capacity(4);
+            if r > 0 {
+                out.push(v - size);
+            }
+            if r + 1 < size {
+                out.push(v + size);
+            }
+            if c > 0 {
+                out.push(v - 1);
+            }
+            if c + 1 < size {
+                out.push(v + 1);
+            }
+            out
+        };
+        let connected = |alive: &[bool]| {
+            let start = 0;
+            let mut seen = vec![false; total];
+            let mut queue = VecDeque::from([start]);
+            seen[start] = true;
+            let mut count = 1;
+            while let Some(v) = queue.pop_front() {
+                for w in neighbours(v) {
+                    if alive[w] && !seen[w] {
+                        seen[w] = true;
+                        count += 1;
+                        queue.push_back(w);
+                    }
+                }
+            }
+            count == alive.iter().filter(|&&a| a).count()
+        };
+        let mut order: Vec<usize> = (1..total).collect();
+        order.shuffle(rng);
+        let mut done = 0;
+        // A node whose removal would disconnect the grid now may become removable once the part it
+        // holds on to is gone, so sweep the order again while progress is made.
+        let mut progress = true;
+        while done < removed && progress {
+            progress = false;
+            for &v in &order {
+                if done == removed {
+                    break;
+                }
+                if !alive[v] {
+                    continue;
+                }
+                alive[v] = false;
+                if connected(&alive) {
+                    done += 1;
+                    progress = true;
+                } else {
+                    alive[v] = true;
+                }
+            }
+        }
+        if done < removed {
+            return Err(crate::error::config_err(
+                "road.removed_nodes",
+                format!("only {done} nodes could be removed while keeping the grid connected"),
+            ));
+        }
+        let index: BTreeMap<usize, usize> = (0..total)
+            .filter(|&v| alive[v])
+            .enumerate()
+            .map(|(i, v)| (v, i))
+            .collect();
+        let ids = index.keys().map(|&v| v as i64).collect();
+        let xy = index
+            .keys()
+            .map(|&v| [(v % size) as f64 * spacing_m, (v / size) as f64 * spacing_m])
+            .collect();
+        let mut edges = Vec::new();
+        for (&v, &i) in &index {
+            for w in neighbours(v) {
+                if w > v
+                    && let Some(&j) = index.get(&w)
+                {
+                    edges.push((i, j, spacing_m));
+                }
+            }
+        }
+        Self::new(ids, xy, edges, 0)
+    }
+}

@@ -1,0 +1,174 @@
+//! A user's road network from two CSV files.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use super::{RoadNetwork, distance};
+use crate::error::{Result, SimError};
+
+impl RoadNetwork {
+    /// Loads a network from a nodes CSV (`id,x_m,y_m`) and an edges CSV (`from,to[,length_m]`;
+    /// the length defaults to the Euclidean distance). Columns are found by header name, in any
+    /// order; extra columns are ignored.
+    ///
+    /// # Errors
+    /// A distinct [`SimError`] for each fault, naming the file and line: missing column,
+    /// unparsable or non-finite value, duplicate node, unknown node in an edge, self-loop,
+    /// duplicate edge, non-positive length, missing depot, disconnected network.
+    pub fn from_csv(nodes: &Path, edges: &Path, depot_id: i64) -> Result<Self> {
+        let mut reader = open_csv(nodes)?;
+        let header = headers(&mut reader, nodes)?;
+        let col = |name: &'static str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or(SimError::MissingColumn {
+                    path: nodes.to_path_buf(),
+                    column: name,
+                    expected: "id, x_m, y_m",
+                })
+        };
+        let (c_id, c_x, c_y) = (col("id")?, col("x_m")?, col("y_m")?);
+        let mut ids = Vec::new();
+        let mut xy = Vec::new();
+        let mut index: BTreeMap<i64, usize> = BTreeMap::new();
+        for (k, record) in reader.records().enumerate() {
+            let line = k as u64 + 2;
+            let record = record.map_err(|e| record_err(nodes, line, e.to_string()))?;
+            let id: i64 = parse(&record, c_id, nodes, line, "id")?;
+            let x: f64 = parse(&record, c_x, nodes, line, "x_m")?;
+            let y: f64 = parse(&record, c_y, nodes, line, "y_m")?;
+            for (v, field) in [(x, "x_m"), (y, "y_m")] {
+                if !v.is_finite() {
+                    return Err(SimError::NotFinite {
+                        path: nodes.to_path_buf(),
+                        line,
+                        field,
+                    });
+                }
+            }
+            if index.insert(id, ids.len()).is_some() {
+                return Err(SimError::DuplicateNode {
+                    path: nodes.to_path_buf(),
+                    line,
+                    node: id,
+                });
+            }
+            ids.push(id);
+            xy.push([x, y]);
+        }
+        let mut reader = open_csv(edges)?;
+        let header = headers(&mut reader, edges)?;
+        let col = |name: &'static str| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or(SimError::MissingColumn {
+                    path: edges.to_path_buf(),
+                    column: name,
+                    expected: "from, to and optionally length_m",
+                })
+        };
+        let (c_from, c_to) = (col("from")?, col("to")?);
+        let c_len = header.iter().position(|h| h == "length_m");
+        let mut seen = BTreeSet::new();
+        let mut list = Vec::new();
+        for (k, record) in reader.records().enumerate() {
+            let line = k as u64 + 2;
+            let record = record.map_err(|e| record_err(edges, line, e.to_string()))?;
+            let from: i64 = parse(&record, c_from, edges, line, "from")?;
+            let to: i64 = parse(&record, c_to, edges, line, "to")?;
+            let lookup = |node: i64| {
+                index.get(&node).copied().ok_or(SimError::UnknownNode {
+                    path: edges.to_path_buf(),
+                    line,
+                    node,
+                })
+            };
+            let (a, b) = (lookup(from)?, lookup(to)?);
+            if a == b {
+                return Err(SimError::SelfLoop {
+                    path: edges.to_path_buf(),
+                    line,
+                    node: from,
+                });
+            }
+            if !seen.insert((a.min(b), a.max(b))) {
+                return Err(SimError::DuplicateEdge {
+                    path: edges.to_path_buf(),
+                    line,
+                    from,
+                    to,
+                });
+            }
+            let euclid = distance(xy[a], xy[b]);
+            let length_m = match c_len.map(|c| record.get(c).unwrap_or("").trim()) {
+                None | Some("") => euclid,
+                Some(_) => parse(&record, c_len.unwrap_or(0), edges, line, "length_m")?,
+            };
+            if !length_m.is_finite() {
+                return Err(SimError::NotFinite {
+                    path: edges.to_path_buf(),
+                    line,
+                    field: "length_m",
+                });
+            }
+            if length_m <= 0.0 {
+                return Err(SimError::BadLength {
+                    path: edges.to_path_buf(),
+                    line,
+                    length_m,
+                });
+            }
+            list.push((a, b, length_m));
+        }
+        let depot = *index
+            .get(&depot_id)
+            .ok_or(SimError::MissingDepot { depot: depot_id })?;
+        Self::new(ids, xy, list, depot)
+    }
+}
+
+fn open_csv(path: &Path) -> Result<csv::Reader<std::fs::File>> {
+    let file = std::fs::File::open(path).map_err(|source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file))
+}
+
+fn headers(reader: &mut csv::Reader<std::fs::File>, path: &Path) -> Result<Vec<String>> {
+    Ok(reader
+        .headers()
+        .map_err(|e| record_err(path, 1, e.to_string()))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect())
+}
+
+fn record_err(path: &Path, line: u64, reason: String) -> SimError {
+    SimError::Record {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    }
+}
+
+fn parse<T: std::str::FromStr>(
+    record: &csv::StringRecord,
+    column: usize,
+    path: &Path,
+    line: u64,
+    field: &'static str,
+) -> Result<T> {
+    let raw = record.get(column).unwrap_or("");
+    raw.parse().map_err(|_| {
+        record_err(
+            path,
+            line,
+            format!("`{field}` = {raw:?} is not a valid number"),
+        )
+    })
+}
