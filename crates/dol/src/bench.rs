@@ -181,109 +181,138 @@ fn median(times: &mut [f64]) -> f64 {
     times[times.len() / 2]
 }
 
-fn smoothed(args: &SmoothedArgs) -> Result<()> {
-    if args.items == 0 || args.parts == 0 || args.batch == 0 || args.reps == 0 {
-        bail!("--items, --parts, --batch and --reps must be at least 1");
-    }
-    if args.samples < 2 {
-        bail!("--samples must be at least 2 for the leave-one-out baseline");
-    }
-    if args.threads == 0 {
-        bail!("--threads must be at least 1");
-    }
-    let gammas = [0.001, 0.5, 1.0];
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let instances = (0..args.batch)
-        .map(|_| {
-            let counts: Vec<Vec<u32>> = (0..args.items)
-                .map(|_| (0..args.parts).map(|_| rng.random_range(0..=5)).collect())
-                .collect();
-            let layout = match args.layout {
-                LayoutArg::Auto => Layout::Auto,
-                LayoutArg::Sparse => Layout::Sparse,
-                LayoutArg::Dense => Layout::Dense,
-                LayoutArg::Lookup => Layout::Lookup,
-            };
-            let family = DecayFamily::with_layout(&counts, &gammas, layout)?;
-            let n_params = family.n_params();
-            let w_hat = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
-            let w_true = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
-            Ok(Instance {
-                family,
-                w_hat,
-                w_true,
-            })
-        })
-        .collect::<Result<Vec<_>, dol_submod::Error>>()?;
-    let regularizer = match args.regularizer {
-        Reg::Entropy => Regularizer::Entropy,
-        Reg::Quadratic => Regularizer::Quadratic,
-    };
-    let sg = SmoothedGreedy::new(regularizer, args.epsilon)?;
-    let card = Cardinality::new(args.items, args.k)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("building the thread pool")?;
+/// The smoothed-greedy bench's instances, sampler and per-thread buffers.
+struct SmoothedBench<'a> {
+    args: &'a SmoothedArgs,
+    instances: Vec<Instance>,
+    sampler: SmoothedGreedy,
+    constraint: Cardinality,
+    /// One workspace per worker thread, kept across steps, so the sampler's buffers are allocated
+    /// once (rayon's `map_init` would make new ones for every split of the work).
+    workspaces: Vec<Mutex<Workspace>>,
+}
 
-    // One workspace per worker thread, kept across steps, so the sampler's buffers are allocated
-    // once (rayon's `map_init` would make new ones for every split of the work).
-    let workspaces: Vec<Mutex<Workspace>> = (0..args.threads)
-        .map(|_| {
-            Mutex::new(Workspace {
-                scratch: Scratch::new(),
-                samples: vec![GradSample::default(); args.samples],
-                q: Vec::new(),
+impl<'a> SmoothedBench<'a> {
+    /// Checks the arguments and draws the instances from the seed (outside the timed region).
+    fn new(args: &'a SmoothedArgs) -> Result<Self> {
+        if args.items == 0 || args.parts == 0 || args.batch == 0 || args.reps == 0 {
+            bail!("--items, --parts, --batch and --reps must be at least 1");
+        }
+        if args.samples < 2 {
+            bail!("--samples must be at least 2 for the leave-one-out baseline");
+        }
+        if args.threads == 0 {
+            bail!("--threads must be at least 1");
+        }
+        let layout = match args.layout {
+            LayoutArg::Auto => Layout::Auto,
+            LayoutArg::Sparse => Layout::Sparse,
+            LayoutArg::Dense => Layout::Dense,
+            LayoutArg::Lookup => Layout::Lookup,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+        let instances = (0..args.batch)
+            .map(|_| {
+                let counts: Vec<Vec<u32>> = (0..args.items)
+                    .map(|_| (0..args.parts).map(|_| rng.random_range(0..=5)).collect())
+                    .collect();
+                let family = DecayFamily::with_layout(&counts, &GAMMAS, layout)?;
+                let n_params = family.n_params();
+                let w_hat = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
+                let w_true = (0..n_params).map(|_| rng.random_range(0.0..1.0)).collect();
+                Ok(Instance {
+                    family,
+                    w_hat,
+                    w_true,
+                })
             })
+            .collect::<Result<Vec<_>, dol_submod::Error>>()?;
+        let regularizer = match args.regularizer {
+            Reg::Entropy => Regularizer::Entropy,
+            Reg::Quadratic => Regularizer::Quadratic,
+        };
+        let workspaces = (0..args.threads)
+            .map(|_| {
+                Mutex::new(Workspace {
+                    scratch: Scratch::new(),
+                    samples: vec![GradSample::default(); args.samples],
+                    q: Vec::new(),
+                })
+            })
+            .collect();
+        Ok(Self {
+            args,
+            instances,
+            sampler: SmoothedGreedy::new(regularizer, args.epsilon)?,
+            constraint: Cardinality::new(args.items, args.k)?,
+            workspaces,
         })
-        .collect();
+    }
 
-    // One training step: returns the per-instance gradients ∇_ŵ E[f(S, w_true)].
-    let step = |step_index: u64| -> Result<Vec<Vec<f64>>, dol_submod::Error> {
-        instances
+    /// One training step: the per-instance gradients `∇_ŵ E[f(S, w_true)]`.
+    fn step(&self, step_index: u64) -> Result<Vec<Vec<f64>>, dol_submod::Error> {
+        self.instances
             .par_iter()
             // At most four pieces per thread: an instance takes a few µs, and finer splits
             // cost more in stealing than they gain in balance (measured: 2-thread speed-up
             // 1.76-1.94× by median step, against 1.57-1.90× with rayon's default splitting).
-            .with_min_len(args.batch.div_ceil(4 * args.threads))
+            .with_min_len(self.args.batch.div_ceil(4 * self.args.threads))
             .enumerate()
-            .map(|(b, inst)| {
-                let slot = rayon::current_thread_index().unwrap_or(0) % workspaces.len();
-                let mut guard = workspaces[slot]
-                    .lock()
-                    .unwrap_or_else(PoisonError::into_inner);
-                let ws = &mut *guard;
-                let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-                rng.set_stream((step_index << 32) | b as u64);
-                let f = inst.family.with_weights(&inst.w_hat)?;
-                sg.sample_many_with_gradient(
-                    &f,
-                    &card,
-                    &mut rng,
-                    &mut ws.scratch,
-                    &mut ws.samples,
-                )?;
-                ws.q.clear();
-                ws.q.extend(ws.samples.iter().map(|s| dot(&s.features, &inst.w_true)));
-                let mut grad = vec![0.0; inst.w_hat.len()];
-                let scores: Vec<&[f64]> = ws
-                    .samples
-                    .iter()
-                    .map(|s| s.grad_ln_prob.as_slice())
-                    .collect();
-                score_function(&ws.q, &scores, Baseline::LeaveOneOut, &mut grad)?;
-                Ok(grad)
-            })
+            .map(|(b, inst)| self.gradient(step_index, b, inst))
             .collect()
-    };
+    }
 
+    /// One instance's score-function gradient, in the calling thread's workspace.
+    fn gradient(
+        &self,
+        step_index: u64,
+        b: usize,
+        inst: &Instance,
+    ) -> Result<Vec<f64>, dol_submod::Error> {
+        let slot = rayon::current_thread_index().unwrap_or(0) % self.workspaces.len();
+        let mut guard = self.workspaces[slot]
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        let ws = &mut *guard;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.args.seed);
+        rng.set_stream((step_index << 32) | b as u64);
+        let f = inst.family.with_weights(&inst.w_hat)?;
+        self.sampler.sample_many_with_gradient(
+            &f,
+            &self.constraint,
+            &mut rng,
+            &mut ws.scratch,
+            &mut ws.samples,
+        )?;
+        ws.q.clear();
+        ws.q.extend(ws.samples.iter().map(|s| dot(&s.features, &inst.w_true)));
+        let mut grad = vec![0.0; inst.w_hat.len()];
+        let scores: Vec<&[f64]> = ws
+            .samples
+            .iter()
+            .map(|s| s.grad_ln_prob.as_slice())
+            .collect();
+        score_function(&ws.q, &scores, Baseline::LeaveOneOut, &mut grad)?;
+        Ok(grad)
+    }
+}
+
+/// The decays of the paper's family, as the trainer uses them.
+const GAMMAS: [f64; 3] = crate::pipeline::GAMMAS;
+
+fn smoothed(args: &SmoothedArgs) -> Result<()> {
+    let bench = SmoothedBench::new(args)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("building the thread pool")?;
     let mut times = Vec::with_capacity(args.reps);
     let mut checksum = 0.0;
     pool.install(|| -> Result<()> {
-        step(u64::MAX)?; // warm-up
+        bench.step(u64::MAX)?; // warm-up
         for rep in 0..args.reps {
             let start = Instant::now();
-            let grads = step(rep as u64)?;
+            let grads = bench.step(rep as u64)?;
             times.push(start.elapsed().as_secs_f64());
             checksum += grads.iter().flatten().sum::<f64>();
         }
@@ -295,13 +324,13 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
         bench: "smoothed-greedy",
         items: args.items,
         parts: args.parts,
-        gammas: &gammas,
+        gammas: &GAMMAS,
         k: args.k,
         batch: args.batch,
         samples: args.samples,
         epsilon: args.epsilon,
         regularizer: args.regularizer,
-        layout: match instances[0].family.layout() {
+        layout: match bench.instances[0].family.layout() {
             Layout::Sparse => "sparse",
             Layout::Dense => "dense",
             Layout::Lookup => "lookup",
@@ -317,28 +346,32 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} layout, {} thread(s), {} reps",
-            args.items,
-            args.parts,
-            gammas.len(),
-            args.k,
-            args.batch,
-            args.samples,
-            args.epsilon,
-            args.regularizer,
-            report.layout,
-            args.threads,
-            args.reps
-        );
-        println!(
-            "  per step   {:>10.3} ms (median; min {:.3} ms)",
-            report.per_step_ms, report.min_step_ms
-        );
-        println!("  per sample {:>10.3} µs", report.per_sample_us);
-        println!("  checksum   {checksum:.12e}");
+        print_smoothed(&report);
     }
     Ok(())
+}
+
+fn print_smoothed(r: &SmoothedReport<'_>) {
+    println!(
+        "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} layout, {} thread(s), {} reps",
+        r.items,
+        r.parts,
+        r.gammas.len(),
+        r.k,
+        r.batch,
+        r.samples,
+        r.epsilon,
+        r.regularizer,
+        r.layout,
+        r.threads,
+        r.reps
+    );
+    println!(
+        "  per step   {:>10.3} ms (median; min {:.3} ms)",
+        r.per_step_ms, r.min_step_ms
+    );
+    println!("  per sample {:>10.3} µs", r.per_sample_us);
+    println!("  checksum   {:.12e}", r.checksum);
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -165,6 +165,45 @@ struct ModelReport {
     mse: f64,
 }
 
+/// DOL: from `start`, ascend the exact expected true value of the smoothed greedy's output,
+/// `∂/∂θ E_{S∼p(w(z))}[f_β(z)(S)]`, summed over the training points (plain gradient ascent with a
+/// fixed step 0.05; the gradient with respect to `w` is exact, by enumeration).
+fn train_dol(
+    start: Lines,
+    zs: &[f64],
+    betas: &[f64],
+    sg: &SmoothedGreedy,
+    matroid: &PartitionMatroid,
+    steps: usize,
+) -> Result<Lines> {
+    let mut dol = start;
+    let lr = 0.05;
+    for _ in 0..steps {
+        let mut g = [0.0; 4];
+        for (&z, &b) in zs.iter().zip(betas) {
+            let truth = mix([b, 1.0 - b])?;
+            let w = dol.at(z);
+            let model = mix(w)?;
+            let (_, grad) = exact_gradient(sg, &model, matroid, |s| truth.value(s).unwrap_or(0.0))?;
+            // Through the clamp at 0: no gradient where a weight is clamped.
+            let gw = [
+                if w[0] > 0.0 { grad[0] } else { 0.0 },
+                if w[1] > 0.0 { grad[1] } else { 0.0 },
+            ];
+            g[0] += gw[0] * z;
+            g[1] += gw[0];
+            g[2] += gw[1] * z;
+            g[3] += gw[1];
+        }
+        let scale = lr / zs.len() as f64;
+        dol.a1 += scale * g[0];
+        dol.b1 += scale * g[1];
+        dol.a2 += scale * g[2];
+        dol.b2 += scale * g[3];
+    }
+    Ok(dol)
+}
+
 /// Runs `dol example misalignment`.
 pub fn run(args: &MisalignmentArgs) -> Result<()> {
     let sg = SmoothedGreedy::new(Regularizer::Entropy, args.epsilon)?;
@@ -179,35 +218,7 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
     let (a2, b2) = least_squares(&zs, &betas.iter().map(|b| 1.0 - b).collect::<Vec<_>>());
     let mse_lines = Lines { a1, b1, a2, b2 };
 
-    // DOL: from the MSE lines, ascend the exact expected true value of the smoothed greedy's
-    // output, ∂/∂θ E_{S∼p(w(z))}[f_β(z)(S)], summed over the training points (Adam-free plain
-    // gradient ascent with a fixed step; the gradient w.r.t. w is exact by enumeration).
-    let mut dol = mse_lines;
-    let lr = 0.05;
-    for _ in 0..args.steps {
-        let mut g = [0.0; 4];
-        for (&z, &b) in zs.iter().zip(&betas) {
-            let truth = mix([b, 1.0 - b])?;
-            let w = dol.at(z);
-            let model = mix(w)?;
-            let (_, grad) =
-                exact_gradient(&sg, &model, &matroid, |s| truth.value(s).unwrap_or(0.0))?;
-            // Through the clamp at 0: no gradient where a weight is clamped.
-            let gw = [
-                if w[0] > 0.0 { grad[0] } else { 0.0 },
-                if w[1] > 0.0 { grad[1] } else { 0.0 },
-            ];
-            g[0] += gw[0] * z;
-            g[1] += gw[0];
-            g[2] += gw[1] * z;
-            g[3] += gw[1];
-        }
-        let scale = lr / n as f64;
-        dol.a1 += scale * g[0];
-        dol.b1 += scale * g[1];
-        dol.a2 += scale * g[2];
-        dol.b2 += scale * g[3];
-    }
+    let dol = train_dol(mse_lines, &zs, &betas, &sg, &matroid, args.steps)?;
     let mse_of = |l: &Lines| {
         zs.iter()
             .zip(&betas)

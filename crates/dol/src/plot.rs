@@ -7,6 +7,7 @@ use std::sync::Once;
 use anyhow::{Result, anyhow};
 use dol_sim::{Context, Fate, Rollouts, World};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 static FONT: Once = Once::new();
@@ -119,16 +120,12 @@ impl Figure for MapData<'_> {
     }
 }
 
-fn map_on<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &MapData<'_>) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
-    root.fill(&WHITE).map_err(err)?;
-    let world = data.world;
-    let km = |p: [f64; 2]| (p[0] / 1000.0, p[1] / 1000.0);
-    // Extent: the road network, the UAV circles and the landings.
-    let mut b = world.road().bounds();
+/// The map's chart: x and y in km.
+type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The extent of the map (km): the road network and the UAV circles, with a 5 % margin.
+fn map_extent(data: &MapData<'_>) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let mut b = data.world.road().bounds();
     for c in &data.context.circles {
         b[0] = b[0].min(c.centre_m[0] - c.radius_m);
         b[1] = b[1].min(c.centre_m[1] - c.radius_m);
@@ -136,18 +133,29 @@ where
         b[3] = b[3].max(c.centre_m[1] + c.radius_m);
     }
     let pad = 0.05 * (b[2] - b[0]).max(b[3] - b[1]).max(1.0);
-    let (x0, y0, x1, y1) = (
-        (b[0] - pad) / 1e3,
-        (b[1] - pad) / 1e3,
-        (b[2] + pad) / 1e3,
-        (b[3] + pad) / 1e3,
-    );
+    (
+        (b[0] - pad) / 1e3..(b[2] + pad) / 1e3,
+        (b[1] - pad) / 1e3..(b[3] + pad) / 1e3,
+    )
+}
+
+fn km(p: [f64; 2]) -> (f64, f64) {
+    (p[0] / 1000.0, p[1] / 1000.0)
+}
+
+fn map_on<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &MapData<'_>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    root.fill(&WHITE).map_err(err)?;
+    let (xs, ys) = map_extent(data);
     let mut chart = ChartBuilder::on(root)
         .caption(&data.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .build_cartesian_2d(xs, ys)
         .map_err(err)?;
     chart
         .configure_mesh()
@@ -157,11 +165,37 @@ where
         .light_line_style(WHITE)
         .draw()
         .map_err(err)?;
-    // Candidate tours, faint.
+    draw_roads_and_tours(&mut chart, data)?;
+    draw_uavs(&mut chart, data)?;
+    let depot = data.world.road().xy()[data.world.road().depot()];
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new(
+            km(depot),
+            11,
+            BLACK.filled(),
+        )))
+        .map_err(err)?
+        .label("depot")
+        .legend(|(x, y)| TriangleMarker::new((x + 9, y), 7, BLACK.filled()));
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    Ok(())
+}
+
+/// Candidate tours (faint), road edges, the chosen tours (thick), the vertices coloured by
+/// partition.
+fn draw_roads_and_tours<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    data: &MapData<'_>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let (world, xy) = (data.world, data.world.road().xy());
     for (i, tour) in world.tours().iter().enumerate() {
         let series = chart
             .draw_series(LineSeries::new(
-                tour.path.iter().map(|&v| km(world.road().xy()[v])),
+                tour.path.iter().map(|&v| km(xy[v])),
                 RGBColor(200, 200, 200).stroke_width(4),
             ))
             .map_err(err)?;
@@ -174,26 +208,18 @@ where
             });
         }
     }
-    // Road edges.
     chart
         .draw_series(world.road().edges().iter().map(|&(a, b, _)| {
-            PathElement::new(
-                vec![km(world.road().xy()[a]), km(world.road().xy()[b])],
-                BLACK.mix(0.35).stroke_width(1),
-            )
+            PathElement::new(vec![km(xy[a]), km(xy[b])], BLACK.mix(0.35).stroke_width(1))
         }))
         .map_err(err)?
         .label("road")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.35)));
-    // Chosen tours, thick.
     for (k, &t) in data.chosen.iter().enumerate() {
         let colour = PALETTE[(k + 3) % PALETTE.len()];
         chart
             .draw_series(LineSeries::new(
-                world.tours()[t]
-                    .path
-                    .iter()
-                    .map(|&v| km(world.road().xy()[v])),
+                world.tours()[t].path.iter().map(|&v| km(xy[v])),
                 colour.stroke_width(3),
             ))
             .map_err(err)?
@@ -202,9 +228,8 @@ where
                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
             });
     }
-    // Vertices coloured by partition.
     chart
-        .draw_series(world.road().xy().iter().enumerate().map(|(v, &p)| {
+        .draw_series(xy.iter().enumerate().map(|(v, &p)| {
             let colour = PALETTE[world.partition().part[v] % PALETTE.len()];
             Circle::new(km(p), 5, colour.filled())
         }))
@@ -214,7 +239,15 @@ where
             world.partition().n_parts
         ))
         .legend(|(x, y)| Circle::new((x + 9, y), 5, PALETTE[0].filled()));
-    // UAV circles and centres.
+    Ok(())
+}
+
+/// The UAVs' task circles and every rollout's 30 % SoC point of the UAVs that landed.
+fn draw_uavs<DB: DrawingBackend>(chart: &mut MapChart<'_, DB>, data: &MapData<'_>) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
     for (i, c) in data.context.circles.iter().enumerate() {
         let ring: Vec<(f64, f64)> = (0..=96)
             .map(|k| {
@@ -237,7 +270,6 @@ where
             });
         }
     }
-    // Landing points of every rollout.
     chart
         .draw_series(
             data.rollouts
@@ -249,18 +281,6 @@ where
         .map_err(err)?
         .label("30 % SoC points (all rollouts)")
         .legend(|(x, y)| Circle::new((x + 9, y), 3, RGBColor(220, 20, 60).filled()));
-    // Depot.
-    let depot = km(world.road().xy()[world.road().depot()]);
-    chart
-        .draw_series(std::iter::once(TriangleMarker::new(
-            depot,
-            11,
-            BLACK.filled(),
-        )))
-        .map_err(err)?
-        .label("depot")
-        .legend(|(x, y)| TriangleMarker::new((x + 9, y), 7, BLACK.filled()));
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 

@@ -6,7 +6,8 @@ use std::time::Instant;
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, ValueEnum};
 use dol_sim::{
-    Context, EnergyModel, Fate, Polynomial, RechargeTable, Sorbelli, World, WorldConfig, simulate,
+    Context, EnergyModel, Fate, Polynomial, RechargeTable, Rollouts, Sorbelli, World, WorldConfig,
+    simulate,
 };
 use dol_submod::{Cardinality, Objective, lazy_greedy};
 use rand::SeedableRng;
@@ -119,6 +120,84 @@ struct RechargeSummary {
     best_single_tour_expected: f64,
 }
 
+/// Road, partition and tour statistics of a world.
+fn world_summaries(world: &World) -> (RoadSummary, TourSummary) {
+    let lengths: Vec<f64> = world.tours().iter().map(|t| t.length_m / 1000.0).collect();
+    let p = world.partition();
+    (
+        RoadSummary {
+            vertices: world.road().n_vertices(),
+            edges: world.road().edges().len(),
+            partition_sizes: p.sizes.clone(),
+            partition_edge_cut: p.edge_cut,
+            partition_imbalance: p.imbalance,
+            partition_contiguous: p.contiguous,
+        },
+        TourSummary {
+            candidates: lengths.len(),
+            length_km_min: lengths.iter().copied().fold(f64::INFINITY, f64::min),
+            length_km_mean: lengths.iter().sum::<f64>() / lengths.len() as f64,
+            length_km_max: lengths.iter().copied().fold(0.0, f64::max),
+            count_vectors: world.count_vectors(),
+        },
+    )
+}
+
+/// Fates, landing times and states of charge of the rollouts.
+fn landing_summary(rollouts: &Rollouts) -> LandingSummary {
+    let (landed, stranded, never) = rollouts.fate_fractions();
+    let landed_socs: Vec<f64> = rollouts
+        .landings
+        .iter()
+        .filter(|l| l.fate == Fate::Landed)
+        .map(|l| l.soc)
+        .collect();
+    LandingSummary {
+        rollouts: rollouts.n_rollouts,
+        uavs: rollouts.n_uavs,
+        landed_fraction: landed,
+        stranded_fraction: stranded,
+        never_triggered_fraction: never,
+        mean_landing_time_s: rollouts.mean_landing_time_s(),
+        mean_soc_at_landing: landed_socs.iter().sum::<f64>() / landed_socs.len().max(1) as f64,
+    }
+}
+
+/// Greedy on the simulator's own expected value (a weighted coverage of the landings), 1000
+/// random selections and the best single tour, scored on `table`.
+fn recharge_summary(
+    table: &RechargeTable,
+    mode: dol_sim::RechargeMode,
+    k: usize,
+    seed: u64,
+) -> Result<RechargeSummary> {
+    let n_tours = table.n_tours();
+    let objective = crate::pipeline::coverage_of(&[table])?;
+    let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
+    let greedy_expected = table.expected(&greedy.items);
+    debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let draws = 1000;
+    let random: Vec<f64> = (0..draws)
+        .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))
+        .collect();
+    let (mean, sd) = crate::stats::mean_sd(&random);
+    let (best_single, best_single_value) = (0..n_tours)
+        .map(|t| (t, table.expected(&[t])))
+        .fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
+    Ok(RechargeSummary {
+        mode,
+        n_ugvs: k,
+        greedy_selection: greedy.items,
+        greedy_expected,
+        random_expected_mean: mean,
+        random_expected_sd: sd,
+        random_selections: draws,
+        best_single_tour: best_single,
+        best_single_tour_expected: best_single_value,
+    })
+}
+
 /// Runs `dol simulate`.
 pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let cfg = load_config(
@@ -134,91 +213,34 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     let world = World::new(&cfg)?;
     let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
     let rollouts = simulate(&world, &context, n_rollouts, args.seed, 0)?;
-    let table = RechargeTable::new(
-        &world,
-        &rollouts,
-        cfg.recharge.mode,
-        cfg.recharge.max_wait_s,
-    );
-    let n_tours = world.tours().len();
-    let k = cfg.recharge.n_ugvs;
-
-    // Greedy on the simulator's own expected value: a weighted coverage of landings.
-    let objective = crate::pipeline::coverage_of(&[&table])?;
-    let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
-    let greedy_expected = table.expected(&greedy.items);
-    debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);
-
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0x5eed);
-    let draws = 1000;
-    let random: Vec<f64> = (0..draws)
-        .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))
-        .collect();
-    let mean = random.iter().sum::<f64>() / draws as f64;
-    let sd = (random.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (draws - 1) as f64).sqrt();
-    let (best_single, best_single_value) = (0..n_tours)
-        .map(|t| (t, table.expected(&[t])))
-        .fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });
-
-    let (landed, stranded, never) = rollouts.fate_fractions();
-    let landed_socs: Vec<f64> = rollouts
-        .landings
-        .iter()
-        .filter(|l| l.fate == Fate::Landed)
-        .map(|l| l.soc)
-        .collect();
-    let lengths: Vec<f64> = world.tours().iter().map(|t| t.length_m / 1000.0).collect();
+    let (mode, wait) = (cfg.recharge.mode, cfg.recharge.max_wait_s);
+    let table = RechargeTable::new(&world, &rollouts, mode, wait);
+    let (road, tours) = world_summaries(&world);
     let summary = Summary {
         seed: args.seed,
-        road: RoadSummary {
-            vertices: world.road().n_vertices(),
-            edges: world.road().edges().len(),
-            partition_sizes: world.partition().sizes.clone(),
-            partition_edge_cut: world.partition().edge_cut,
-            partition_imbalance: world.partition().imbalance,
-            partition_contiguous: world.partition().contiguous,
-        },
-        tours: TourSummary {
-            candidates: n_tours,
-            length_km_min: lengths.iter().copied().fold(f64::INFINITY, f64::min),
-            length_km_mean: lengths.iter().sum::<f64>() / lengths.len() as f64,
-            length_km_max: lengths.iter().copied().fold(0.0, f64::max),
-            count_vectors: world.count_vectors(),
-        },
+        road,
+        tours,
         context_vector: context.features(),
         context: context.clone(),
-        landings: LandingSummary {
-            rollouts: n_rollouts,
-            uavs: rollouts.n_uavs,
-            landed_fraction: landed,
-            stranded_fraction: stranded,
-            never_triggered_fraction: never,
-            mean_landing_time_s: rollouts.mean_landing_time_s(),
-            mean_soc_at_landing: landed_socs.iter().sum::<f64>() / landed_socs.len().max(1) as f64,
-        },
-        recharged: RechargeSummary {
-            mode: cfg.recharge.mode,
-            n_ugvs: k,
-            greedy_selection: greedy.items.clone(),
-            greedy_expected,
-            random_expected_mean: mean,
-            random_expected_sd: sd,
-            random_selections: draws,
-            best_single_tour: best_single,
-            best_single_tour_expected: best_single_value,
-        },
+        landings: landing_summary(&rollouts),
+        recharged: recharge_summary(&table, mode, cfg.recharge.n_ugvs, args.seed)?,
     };
-
+    let r = &summary.recharged;
     ensure_dir(&args.out)?;
     let title = format!(
         "scenario {}: {} UAVs, {} rollouts; greedy {:?} recharges {:.2} (random {:.2})",
-        args.seed, rollouts.n_uavs, n_rollouts, greedy.items, greedy_expected, mean
+        args.seed,
+        rollouts.n_uavs,
+        n_rollouts,
+        r.greedy_selection,
+        r.greedy_expected,
+        r.random_expected_mean
     );
     let data = MapData {
         world: &world,
         context: &context,
         rollouts: &rollouts,
-        chosen: &greedy.items,
+        chosen: &r.greedy_selection,
         title,
     };
     save_figure(&args.out, "map", &data)?;
@@ -230,21 +252,27 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         &args.out.join("config.toml"),
         toml::to_string_pretty(&cfg)?.as_bytes(),
     )?;
+    let (p, l) = (world.partition(), &summary.landings);
     println!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",
         world.road().n_vertices(),
-        world.partition().n_parts,
-        world.partition().sizes,
-        world.partition().edge_cut,
-        n_tours,
+        p.n_parts,
+        p.sizes,
+        p.edge_cut,
+        world.tours().len(),
         rollouts.n_uavs,
         n_rollouts,
-        100.0 * landed,
-        100.0 * stranded
+        100.0 * l.landed_fraction,
+        100.0 * l.stranded_fraction
     );
     println!(
         "expected recharged: greedy {:?} → {:.3}; random {:.3} ± {:.3}; best single tour {} → {:.3}",
-        greedy.items, greedy_expected, mean, sd, best_single, best_single_value
+        r.greedy_selection,
+        r.greedy_expected,
+        r.random_expected_mean,
+        r.random_expected_sd,
+        r.best_single_tour,
+        r.best_single_tour_expected
     );
     println!(
         "wrote {}/{{map.svg, map.png, summary.json, config.toml}}",

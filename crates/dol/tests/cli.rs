@@ -1,5 +1,8 @@
 //! The `dol` command line: the bench's JSON fields, determinism across thread counts, bad input.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 use std::process::Command;
 

@@ -1,6 +1,9 @@
 //! Weight fitting against known weights and an independent solver; the network's gradient against
 //! finite differences; DOL on a synthetic problem whose answer is known.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 use dol_learn::{
     Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights,

@@ -1,5 +1,8 @@
 //! Flights, landings and recharge counting, checked against an independent re-computation.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 use std::f64::consts::TAU;
 

@@ -1,5 +1,8 @@
 //! Road networks, their files and partitions.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 use std::path::PathBuf;
 
@@ -138,6 +141,19 @@ fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
     ));
 }
 
+/// Asserts that consecutive vertices of `path` are joined by road edges.
+fn assert_follows_roads(world: &World, path: &[usize]) {
+    for w in path.windows(2) {
+        let road = world.road();
+        assert!(
+            road.neighbours(w[0]).iter().any(|&(v, _)| v == w[1]),
+            "{} – {} is not a road edge",
+            w[0],
+            w[1]
+        );
+    }
+}
+
 #[test]
 fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
     let world = World::new(&WorldConfig::default()).unwrap();
@@ -148,18 +164,7 @@ fn tours_start_and_end_at_the_depot_and_follow_road_edges() {
         assert_eq!(*tour.path.last().unwrap(), depot);
         assert_eq!(tour.stops[0], depot);
         assert!((4..=7).contains(&tour.stops.len()));
-        for w in tour.path.windows(2) {
-            assert!(
-                world
-                    .road()
-                    .neighbours(w[0])
-                    .iter()
-                    .any(|&(v, _)| v == w[1]),
-                "{} – {} is not a road edge",
-                w[0],
-                w[1]
-            );
-        }
+        assert_follows_roads(&world, &tour.path);
         for s in &tour.stops {
             assert!(tour.vertices.binary_search(s).is_ok());
         }
@@ -259,15 +264,7 @@ fn large_networks_use_the_spatial_index_and_source_trees_correctly() {
     let world = World::with_road(&config, road).unwrap();
     assert!(world.road().n_vertices() > dol_sim::world::ALL_PAIRS_MAX_VERTICES);
     for tour in world.tours() {
-        for w in tour.path.windows(2) {
-            assert!(
-                world
-                    .road()
-                    .neighbours(w[0])
-                    .iter()
-                    .any(|&(v, _)| v == w[1])
-            );
-        }
+        assert_follows_roads(&world, &tour.path);
     }
     // Distances and paths between non-sources fall back to a Dijkstra on the spot.
     let (a, b) = (5, 3000);

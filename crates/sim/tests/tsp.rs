@@ -1,5 +1,4 @@
 //! Held–Karp against brute force, the heuristic against Held–Karp.
-#![allow(clippy::unwrap_used)]
 
 use dol_sim::tsp::{held_karp, heuristic, tour_length};
 use proptest::prelude::*;

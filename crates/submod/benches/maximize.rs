@@ -1,6 +1,9 @@
 //! Criterion benches of the kernels: gains per layout, greedy and lazy greedy, smoothed-greedy
 //! sampling with gradients, and the score-function combination.
-#![allow(missing_docs, clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a benchmark whose setup fails should abort"
+)]
 
 use std::hint::black_box;
 use std::time::Duration;

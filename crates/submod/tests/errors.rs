@@ -1,5 +1,8 @@
 //! Every constructor rejects bad input with a typed error naming what is wrong.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 use dol_submod::{
     Baseline, Cardinality, Concave, DecayFamily, Error, FeatureBased, Objective, OracleMatroid,

@@ -1,5 +1,8 @@
 //! Submodularity, monotonicity and approximation guarantees on random instances, against brute force.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 mod common;
 

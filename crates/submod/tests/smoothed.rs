@@ -1,5 +1,8 @@
 //! The smoothed greedy and its gradient estimators against exact enumeration and finite differences.
-#![allow(clippy::unwrap_used)]
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 
 mod common;
 
@@ -157,7 +160,10 @@ fn sampler_matches_exact_distribution() {
 
 /// `(mean, MSE against the exact gradient)` of the score-function estimator over `reps`
 /// repetitions with `n` samples each.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a test helper spelling out every knob of the estimator it measures"
+)]
 fn estimator_runs(
     sg: &SmoothedGreedy,
     f: &dol_submod::DecayObjective<'_>,

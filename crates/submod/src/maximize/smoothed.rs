@@ -672,7 +672,10 @@ impl SmoothedGreedy {
         Ok(outcomes)
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the recursion carries its whole state: prefix, probability, gradient and the output"
+    )]
     fn enumerate<O, C>(
         &self,
         obj: &O,

@@ -1,5 +1,9 @@
 //! Random instances shared by the integration tests.
-#![allow(dead_code, clippy::unwrap_used)]
+#![allow(
+    dead_code,
+    clippy::unwrap_used,
+    reason = "shared by several test crates, each using a part; tests fail loudly on errors"
+)]
 
 use dol_submod::{Concave, DecayFamily, FeatureBased, WeightedCoverage};
 use rand::{RngExt, SeedableRng};
