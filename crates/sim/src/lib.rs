@@ -1,6 +1,6 @@
 //! # dol-sim: the mobile-charging world
 //!
-//! The simulator that every number of the project is measured by (SPEC §4). UGVs drive closed
+//! The simulator that every number of the project is measured by. UGVs drive closed
 //! tours on a road network from a depot; UAVs fly persistent-monitoring circles, their batteries
 //! draining at a wind-dependent rate; when a UAV's state of charge reaches 30 % it flies to the
 //! nearest road vertex and lands. A UAV is recharged by a selection of tours if its landing vertex
