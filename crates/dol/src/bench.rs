@@ -71,6 +71,18 @@ pub struct SmoothedArgs {
     json: bool,
 }
 
+/// Timed repetitions and the output format, shared by the benches whose default is five
+/// repetitions.
+#[derive(Debug, Args)]
+pub struct Repetitions {
+    /// Timed repetitions (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// The regularisers, for the command line.
 #[derive(Debug, Clone, Copy, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -110,15 +122,11 @@ pub struct GreedyArgs {
     /// Maximiser: lazy (default), plain greedy, or stochastic (δ = 0.01).
     #[arg(long, value_enum, default_value_t = Algo::Lazy)]
     algorithm: Algo,
-    /// Timed repetitions (the median is reported).
-    #[arg(long, default_value_t = 5)]
-    reps: usize,
     /// Seed of the features.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    out: Repetitions,
 }
 
 /// The greedy maximisers, for the command line.
@@ -302,10 +310,7 @@ const GAMMAS: [f64; 3] = crate::pipeline::GAMMAS;
 
 fn smoothed(args: &SmoothedArgs) -> Result<()> {
     let bench = SmoothedBench::new(args)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("building the thread pool")?;
+    let (pool, _) = crate::runtime::thread_pool(Some(args.threads))?;
     let mut times = Vec::with_capacity(args.reps);
     let mut checksum = 0.0;
     pool.install(|| -> Result<()> {
@@ -394,7 +399,7 @@ struct GreedyReport {
 }
 
 fn greedy_bench(args: &GreedyArgs) -> Result<()> {
-    if args.items == 0 || args.dims == 0 || args.k == 0 || args.reps == 0 {
+    if args.items == 0 || args.dims == 0 || args.k == 0 || args.out.reps == 0 {
         bail!("--items, --dims, --k and --reps must be at least 1");
     }
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
@@ -403,9 +408,9 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
         .collect();
     let f = FeatureBased::new(x, args.dims, Concave::Sqrt)?;
     let card = Cardinality::new(args.items, args.k)?;
-    let mut times = Vec::with_capacity(args.reps);
+    let mut times = Vec::with_capacity(args.out.reps);
     let mut last = None;
-    for rep in 0..args.reps {
+    for rep in 0..args.out.reps {
         let start = Instant::now();
         let sel = match args.algorithm {
             Algo::Lazy => lazy_greedy(&f, &card)?,
@@ -427,19 +432,19 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
         items: args.items,
         dims: args.dims,
         k: args.k,
-        reps: args.reps,
+        reps: args.out.reps,
         seconds: median(&mut times),
         min_seconds,
         value: sel.value,
         gain_evaluations: sel.gain_evaluations,
         selected: sel.items,
     };
-    if args.json {
+    if args.out.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
             "{:?} greedy on Σ_d √(Σ x_id), N={} D={} K={}, {} reps",
-            args.algorithm, args.items, args.dims, args.k, args.reps
+            args.algorithm, args.items, args.dims, args.k, args.out.reps
         );
         println!(
             "  time       {:>10.3} ms (median; min {:.3} ms)",

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context as _, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use dol_sim::{
     Context, EnergyModel, Fate, Polynomial, RechargeTable, Rollouts, Sorbelli, World, WorldConfig,
@@ -412,15 +412,11 @@ pub struct BenchSimArgs {
     /// Worker threads.
     #[arg(long, default_value_t = 1)]
     threads: usize,
-    /// Timed repetitions (the median is reported).
-    #[arg(long, default_value_t = 5)]
-    reps: usize,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Print one JSON object.
-    #[arg(long)]
-    json: bool,
+    #[command(flatten)]
+    out: crate::bench::Repetitions,
 }
 
 #[derive(Serialize)]
@@ -438,7 +434,7 @@ struct BenchSimReport {
 
 /// Runs `dol bench simulate`.
 pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
-    if args.uavs == 0 || args.rollouts == 0 || args.reps == 0 || args.threads == 0 {
+    if args.uavs == 0 || args.rollouts == 0 || args.out.reps == 0 || args.threads == 0 {
         bail!("--uavs, --rollouts, --reps and --threads must be at least 1");
     }
     let mut cfg = WorldConfig::default();
@@ -449,14 +445,11 @@ pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
     };
     let world = World::new(&cfg)?;
     let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads)
-        .build()
-        .context("building the thread pool")?;
-    let mut times = Vec::with_capacity(args.reps);
+    let (pool, _) = crate::runtime::thread_pool(Some(args.threads))?;
+    let mut times = Vec::with_capacity(args.out.reps);
     let mut legs = 0.0;
     pool.install(|| -> Result<()> {
-        for rep in 0..args.reps {
+        for rep in 0..args.out.reps {
             let start = Instant::now();
             let r = simulate(&world, &context, args.rollouts, args.seed, rep as u64)?;
             times.push(start.elapsed().as_secs_f64());
@@ -472,12 +465,12 @@ pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
         rollouts: args.rollouts,
         model: args.model,
         threads: args.threads,
-        reps: args.reps,
+        reps: args.out.reps,
         seconds,
         rollouts_per_s: args.rollouts as f64 / seconds,
         legs_per_rollout: legs,
     };
-    if args.json {
+    if args.out.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
