@@ -1,12 +1,14 @@
 //! `dol`: decision-oriented learning with differentiable submodular maximisation, from the command
 //! line. See `dol --help`.
 
+mod ablation;
 mod bench;
 mod config;
 mod example;
 mod output;
 mod pipeline;
 mod plot;
+mod report;
 mod reproduce;
 mod runtime;
 mod simulate;
@@ -42,8 +44,11 @@ enum Command {
     /// The paper's illustrative examples.
     #[command(subcommand)]
     Example(ExampleCommand),
-    /// The paper's Table I: every method on held-out contexts, with confidence intervals.
+    /// The paper's Table I in the paper's and a clustered scenario: every method on held-out
+    /// contexts, with confidence intervals, and a summary with the targets.
     Reproduce(reproduce::ReproduceArgs),
+    /// Each lever of the decision-focused trainers on and off: validation and test values.
+    Ablation(ablation::AblationArgs),
     /// Simulate one scenario: a map (SVG, PNG) and a summary (JSON) of landings and recharges.
     Simulate(simulate::SimulateArgs),
     /// The energy model at one operating point.
@@ -87,6 +92,7 @@ fn main() -> std::process::ExitCode {
             Ok(())
         }
         Command::Reproduce(args) => reproduce::run(&args),
+        Command::Ablation(args) => ablation::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Generate(args) => steps::generate(&args),
         Command::Fit(args) => steps::fit(&args),

@@ -1,7 +1,7 @@
-//! `dol reproduce`: the paper's Table I, with confidence intervals over seeds, loss curves and a
-//! scenario map.
+//! `dol reproduce`: the paper's Table I in two scenarios — the paper's (UAV circles anywhere in the
+//! area) and a clustered one (circles around a mission centre, where the context matters) — with
+//! confidence intervals over seeds, loss curves, a map, and a summary with the targets.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -11,17 +11,18 @@ use dol_learn::Method;
 use dol_sim::{World, simulate};
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig, Setting};
+use crate::config::{self, ReproConfig};
 use crate::output::{ensure_dir, write_atomic, write_csv};
-use crate::pipeline::{self, CellResult, Row};
+use crate::pipeline::{self, CellResult};
 use crate::plot::{Curves, MapData, save_figure};
+use crate::report::{self, ScenarioTables, SettingTable};
 use crate::runtime::{progress, thread_pool};
-use crate::stats::{ci95, mean_sd};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
-    /// Experiment config (TOML; `dol config --experiment` prints the defaults).
+    /// Experiment config (TOML; `dol config --experiment` prints the defaults). Without it, both
+    /// bundled scenarios run, each into its own sub-folder.
     #[arg(long)]
     config: Option<PathBuf>,
     /// A small version that finishes in seconds (for CI).
@@ -38,79 +39,26 @@ pub struct ReproduceArgs {
     out: PathBuf,
 }
 
-/// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
-#[derive(Debug, Clone, Copy, Serialize)]
-struct MeanSd(f64, f64);
+/// The bundled clustered scenario (`configs/clustered.toml`).
+pub const CLUSTERED_CONFIG: &str = include_str!("../../../configs/clustered.toml");
 
-/// The paper's Table I (avg # UAVs recharged), for comparison only.
-#[derive(Debug, Clone, Copy, Serialize)]
-struct PaperRow {
-    dol: MeanSd,
-    two_stage: MeanSd,
-    random: MeanSd,
-}
+/// The whole default run should take at most this long on 2 cores.
+const BUDGET_S: f64 = 300.0;
 
-impl PaperRow {
-    /// The paper's numbers for `setting`, if it reports it.
-    fn of(setting: Setting) -> Option<Self> {
-        let row = |d: (f64, f64), t: (f64, f64), r: (f64, f64)| PaperRow {
-            dol: MeanSd(d.0, d.1),
-            two_stage: MeanSd(t.0, t.1),
-            random: MeanSd(r.0, r.1),
-        };
-        match (setting.n_a, setting.n_g) {
-            (6, 3) => Some(row((5.3, 0.5), (4.6, 0.4), (2.1, 1.4))),
-            (10, 3) => Some(row((9.2, 0.7), (8.5, 0.6), (4.5, 1.3))),
-            (15, 4) => Some(row((14.1, 0.8), (13.2, 0.7), (7.5, 1.6))),
-            _ => None,
-        }
-    }
-
-    /// The paper's figure for `row`, where it has one.
-    fn cell(&self, row: Row) -> Option<MeanSd> {
-        match row {
-            Row::Trained(Method::Dol) => Some(self.dol),
-            Row::Trained(Method::TwoStage) => Some(self.two_stage),
-            Row::Random => Some(self.random),
-            _ => None,
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct Cell {
-    row: &'static str,
-    /// Mean over seeds of the per-seed mean over test contexts.
-    mean: f64,
-    /// Mean over seeds of the per-seed standard deviation over test contexts.
-    sd_over_contexts: f64,
-    /// 95 % confidence half-width over seeds.
-    ci95_over_seeds: f64,
-    /// Σ (oracle − row) / Σ oracle against the simulator oracle, mean over seeds.
-    normalized_regret: f64,
-}
-
-#[derive(Serialize)]
-struct SettingTable {
-    n_a: usize,
-    n_g: usize,
-    seeds: usize,
-    test_contexts: usize,
-    cells: Vec<Cell>,
-    dol_minus_two_stage: f64,
-    dol_minus_two_stage_ci95: f64,
-    model_free_minus_two_stage: f64,
-    model_free_minus_two_stage_ci95: f64,
-    mean_fit_r2: f64,
-    paper: Option<PaperRow>,
+/// One scenario to run: its name, its config and where its files go.
+struct Scenario {
+    name: String,
+    config: ReproConfig,
+    out: PathBuf,
 }
 
 /// `table.json`: results only, so the same seed gives the same file whatever the thread count
 /// (wall time and threads go to `run.json`).
 #[derive(Serialize)]
-struct Report {
+struct Report<'a> {
+    scenario: &'a str,
     quick: bool,
-    tables: Vec<SettingTable>,
+    tables: &'a [SettingTable],
 }
 
 #[derive(Serialize)]
@@ -130,6 +78,7 @@ struct CsvRow {
     sd_over_contexts: f64,
     ci95_over_seeds: f64,
     normalized_regret: f64,
+    validation: Option<f64>,
     seeds: usize,
     test_contexts: usize,
 }
@@ -157,16 +106,45 @@ struct SettingRuns {
     cells: Vec<CellResult>,
 }
 
-fn load(args: &ReproduceArgs) -> Result<ReproConfig> {
-    let mut config = config::load(args.config.as_deref(), args.quick)?;
-    if let Some(s) = args.seeds {
-        config.experiment.seeds = s;
+/// The scenarios of this run: the bundled two, or the one of `--config`.
+fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
+    let finish = |mut config: ReproConfig| -> Result<ReproConfig> {
+        if args.quick {
+            config = config.quick();
+        }
+        if let Some(s) = args.seeds {
+            config.experiment.seeds = s;
+        }
+        config.validate()?;
+        Ok(config)
+    };
+    if let Some(path) = &args.config {
+        let name = path
+            .file_stem()
+            .map_or_else(|| "custom".into(), |s| s.to_string_lossy().into_owned());
+        return Ok(vec![Scenario {
+            name,
+            config: finish(config::load(Some(path), false)?)?,
+            out: args.out.clone(),
+        }]);
     }
-    config.validate()?;
-    Ok(config)
+    let clustered: ReproConfig =
+        toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?;
+    Ok(vec![
+        Scenario {
+            name: "paper".into(),
+            config: finish(ReproConfig::default())?,
+            out: args.out.join("paper"),
+        },
+        Scenario {
+            name: "clustered".into(),
+            config: finish(clustered)?,
+            out: args.out.join("clustered"),
+        },
+    ])
 }
 
-/// Refuses an `--out` folder that holds another config's results (they would be mixed).
+/// Refuses an output folder that holds another config's results (they would be mixed).
 fn check_out_folder(out: &Path, resolved: &str) -> Result<()> {
     let existing = out.join("config.toml");
     if existing.exists() {
@@ -183,8 +161,9 @@ fn check_out_folder(out: &Path, resolved: &str) -> Result<()> {
     Ok(())
 }
 
-/// Every (setting, seed) cell, one after the other, each parallel inside.
-fn run_cells(config: &ReproConfig) -> Result<Vec<SettingRuns>> {
+/// Every (setting, seed) cell of a scenario, one after the other, each parallel inside.
+fn run_cells(scenario: &Scenario) -> Result<Vec<SettingRuns>> {
+    let config = &scenario.config;
     let e = &config.experiment;
     let bar = progress((e.settings.len() * e.seeds) as u64, "runs");
     let mut runs = Vec::new();
@@ -193,8 +172,14 @@ fn run_cells(config: &ReproConfig) -> Result<Vec<SettingRuns>> {
         let mut cells = Vec::new();
         for k in 0..e.seeds {
             let seed = e.first_seed + k as u64;
-            bar.set_message(format!("{setting}, seed {seed}"));
-            cells.push(pipeline::run_cell(config, &world, setting, seed)?);
+            bar.set_message(format!("{}: {setting}, seed {seed}", scenario.name));
+            cells.push(pipeline::run_cell(
+                config,
+                &world,
+                setting,
+                seed,
+                &Method::ALL,
+            )?);
             bar.inc(1);
         }
         runs.push(SettingRuns { world, cells });
@@ -205,49 +190,95 @@ fn run_cells(config: &ReproConfig) -> Result<Vec<SettingRuns>> {
 
 /// Runs `dol reproduce`.
 pub fn run(args: &ReproduceArgs) -> Result<()> {
-    let config = load(args)?;
+    let scenarios = scenarios(args)?;
     let (pool, threads) = thread_pool(args.threads)?;
-    let resolved = toml::to_string_pretty(&config)?;
-    check_out_folder(&args.out, &resolved)?;
+    let resolved: Vec<String> = scenarios
+        .iter()
+        .map(|s| toml::to_string_pretty(&s.config))
+        .collect::<Result<_, _>>()?;
+    for (s, r) in scenarios.iter().zip(&resolved) {
+        check_out_folder(&s.out, r)?;
+    }
     let start = Instant::now();
-    let runs = pool.install(|| run_cells(&config))?;
-    let seconds = start.elapsed().as_secs_f64();
-    let report = Report {
-        quick: args.quick,
-        tables: runs
+    let mut all_tables = Vec::new();
+    for (scenario, resolved) in scenarios.iter().zip(&resolved) {
+        let began = Instant::now();
+        let runs = pool.install(|| run_cells(scenario))?;
+        let tables: Vec<SettingTable> = runs
             .iter()
-            .map(|r| summarise(&r.cells, config.experiment.test_contexts))
-            .collect(),
-    };
-    let info = RunInfo {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        seconds,
-        threads,
-    };
-
-    // Everything computed: now write, each file atomically, the config last.
-    ensure_dir(&args.out)?;
-    write_atomic(
-        &args.out.join("table.md"),
-        markdown(&report, &info).as_bytes(),
-    )?;
-    write_atomic(
-        &args.out.join("run.json"),
-        serde_json::to_string_pretty(&info)?.as_bytes(),
-    )?;
-    write_csv(&args.out.join("table.csv"), csv_rows(&report))?;
-    write_atomic(
-        &args.out.join("table.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
-    write_csv(&args.out.join("curves.csv"), curve_rows(&runs))?;
-    pool.install(|| write_figures(&args.out, &config, &runs))?;
-    write_atomic(&args.out.join("config.toml"), resolved.as_bytes())?;
-    print!("{}", markdown(&report, &info));
+            .map(|r| report::summarise(&r.cells, scenario.config.experiment.test_contexts))
+            .collect();
+        let info = RunInfo {
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+            seconds: began.elapsed().as_secs_f64(),
+            threads,
+        };
+        pool.install(|| write_scenario(scenario, &runs, &tables, &info, resolved, args.quick))?;
+        all_tables.push(tables);
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let named: Vec<ScenarioTables<'_>> = scenarios
+        .iter()
+        .zip(&all_tables)
+        .map(|(s, t)| ScenarioTables {
+            name: &s.name,
+            tables: t,
+        })
+        .collect();
+    let targets = report::targets(&named, seconds, BUDGET_S);
+    let summary = report::summary_markdown(&named, &targets, args.quick);
+    if args.config.is_none() {
+        ensure_dir(&args.out)?;
+        write_atomic(&args.out.join("summary.md"), summary.as_bytes())?;
+        write_atomic(
+            &args.out.join("summary.json"),
+            serde_json::to_string_pretty(&targets)?.as_bytes(),
+        )?;
+    }
+    print!("{summary}");
     println!(
-        "wrote {}/{{table.md, table.csv, table.json, run.json, curves.csv, curves.svg, curves.png, map.svg, map.png, config.toml}} in {seconds:.1} s",
+        "wrote {} in {seconds:.1} s on {threads} thread(s)",
         args.out.display()
     );
+    Ok(())
+}
+
+/// A scenario's files: tables (Markdown, CSV, JSON), the run's info, the per-epoch curves, the
+/// figures, and the resolved config last.
+fn write_scenario(
+    scenario: &Scenario,
+    runs: &[SettingRuns],
+    tables: &[SettingTable],
+    info: &RunInfo,
+    resolved: &str,
+    quick: bool,
+) -> Result<()> {
+    let out = &scenario.out;
+    let report = Report {
+        scenario: &scenario.name,
+        quick,
+        tables,
+    };
+    let mut md = report::markdown(&scenario.name, tables, quick);
+    md.push_str(&format!(
+        "`{}` — {:.1} s on {} thread(s).\n",
+        info.command, info.seconds, info.threads
+    ));
+    ensure_dir(out)?;
+    write_atomic(&out.join("table.md"), md.as_bytes())?;
+    write_atomic(
+        &out.join("run.json"),
+        serde_json::to_string_pretty(info)?.as_bytes(),
+    )?;
+    write_csv(&out.join("table.csv"), csv_rows(tables))?;
+    write_atomic(
+        &out.join("table.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write_csv(&out.join("curves.csv"), curve_rows(runs))?;
+    write_figures(out, &scenario.config, runs)?;
+    write_atomic(&out.join("config.toml"), resolved.as_bytes())?;
+    print!("{md}");
     Ok(())
 }
 
@@ -288,128 +319,8 @@ fn write_figures(out: &Path, config: &ReproConfig, runs: &[SettingRuns]) -> Resu
     save_figure(out, "map", &data)
 }
 
-/// A row's per-seed mean over test contexts.
-fn per_seed_means(cells: &[CellResult], row: Row) -> Vec<f64> {
-    cells
-        .iter()
-        .map(|c| mean_sd(c.evaluation.values(row)).0)
-        .collect()
-}
-
-/// The paired difference `a − b` over seeds, with its 95 % half-width.
-fn paired(cells: &[CellResult], a: Row, b: Row) -> (f64, f64) {
-    let d: Vec<f64> = per_seed_means(cells, a)
-        .iter()
-        .zip(per_seed_means(cells, b))
-        .map(|(x, y)| x - y)
-        .collect();
-    let (m, sd) = mean_sd(&d);
-    (m, ci95(sd, cells.len()))
-}
-
-fn summarise(cells: &[CellResult], test_contexts: usize) -> SettingTable {
-    let seeds = cells.len();
-    let cell_of = |row: Row| {
-        let per_seed: Vec<(f64, f64)> = cells
-            .iter()
-            .map(|c| mean_sd(c.evaluation.values(row)))
-            .collect();
-        let means: Vec<f64> = per_seed.iter().map(|p| p.0).collect();
-        let (mean, sd_seeds) = mean_sd(&means);
-        let nreg: Vec<f64> = cells
-            .iter()
-            .map(|c| {
-                let opt: f64 = c.evaluation.values(Row::OracleSimulator).iter().sum();
-                let got: f64 = c.evaluation.values(row).iter().sum();
-                if opt > 0.0 { (opt - got) / opt } else { 0.0 }
-            })
-            .collect();
-        Cell {
-            row: row.label(),
-            mean,
-            sd_over_contexts: per_seed.iter().map(|p| p.1).sum::<f64>() / seeds as f64,
-            ci95_over_seeds: ci95(sd_seeds, seeds),
-            normalized_regret: mean_sd(&nreg).0,
-        }
-    };
-    let two_stage = Row::Trained(Method::TwoStage);
-    let (d, dci) = paired(cells, Row::Trained(Method::Dol), two_stage);
-    let (mf, mfci) = paired(cells, Row::Trained(Method::ModelFree), two_stage);
-    let setting = cells
-        .first()
-        .map_or(Setting { n_a: 0, n_g: 0 }, |c| c.setting);
-    SettingTable {
-        n_a: setting.n_a,
-        n_g: setting.n_g,
-        seeds,
-        test_contexts,
-        cells: Row::all().into_iter().map(cell_of).collect(),
-        dol_minus_two_stage: d,
-        dol_minus_two_stage_ci95: dci,
-        model_free_minus_two_stage: mf,
-        model_free_minus_two_stage_ci95: mfci,
-        mean_fit_r2: cells.iter().map(|c| c.mean_fit_r2).sum::<f64>() / seeds as f64,
-        paper: PaperRow::of(setting),
-    }
-}
-
-fn markdown(report: &Report, info: &RunInfo) -> String {
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "Average number of UAVs recharged on held-out contexts (fresh rollouts): mean ± sd over test contexts, [95 % CI of the mean over seeds]; normalised regret against the simulator oracle.\n"
-    );
-    for t in &report.tables {
-        let _ = writeln!(
-            out,
-            "### n_a = {}, n_g = {} ({} seeds × {} test contexts; mean fit R² {:.3})\n",
-            t.n_a, t.n_g, t.seeds, t.test_contexts, t.mean_fit_r2
-        );
-        let _ = writeln!(
-            out,
-            "| method | recharged | 95 % CI (seeds) | normalised regret | paper |"
-        );
-        let _ = writeln!(out, "|---|---|---|---|---|");
-        for (row, c) in Row::all().into_iter().zip(&t.cells) {
-            let paper = t
-                .paper
-                .and_then(|p| p.cell(row))
-                .map_or_else(|| "—".into(), |p| format!("{:.1} ± {:.1}", p.0, p.1));
-            let _ = writeln!(
-                out,
-                "| {} | {:.2} ± {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
-                c.row,
-                c.mean,
-                c.sd_over_contexts,
-                c.mean - c.ci95_over_seeds,
-                c.mean + c.ci95_over_seeds,
-                c.normalized_regret,
-                paper
-            );
-        }
-        let _ = writeln!(
-            out,
-            "\nPaired differences over seeds: DOL − two-stage {:+.3} [95 % CI ± {:.3}]; model-free DOL − two-stage {:+.3} [± {:.3}]. The paper's column is the paper's own numbers (their simulator), not ours.\n",
-            t.dol_minus_two_stage,
-            t.dol_minus_two_stage_ci95,
-            t.model_free_minus_two_stage,
-            t.model_free_minus_two_stage_ci95
-        );
-    }
-    let _ = writeln!(
-        out,
-        "`{}` — {:.1} s on {} thread(s){}.",
-        info.command,
-        info.seconds,
-        info.threads,
-        if report.quick { ", quick mode" } else { "" }
-    );
-    out
-}
-
-fn csv_rows(report: &Report) -> Vec<CsvRow> {
-    report
-        .tables
+fn csv_rows(tables: &[SettingTable]) -> Vec<CsvRow> {
+    tables
         .iter()
         .flat_map(|t| {
             t.cells.iter().map(|c| CsvRow {
@@ -420,6 +331,7 @@ fn csv_rows(report: &Report) -> Vec<CsvRow> {
                 sd_over_contexts: c.sd_over_contexts,
                 ci95_over_seeds: c.ci95_over_seeds,
                 normalized_regret: c.normalized_regret,
+                validation: c.validation,
                 seeds: t.seeds,
                 test_contexts: t.test_contexts,
             })

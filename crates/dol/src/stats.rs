@@ -55,6 +55,47 @@ impl Interval {
     }
 }
 
+/// How well the fitted weights reproduce the simulated values, over many contexts.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct R2Summary {
+    /// Mean R² over the contexts whose values vary.
+    pub mean: f64,
+    /// Median over the same.
+    pub median: f64,
+    /// Share of them with R² below 0.5.
+    pub share_below_half: f64,
+    /// Contexts whose values have no variance (R² undefined; left out above).
+    pub constant_contexts: usize,
+    /// Contexts in all.
+    pub contexts: usize,
+}
+
+impl R2Summary {
+    /// Summarises per-context R² values, `NaN` marking contexts with constant values.
+    #[must_use]
+    pub fn of(r2: &[f64]) -> Self {
+        let mut defined: Vec<f64> = r2.iter().copied().filter(|v| !v.is_nan()).collect();
+        defined.sort_by(f64::total_cmp);
+        let n = defined.len();
+        let median = match n {
+            0 => f64::NAN,
+            _ if n % 2 == 1 => defined[n / 2],
+            _ => 0.5 * (defined[n / 2 - 1] + defined[n / 2]),
+        };
+        Self {
+            mean: if n == 0 {
+                f64::NAN
+            } else {
+                mean_sd(&defined).0
+            },
+            median,
+            share_below_half: defined.iter().filter(|&&v| v < 0.5).count() as f64 / n.max(1) as f64,
+            constant_contexts: r2.len() - n,
+            contexts: r2.len(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -75,6 +116,17 @@ mod tests {
         let far = ci95(1.0, 100_001) * 100_001f64.sqrt();
         assert!((far - 1.959_96).abs() < 1e-4, "{far}");
         assert!(ci95(1.0, 1).is_nan());
+    }
+
+    #[test]
+    fn r2_summaries_leave_out_constant_contexts_and_stay_finite() {
+        let s = R2Summary::of(&[0.9, f64::NAN, 0.2, 0.7, 0.4]);
+        assert_eq!(s.constant_contexts, 1);
+        assert_eq!(s.contexts, 5);
+        assert!((s.mean - 0.55).abs() < 1e-12);
+        assert!((s.median - 0.55).abs() < 1e-12);
+        assert!((s.share_below_half - 0.5).abs() < 1e-12);
+        assert!(s.mean.is_finite());
     }
 
     #[test]

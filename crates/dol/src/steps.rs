@@ -84,6 +84,10 @@ pub enum MethodArg {
     ModelFree,
     /// MSE on the weights.
     TwoStage,
+    /// The perturbed Fenchel–Young loss.
+    Pfyl,
+    /// The SPO+ loss.
+    SpoPlus,
 }
 
 impl MethodArg {
@@ -92,6 +96,8 @@ impl MethodArg {
             Self::Dol => Method::Dol,
             Self::ModelFree => Method::ModelFree,
             Self::TwoStage => Method::TwoStage,
+            Self::Pfyl => Method::Pfyl,
+            Self::SpoPlus => Method::SpoPlus,
         }
     }
 }
@@ -385,14 +391,26 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
     let train = read_prepared(&args.data, &world, Split::Train)?;
     let val = read_prepared(&args.data, &world, Split::Val)?;
     let method = args.method.method();
+    let warm = if cfg.config.train.warm_start && method.is_decision_focused() {
+        let model = read_model(&args.data, Method::TwoStage).context(
+            "`train.warm_start` starts from two-stage's network: run `dol train --method two-stage` first",
+        )?;
+        Some(model)
+    } else {
+        None
+    };
+    let data = pipeline::Splits {
+        train: &train,
+        val: &val,
+    };
     let (model, log) = pipeline::train_model(
         &family,
         cfg.n_g,
         method,
-        &train,
-        &val,
+        data,
         &cfg.config,
         cfg.seed,
+        warm.as_ref(),
     )?;
     let name = method.key();
     write_atomic(
@@ -416,22 +434,26 @@ struct EvalRow {
     sd: f64,
 }
 
+/// Reads `model_{method}.json`.
+fn read_model(data: &Path, method: Method) -> Result<Model> {
+    let path = data.join(format!("model_{}.json", method.key()));
+    let model: Model = serde_json::from_slice(
+        &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", path.display()))?;
+    if model.method != method {
+        bail!("{} holds a {} model", path.display(), model.method.label());
+    }
+    Ok(model)
+}
+
 /// Reads the trained models present in `data`, in table order.
 fn read_models(data: &Path) -> Result<Vec<Model>> {
     let mut models = Vec::new();
     for method in Method::ALL {
-        let path = data.join(format!("model_{}.json", method.key()));
-        if !path.exists() {
-            continue;
+        if data.join(format!("model_{}.json", method.key())).exists() {
+            models.push(read_model(data, method)?);
         }
-        let model: Model = serde_json::from_slice(
-            &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
-        )
-        .with_context(|| format!("parsing {}", path.display()))?;
-        if model.method != method {
-            bail!("{} holds a {} model", path.display(), model.method.label());
-        }
-        models.push(model);
     }
     if models.is_empty() {
         bail!(

@@ -119,6 +119,7 @@ fn run_sizes(
                 &world,
                 setting,
                 c.experiment.first_seed + k as u64,
+                &Method::ALL,
             )?);
             bar.inc(1);
         }

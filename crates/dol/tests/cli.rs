@@ -265,7 +265,7 @@ fn simulate_bench_reports_rollouts_per_second() {
 }
 
 #[test]
-fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() {
+fn reproduce_quick_writes_both_scenarios_with_every_row_and_is_thread_independent() {
     let (a, b) = (temp_dir("repro-1"), temp_dir("repro-2"));
     for (dir, threads) in [(&a, "1"), (&b, "2")] {
         dol_ok(&[
@@ -277,68 +277,91 @@ fn reproduce_quick_writes_every_file_with_every_row_and_is_thread_independent() 
             dir.to_str().unwrap(),
         ]);
     }
-    for name in [
-        "table.md",
-        "table.csv",
-        "table.json",
-        "run.json",
-        "curves.svg",
-        "curves.png",
-        "map.svg",
-        "map.png",
-        "config.toml",
-    ] {
+    for name in ["summary.md", "summary.json"] {
         assert!(a.join(name).is_file(), "{name} missing");
     }
-    let table: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("table.json")).unwrap()).unwrap();
-    let tables = table["tables"].as_array().unwrap();
-    assert_eq!(tables.len(), 3);
-    for t in tables {
-        let rows: Vec<&str> = t["cells"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| c["row"].as_str().unwrap())
-            .collect();
-        assert_eq!(rows.len(), 7, "{rows:?}");
-        for needed in [
-            "DOL",
-            "model-free DOL",
-            "two-stage",
-            "random",
-            "context-free",
+    let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    assert!(summary.contains("QUICK MODE") && summary.contains("Targets"));
+    for scenario in ["paper", "clustered"] {
+        let dir = a.join(scenario);
+        for name in [
+            "table.md",
+            "table.csv",
+            "table.json",
+            "run.json",
+            "curves.csv",
+            "curves.svg",
+            "curves.png",
+            "map.svg",
+            "map.png",
+            "config.toml",
         ] {
-            assert!(rows.contains(&needed), "{needed} missing");
+            assert!(dir.join(name).is_file(), "{scenario}/{name} missing");
         }
-        for c in t["cells"].as_array().unwrap() {
-            for key in [
-                "mean",
-                "sd_over_contexts",
-                "ci95_over_seeds",
-                "normalized_regret",
-            ] {
-                assert!(c[key].as_f64().is_some(), "{key} missing");
+        let table: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("table.json")).unwrap()).unwrap();
+        assert_eq!(table["scenario"], scenario);
+        let tables = table["tables"].as_array().unwrap();
+        assert_eq!(tables.len(), 3);
+        for t in tables {
+            let rows: Vec<&str> = t["cells"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| c["row"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                rows,
+                [
+                    "DOL",
+                    "model-free DOL",
+                    "two-stage",
+                    "PFYL",
+                    "SPO+",
+                    "random",
+                    "context-free",
+                    "oracle: greedy on fitted w",
+                    "oracle: greedy on simulator"
+                ]
+            );
+            for c in t["cells"].as_array().unwrap() {
+                for key in ["mean", "sd_over_contexts", "normalized_regret"] {
+                    assert!(c[key].as_f64().is_some(), "{key} missing");
+                }
             }
+            let learned = t["cells"].as_array().unwrap()[..5].iter();
+            assert!(
+                learned
+                    .into_iter()
+                    .all(|c| c["validation"].as_f64().is_some())
+            );
+            assert!(t["fit_r2"]["mean"].as_f64().unwrap().is_finite());
+            let diffs = t["differences"].as_array().unwrap();
+            assert!(
+                diffs
+                    .iter()
+                    .any(|d| d["a"] == "DOL" && d["b"] == "two-stage")
+            );
         }
-        assert!(t["dol_minus_two_stage"].as_f64().is_some());
-        assert!(t["paper"]["dol"].is_array());
+        assert_same_file(
+            &dir,
+            &b.join(scenario),
+            "table.json",
+            "table.json differs between 1 and 2 threads",
+        );
     }
-    let md = std::fs::read_to_string(a.join("table.md")).unwrap();
-    assert!(md.contains("| model-free DOL |") && md.contains("paper"));
-    assert_same_file(
-        &a,
-        &b,
-        "table.json",
-        "table.json differs between 1 and 2 threads",
-    );
+    let paper: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("paper/table.json")).unwrap()).unwrap();
+    assert!(paper["tables"][0]["paper"]["dol"].is_array());
+    let md = std::fs::read_to_string(a.join("paper/table.md")).unwrap();
+    assert!(md.contains("| model-free DOL |") && md.contains("paper") && md.contains("QUICK MODE"));
 }
 
 #[test]
 fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
     let dir = temp_dir("repro-other");
     dol_ok(&["reproduce", "--quick", "--out", dir.to_str().unwrap()]);
-    let before = std::fs::read(dir.join("table.json")).unwrap();
+    let before = std::fs::read(dir.join("paper/table.json")).unwrap();
     let other = dol(&[
         "reproduce",
         "--quick",
@@ -350,7 +373,7 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
     assert!(!other.status.success());
     assert!(String::from_utf8_lossy(&other.stderr).contains("another config"));
     assert_eq!(
-        std::fs::read(dir.join("table.json")).unwrap(),
+        std::fs::read(dir.join("paper/table.json")).unwrap(),
         before,
         "results overwritten"
     );
@@ -467,11 +490,15 @@ fn the_printed_experiment_config_is_the_default() {
         b.to_str().unwrap(),
     ]);
     assert!(without.status.success());
-    assert_same_file(
-        &a,
-        &b,
-        "table.json",
-        "the printed config differs from the default",
+    let tables = |path: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_slice::<serde_json::Value>(&std::fs::read(path).unwrap()).unwrap()
+            ["tables"]
+            .clone()
+    };
+    assert_eq!(
+        tables(a.join("table.json")),
+        tables(b.join("paper/table.json")),
+        "the printed config differs from the default"
     );
 }
 
@@ -505,7 +532,7 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
     assert!(!before_fit.status.success());
     assert!(String::from_utf8_lossy(&before_fit.stderr).contains("dol fit"));
     ok(&["fit", "--data", d]);
-    for m in ["dol", "model-free", "two-stage"] {
+    for m in ["two-stage", "dol", "model-free", "pfyl", "spo-plus"] {
         ok(&["train", "--data", d, "--method", m]);
     }
     ok(&["evaluate", "--data", d]);
@@ -523,6 +550,8 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
             "DOL",
             "model-free DOL",
             "two-stage",
+            "PFYL",
+            "SPO+",
             "random",
             "context-free",
             "oracle: greedy on fitted w",
@@ -568,7 +597,7 @@ fn the_steps_and_a_reproduce_cell_agree() {
         d,
     ]);
     dol_ok(&["fit", "--data", d]);
-    for m in ["dol", "model-free", "two-stage"] {
+    for m in ["two-stage", "dol", "model-free", "pfyl", "spo-plus"] {
         dol_ok(&["train", "--data", d, "--method", m]);
     }
     dol_ok(&["evaluate", "--data", d]);

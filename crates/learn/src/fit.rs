@@ -9,8 +9,10 @@ use crate::error::{LearnError, Result};
 pub struct Fit {
     /// `w ≥ 0`.
     pub w: Vec<f64>,
-    /// Coefficient of determination of `φ·w` against the values (1 − SS_res / SS_tot; 1 when the
-    /// values are constant and fitted exactly).
+    /// Coefficient of determination of `φ·w` against the values, `1 − SS_res / SS_tot`. `NaN`
+    /// when the values have no variance (`SS_tot ≤ 10⁻¹² · max(1, Σ f²)`, e.g. a context whose
+    /// landings no tour reaches): R² is undefined there, and summaries leave such contexts out
+    /// and count them (a nearly constant context once gave R² = −3.5·10²², ruining the mean).
     pub r2: f64,
     /// Root mean squared residual.
     pub rmse: f64,
@@ -126,12 +128,11 @@ fn quality(features: &[Vec<f64>], values: &[f64], w: Vec<f64>) -> Fit {
         ss_res += (pred - f).powi(2);
         ss_tot += (f - mean).powi(2);
     }
-    let r2 = if ss_tot > 0.0 {
+    let scale = values.iter().map(|f| f * f).sum::<f64>().max(1.0);
+    let r2 = if ss_tot > 1e-12 * scale {
         1.0 - ss_res / ss_tot
-    } else if ss_res <= 1e-12 {
-        1.0
     } else {
-        0.0
+        f64::NAN
     };
     Fit {
         w,

@@ -20,6 +20,6 @@ pub use fit::{Fit, fit_weights, fit_weights_projected_gradient};
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use train::{
-    EarlyStopping, EpochLog, Example, LinearFamily, Method, SelectionValue, TrainConfig, Trained,
-    decide, run_epoch, train,
+    EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, SelectionValue,
+    TrainConfig, Trained, decide, run_epoch, train,
 };

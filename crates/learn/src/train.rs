@@ -78,11 +78,28 @@ pub enum Method {
     ModelFree,
     /// Mean squared error between `ŵ` and `w_true`.
     TwoStage,
+    /// The perturbed Fenchel–Young loss (Berthet et al. 2020), greedy as the maximiser.
+    Pfyl,
+    /// The SPO+ loss (Elmachtoub & Grigas 2022), greedy as the approximate oracle.
+    SpoPlus,
 }
 
 impl Method {
     /// Every method, in the order tables list them.
-    pub const ALL: [Self; 3] = [Self::Dol, Self::ModelFree, Self::TwoStage];
+    pub const ALL: [Self; 5] = [
+        Self::Dol,
+        Self::ModelFree,
+        Self::TwoStage,
+        Self::Pfyl,
+        Self::SpoPlus,
+    ];
+
+    /// Whether the method learns from decisions (everything but two-stage): these are the methods
+    /// `warm_start` starts from two-stage's network.
+    #[must_use]
+    pub fn is_decision_focused(self) -> bool {
+        self != Self::TwoStage
+    }
 
     /// The name tables print.
     #[must_use]
@@ -91,6 +108,8 @@ impl Method {
             Self::Dol => "DOL",
             Self::ModelFree => "model-free DOL",
             Self::TwoStage => "two-stage",
+            Self::Pfyl => "PFYL",
+            Self::SpoPlus => "SPO+",
         }
     }
 
@@ -101,8 +120,22 @@ impl Method {
             Self::Dol => "dol",
             Self::ModelFree => "model-free",
             Self::TwoStage => "two-stage",
+            Self::Pfyl => "pfyl",
+            Self::SpoPlus => "spo-plus",
         }
     }
+}
+
+/// How DOL and model-free DOL estimate `∇_ŵ E[Q(S)]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientKind {
+    /// The score-function estimate over `samples` draws, leave-one-out baseline (the paper).
+    #[default]
+    ScoreFunction,
+    /// The exact gradient by enumerating the smoothed greedy's outputs when there are at most
+    /// `exact_max_outcomes` of positive probability; the score function otherwise.
+    Exact,
 }
 
 /// Training options, shared by all methods.
@@ -125,6 +158,22 @@ pub struct TrainConfig {
     pub hidden: usize,
     /// Seed of the initialisation, the shuffles and the sampler.
     pub seed: u64,
+    /// Start every decision-focused method (DOL, model-free DOL, PFYL, SPO+) from two-stage's
+    /// kept network instead of the random initialisation; with the early-stopping rule (epoch 0
+    /// is the start), such a method keeps two-stage's network unless an epoch beats it on the
+    /// validation contexts.
+    pub warm_start: bool,
+    /// λ of the combined loss `L + λ ‖ŵ − w‖² / d` of the decision-focused methods (0: none).
+    pub mse_weight: f64,
+    /// DOL's gradient: `"score-function"` or `"exact"`.
+    pub gradient: GradientKind,
+    /// The largest support `"exact"` enumerates before falling back to the score function.
+    pub exact_max_outcomes: usize,
+    /// ε of the last epoch, reached geometrically from `epsilon` (empty: ε constant).
+    pub epsilon_final: Option<f64>,
+    /// PFYL's perturbation scale σ, relative to the mean fitted weight of the training contexts
+    /// (`samples` perturbations per context and step).
+    pub pfyl_sigma: f64,
 }
 
 impl Default for TrainConfig {
@@ -138,6 +187,12 @@ impl Default for TrainConfig {
             patience: 15,
             hidden: 64,
             seed: 0,
+            warm_start: true,
+            mse_weight: 0.0,
+            gradient: GradientKind::ScoreFunction,
+            exact_max_outcomes: 4096,
+            epsilon_final: None,
+            pfyl_sigma: 0.5,
         }
     }
 }
@@ -172,7 +227,34 @@ impl TrainConfig {
         if self.hidden == 0 {
             return bad("hidden", "must be at least 1");
         }
+        if !(self.mse_weight >= 0.0 && self.mse_weight.is_finite()) {
+            return bad("mse_weight", "must be finite and ≥ 0");
+        }
+        if let Some(e) = self.epsilon_final
+            && !(e > 0.0 && e.is_finite())
+        {
+            return bad("epsilon_final", "must be finite and > 0");
+        }
+        if !(self.pfyl_sigma > 0.0 && self.pfyl_sigma.is_finite()) {
+            return bad("pfyl_sigma", "must be finite and > 0");
+        }
         Ok(())
+    }
+}
+
+impl TrainConfig {
+    /// ε of `epoch` (1-based): `epsilon`, or the geometric schedule from `epsilon` at the first
+    /// epoch to `epsilon_final` at the last.
+    #[must_use]
+    pub fn epsilon_at(&self, epoch: usize) -> f64 {
+        match self.epsilon_final {
+            None => self.epsilon,
+            Some(last) if self.epochs > 1 => {
+                let t = (epoch.saturating_sub(1)) as f64 / (self.epochs - 1) as f64;
+                self.epsilon * (last / self.epsilon).powf(t.min(1.0))
+            }
+            Some(last) => last,
+        }
     }
 }
 
@@ -204,6 +286,8 @@ pub struct Trained<P> {
     pub log: Vec<EpochLog>,
     /// The epoch whose parameters were kept (0: the initialisation).
     pub best_epoch: usize,
+    /// The kept parameters' validation value (mean simulated value of their decisions).
+    pub best_val_value: f64,
 }
 
 /// The greedy decision under weights `w`.
@@ -287,9 +371,9 @@ impl<P: Clone> EarlyStopping<P> {
         }
     }
 
-    /// The kept parameters and their epoch.
-    pub fn into_best(self) -> (P, usize) {
-        (self.best, self.best_epoch)
+    /// The kept parameters, their epoch and their validation value.
+    pub fn into_best(self) -> (P, usize, f64) {
+        (self.best, self.best_epoch, self.best_value)
     }
 }
 
@@ -363,7 +447,9 @@ pub fn train<F: LinearFamily, P: Predictor>(
         ));
     }
     let (opt_train, opt_val) = (optima(family, k, train)?, optima(family, k, val)?);
-    let loss = Loss::new(family, k, method, config)?;
+    let weights = train.iter().flat_map(|ex| &ex.w_true);
+    let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
+    let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
     let mut model = init;
     let mut adam = Adam::new(model.params().len(), config.lr);
     let initial = evaluate(family, k, &model, val, &opt_val)?.value;
@@ -374,6 +460,7 @@ pub fn train<F: LinearFamily, P: Predictor>(
     for epoch in 1..=config.epochs {
         let start = Instant::now();
         order.shuffle(&mut shuffle_rng);
+        let loss = Loss::new(family, k, method, config, config.epsilon_at(epoch), sigma)?;
         run_epoch(&loss, &mut model, &mut adam, train, &order, epoch, config)?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
@@ -393,11 +480,12 @@ pub fn train<F: LinearFamily, P: Predictor>(
             break;
         }
     }
-    let (model, best_epoch) = stopping.into_best();
+    let (model, best_epoch, best_val_value) = stopping.into_best();
     Ok(Trained {
         model,
         log,
         best_epoch,
+        best_val_value,
     })
 }
 

@@ -95,6 +95,24 @@ fn the_fit_agrees_with_projected_gradient_on_noisy_data() {
 }
 
 #[test]
+fn r2_is_undefined_for_constant_values_and_finite_otherwise() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let fam = family(&mut rng, 20, 3);
+    let rows = design(&fam, &mut rng, &[1.0; 9], 30);
+    // No tour reaches a landing: every value is 0.
+    let zeros = vec![0.0; rows.len()];
+    let fit = fit_weights(&rows, &zeros, 0.01).unwrap();
+    assert!(fit.r2.is_nan(), "{}", fit.r2);
+    assert!(fit.w.iter().all(|&w| w == 0.0));
+    // Constant up to rounding (the case that gave R² = −3.5e22): still undefined, not huge.
+    let nearly: Vec<f64> = (0..rows.len()).map(|i| 0.1 + 1e-17 * i as f64).collect();
+    assert!(fit_weights(&rows, &nearly, 0.01).unwrap().r2.is_nan());
+    // Values that vary give a finite R².
+    let varying: Vec<f64> = (0..rows.len()).map(|i| (i % 5) as f64).collect();
+    assert!(fit_weights(&rows, &varying, 0.01).unwrap().r2.is_finite());
+}
+
+#[test]
 fn the_network_gradient_matches_finite_differences() {
     let mlp = Mlp::new(5, 8, 4, 3);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
@@ -176,6 +194,7 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
         patience: 60,
         hidden: 16,
         seed: 1,
+        ..TrainConfig::default()
     };
     let run = train(&fam, 1, Method::Dol, Mlp::new(1, 16, d, 7), tr, va, &config).unwrap();
     let first = run.log[0].val_regret;

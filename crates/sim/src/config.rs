@@ -124,6 +124,10 @@ pub struct UavConfig {
     /// Area for circle centres `[x_min, y_min, x_max, y_max]` (m); empty: the road network's
     /// bounding box. Must contain the depot.
     pub area_m: Option<[f64; 4]>,
+    /// A clustered mission: each context first draws a mission centre uniformly in the area, then
+    /// every circle centre uniformly in the disc of this radius around it (clipped to the area).
+    /// Empty: every circle centre uniformly in the area (the paper).
+    pub mission_radius_m: Option<f64>,
     /// Ground speed (m/s).
     pub speed_mps: f64,
     /// State of charge that triggers the flight to a recharging vertex.
@@ -140,6 +144,7 @@ impl Default for UavConfig {
             radius_min_m: 1000.0,
             radius_max_m: 3000.0,
             area_m: None,
+            mission_radius_m: None,
             speed_mps: 10.0,
             soc_trigger: 0.3,
             random_angles: true,
@@ -307,6 +312,9 @@ impl WorldConfig {
                 "uav.radius_min_m",
                 "must not exceed uav.radius_max_m",
             ));
+        }
+        if let Some(r) = u.mission_radius_m {
+            positive("uav.mission_radius_m", r)?;
         }
         positive("uav.speed_mps", u.speed_mps)?;
         if !(u.soc_trigger > 0.0 && u.soc_trigger < 1.0) {

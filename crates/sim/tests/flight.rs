@@ -205,6 +205,7 @@ fn unreachable_vertices_strand_the_uav_without_panicking() {
             scale_mps: 5.0,
             direction_rad: 0.0,
         },
+        mission_centre_m: None,
     };
     let rollouts = simulate(&world, &ctx, 5, 0, 0).unwrap();
     assert!(
@@ -221,4 +222,37 @@ fn unreachable_vertices_strand_the_uav_without_panicking() {
         ..ctx.clone()
     };
     assert!(simulate(&world, &bad, 5, 0, 0).is_err());
+}
+
+#[test]
+fn clustered_missions_keep_every_circle_near_its_mission_centre_and_inside_the_area() {
+    let mut config = WorldConfig::default();
+    config.uav.mission_radius_m = Some(3000.0);
+    config.uav.n_uavs = 12;
+    let world = World::new(&config).unwrap();
+    let a = world.area_m();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let (mut near_edge, mut spread) = (0, 0.0f64);
+    for _ in 0..500 {
+        let ctx = Context::sample(&world, &mut rng);
+        let m = ctx.mission_centre_m.unwrap();
+        assert!(m[0] >= a[0] && m[0] <= a[2] && m[1] >= a[1] && m[1] <= a[3]);
+        for c in &ctx.circles {
+            let p = c.centre_m;
+            assert!(
+                (p[0] - m[0]).hypot(p[1] - m[1]) <= 3000.0 + 1e-9,
+                "{p:?} far from {m:?}"
+            );
+            assert!(p[0] >= a[0] && p[0] <= a[2] && p[1] >= a[1] && p[1] <= a[3]);
+            spread = spread.max((p[0] - m[0]).hypot(p[1] - m[1]));
+        }
+        near_edge += usize::from(m[0] - a[0] < 3000.0 || a[2] - m[0] < 3000.0);
+    }
+    // Not vacuous: circles do spread over the disc, and missions do reach the area's edges.
+    assert!(spread > 2800.0, "{spread}");
+    assert!(near_edge > 50, "{near_edge}");
+    // Without the option, no mission centre and the paper's stream of draws.
+    let plain = World::new(&WorldConfig::default()).unwrap();
+    let ctx = Context::sample(&plain, &mut rand_chacha::ChaCha8Rng::seed_from_u64(11));
+    assert!(ctx.mission_centre_m.is_none());
 }

@@ -79,8 +79,8 @@ pub use constraint::{
 pub use error::{Error, Result};
 pub use estimator::{Baseline, exact_gradient, score_function};
 pub use maximize::{
-    GradSample, Outcome, Regularizer, Sample, Scratch, Selection, SmoothedGreedy, exhaustive,
-    greedy, lazy_greedy, stochastic_greedy,
+    Expectation, GradSample, Outcome, Regularizer, Sample, Scratch, Selection, SmoothedGreedy,
+    exhaustive, greedy, lazy_greedy, stochastic_greedy,
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{

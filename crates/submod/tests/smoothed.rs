@@ -437,3 +437,45 @@ fn sample_many_consumes_the_stream_like_repeated_single_samples() {
         assert_eq!(f.features(&batch[0].items).unwrap(), batch[0].features);
     }
 }
+
+/// The walk of `exact_expectation` gives the distribution-based exact gradient (and so, by the test
+/// above, the finite differences of the expectation), and stops once its outcome budget is spent.
+#[test]
+fn exact_expectation_matches_the_enumerated_gradient_and_respects_its_budget() {
+    let mut r = rng(31);
+    let (family, w_hat) = decay_instance(&mut r, 7, 3, 0.3, 1.5);
+    let (_, w_true) = decay_instance(&mut r, 7, 3, 0.0, 2.0);
+    let card = Cardinality::new(7, 3).unwrap();
+    let truth = family.with_weights(&w_true).unwrap();
+    for reg in REGULARIZERS {
+        let sg = SmoothedGreedy::new(reg, epsilon_for(reg)).unwrap();
+        let f = family.with_weights(&w_hat).unwrap();
+        let (mean, grad) = exact_gradient(&sg, &f, &card, |s| truth.value(s).unwrap()).unwrap();
+        let walked = sg
+            .exact_expectation(
+                &f,
+                &card,
+                |s, phi| {
+                    // Q through the features equals Q through the selection.
+                    let by_phi: f64 = phi.iter().zip(&w_true).map(|(p, w)| p * w).sum();
+                    assert!((by_phi - truth.value(s).unwrap()).abs() < 1e-9);
+                    by_phi
+                },
+                usize::MAX,
+            )
+            .unwrap()
+            .unwrap();
+        assert!((walked.value - mean).abs() < 1e-12 * mean.abs().max(1.0));
+        assert!(rel_err(&walked.gradient, &grad) < 1e-10, "{reg:?}");
+        let support = sg.distribution(&f, &card).unwrap().len();
+        assert_eq!(walked.outcomes, support);
+        // Not vacuous: many sequences, and a gradient that is not zero.
+        assert!(support > 20, "{support}");
+        assert!(grad.iter().any(|g| g.abs() > 1e-6));
+        // One outcome short of the support: no answer.
+        let capped = sg
+            .exact_expectation(&f, &card, |_, _| 1.0, support - 1)
+            .unwrap();
+        assert!(capped.is_none());
+    }
+}

@@ -26,19 +26,6 @@ pub enum Row {
 }
 
 impl Row {
-    /// Every row, in table order.
-    #[must_use]
-    pub fn all() -> Vec<Self> {
-        let mut rows: Vec<Self> = Method::ALL.into_iter().map(Self::Trained).collect();
-        rows.extend([
-            Self::Random,
-            Self::ContextFree,
-            Self::OracleFittedW,
-            Self::OracleSimulator,
-        ]);
-        rows
-    }
-
     /// The name tables print.
     #[must_use]
     pub fn label(self) -> &'static str {
@@ -100,12 +87,10 @@ pub fn evaluate(
         .collect::<Result<_>>()?;
     let mut rows = Vec::new();
     for m in models {
-        let values = test
-            .iter()
-            .zip(&eval)
-            .map(|(c, t)| Ok(t.expected(&decide(family, n_g, &m.predict(&c.z))?)))
-            .collect::<Result<_>>()?;
-        rows.push((Row::Trained(m.method), values));
+        rows.push((
+            Row::Trained(m.method),
+            evaluate_model(family, n_g, test, m)?,
+        ));
     }
     let n_tours = family.n_items();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xAB);
@@ -137,6 +122,27 @@ pub fn evaluate(
         .collect::<Result<_>>()?;
     rows.push((Row::OracleSimulator, simulator));
     Ok(Evaluation { rows })
+}
+
+/// A trained model's expected number recharged on each test context (fresh rollouts).
+///
+/// # Errors
+/// A test context without evaluation rollouts, or weights the family rejects.
+pub fn evaluate_model(
+    family: &DecayFamily,
+    n_g: usize,
+    test: &[Prepared],
+    model: &Model,
+) -> Result<Vec<f64>> {
+    test.iter()
+        .map(|c| {
+            let t = c
+                .eval_table
+                .as_ref()
+                .context("a test context has no evaluation rollouts")?;
+            Ok(t.expected(&decide(family, n_g, &model.predict(&c.z))?))
+        })
+        .collect()
 }
 
 /// The simulator's expected value averaged over contexts as a weighted coverage of their landings

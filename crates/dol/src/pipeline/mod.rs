@@ -14,9 +14,9 @@ mod data;
 mod evaluate;
 
 pub use data::{Evaluated, Prepared, RawContext, Split, contexts, fit_all, generate, prepare};
-pub use evaluate::{Evaluation, Row, coverage_of, evaluate};
+pub use evaluate::{Evaluation, Row, coverage_of, evaluate, evaluate_model};
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use dol_learn::{EpochLog, Example, Method, Mlp, Predictor, SelectionValue, Standardizer};
 use dol_sim::{RechargeTable, World};
 use dol_submod::DecayFamily;
@@ -46,6 +46,8 @@ pub struct Model {
     pub mlp: Mlp,
     /// The epoch whose parameters were kept (0: the initialisation).
     pub best_epoch: usize,
+    /// The kept network's validation value.
+    pub val_value: f64,
 }
 
 impl Model {
@@ -81,9 +83,20 @@ fn examples<'a>(
         .collect()
 }
 
+/// The contexts a trainer learns from.
+#[derive(Clone, Copy)]
+pub struct Splits<'a> {
+    /// Training contexts.
+    pub train: &'a [Prepared],
+    /// Validation contexts (early stopping).
+    pub val: &'a [Prepared],
+}
+
 /// Trains one predictor by `method` on the prepared training and validation contexts: inputs
-/// standardised on the training contexts, the network initialised from `seed`, every random draw
-/// of the trainer from `seed` too. Returns the model and its per-epoch log.
+/// standardised on the training contexts, the network initialised from `seed` — or, for a
+/// decision-focused method given `warm` (two-stage's model, under `train.warm_start`), from that
+/// network — and every random draw of the trainer from `seed` too. Returns the model and its
+/// per-epoch log.
 ///
 /// # Errors
 /// Invalid training options or empty splits.
@@ -91,11 +104,12 @@ pub fn train_model(
     family: &DecayFamily,
     n_g: usize,
     method: Method,
-    train: &[Prepared],
-    val: &[Prepared],
+    data: Splits<'_>,
     config: &ReproConfig,
     seed: u64,
+    warm: Option<&Model>,
 ) -> Result<(Model, Vec<EpochLog>)> {
+    let Splits { train, val } = data;
     let standardizer = Standardizer::fit(&train.iter().map(|c| c.z.clone()).collect::<Vec<_>>());
     let oracles_train: Vec<TableValue<'_>> =
         train.iter().map(|c| TableValue(&c.fit_table)).collect();
@@ -105,12 +119,20 @@ pub fn train_model(
         examples(&standardizer, val, &oracles_val),
     );
     let inputs = train_ex.first().map_or(0, |e| e.z.len());
-    let init = Mlp::new(
-        inputs,
-        config.train.hidden,
-        family.n_params(),
-        seed ^ 0x1217,
-    );
+    let init = match warm {
+        Some(m) if method.is_decision_focused() => {
+            if m.standardizer != standardizer || m.mlp.outputs() != family.n_params() {
+                bail!("the warm start's two-stage model was trained on other contexts");
+            }
+            m.mlp.clone()
+        }
+        _ => Mlp::new(
+            inputs,
+            config.train.hidden,
+            family.n_params(),
+            seed ^ 0x1217,
+        ),
+    };
     let mut tc = config.train.clone();
     tc.seed = seed;
     let trained = dol_learn::train(family, n_g, method, init, &train_ex, &val_ex, &tc)?;
@@ -120,6 +142,7 @@ pub fn train_model(
             standardizer,
             mlp: trained.model,
             best_epoch: trained.best_epoch,
+            val_value: trained.best_val_value,
         },
         trained.log,
     ))
@@ -134,11 +157,11 @@ pub struct CellResult {
     pub seed: u64,
     /// Every row's expected number recharged on each test context.
     pub evaluation: Evaluation,
-    /// Mean R² of the fits over all contexts.
-    pub mean_fit_r2: f64,
+    /// The fits' R² of every context (`NaN` where the values had no variance).
+    pub r2: Vec<f64>,
     /// Each trained method's per-epoch log and kept epoch.
     pub training: Vec<TrainingRecord>,
-    /// The DOL decision on the first test context (for the map).
+    /// The DOL decision (or the first method's) on the first test context (for the map).
     pub first_test_decision: Vec<usize>,
 }
 
@@ -151,10 +174,109 @@ pub struct TrainingRecord {
     pub log: Vec<EpochLog>,
     /// The epoch kept.
     pub best_epoch: usize,
+    /// The kept network's validation value (mean simulated value of its validation decisions).
+    pub val_value: f64,
 }
 
-/// Runs one (setting, seed) cell in memory: [`generate`], [`prepare`] (with [`fit_all`]), every
-/// method's [`train_model`], and [`evaluate`].
+/// Trains `methods` (in table order) on `data`. Two-stage is trained first when warm starts need
+/// it (and then kept in the results only if asked for).
+///
+/// # Errors
+/// As [`train_model`].
+pub fn train_methods(
+    family: &DecayFamily,
+    n_g: usize,
+    methods: &[Method],
+    data: Splits<'_>,
+    config: &ReproConfig,
+    seed: u64,
+) -> Result<(Vec<Model>, Vec<TrainingRecord>)> {
+    let needs_warm = config.train.warm_start && methods.iter().any(|m| m.is_decision_focused());
+    let two_stage = if needs_warm || methods.contains(&Method::TwoStage) {
+        Some(train_model(
+            family,
+            n_g,
+            Method::TwoStage,
+            data,
+            config,
+            seed,
+            None,
+        )?)
+    } else {
+        None
+    };
+    let warm = two_stage.as_ref().filter(|_| needs_warm).map(|t| &t.0);
+    let mut models = Vec::new();
+    let mut training = Vec::new();
+    for &method in methods {
+        let (model, log) = match (&two_stage, method) {
+            (Some(t), Method::TwoStage) => t.clone(),
+            _ => train_model(family, n_g, method, data, config, seed, warm)?,
+        };
+        training.push(TrainingRecord {
+            method,
+            log,
+            best_epoch: model.best_epoch,
+            val_value: model.val_value,
+        });
+        models.push(model);
+    }
+    Ok((models, training))
+}
+
+/// A cell's data after steps 1 and 2: the family and the prepared splits.
+pub struct PreparedCell {
+    /// The objective family of the world.
+    pub family: DecayFamily,
+    /// Training contexts.
+    pub train: Vec<Prepared>,
+    /// Validation contexts.
+    pub val: Vec<Prepared>,
+    /// Test contexts.
+    pub test: Vec<Prepared>,
+}
+
+impl PreparedCell {
+    /// Steps 1 and 2 of one (setting, seed) cell: [`generate`], then [`prepare`].
+    ///
+    /// # Errors
+    /// Any step's error.
+    pub fn new(config: &ReproConfig, world: &World, setting: Setting, seed: u64) -> Result<Self> {
+        let e = &config.experiment;
+        let family = family_of(world)?;
+        let raw = generate(world, e, setting.n_g, seed)?;
+        let [train, val, test] = raw.into_splits().map(|s| prepare(&family, s, e.ridge));
+        Ok(Self {
+            family,
+            train: train?,
+            val: val?,
+            test: test?,
+        })
+    }
+
+    /// The training and validation splits.
+    #[must_use]
+    pub fn splits(&self) -> Splits<'_> {
+        Splits {
+            train: &self.train,
+            val: &self.val,
+        }
+    }
+
+    /// The fits' R² over every context of the cell.
+    #[must_use]
+    pub fn r2(&self) -> Vec<f64> {
+        self.train
+            .iter()
+            .chain(&self.val)
+            .chain(&self.test)
+            .map(|c| c.r2)
+            .collect()
+    }
+}
+
+/// Runs one (setting, seed) cell in memory: [`PreparedCell::new`] ([`generate`], [`prepare`]),
+/// [`train_methods`] and [`evaluate`].
 ///
 /// # Errors
 /// Any step's error.
@@ -163,45 +285,103 @@ pub fn run_cell(
     world: &World,
     setting: Setting,
     seed: u64,
+    methods: &[Method],
 ) -> Result<CellResult> {
-    let e = &config.experiment;
-    let family = family_of(world)?;
-    let raw = generate(world, e, setting.n_g, seed)?;
-    let [train, val, test] = raw.into_splits().map(|s| prepare(&family, s, e.ridge));
-    let (train, val, test) = (train?, val?, test?);
-    let mut models = Vec::new();
-    let mut training = Vec::new();
-    for method in Method::ALL {
-        let (model, log) = train_model(&family, setting.n_g, method, &train, &val, config, seed)?;
-        training.push(TrainingRecord {
-            method,
-            log,
-            best_epoch: model.best_epoch,
-        });
-        models.push(model);
-    }
-    let train_tables: Vec<&RechargeTable> = train.iter().map(|c| &c.fit_table).collect();
+    let cell = PreparedCell::new(config, world, setting, seed)?;
+    let family = &cell.family;
+    let (models, training) =
+        train_methods(family, setting.n_g, methods, cell.splits(), config, seed)?;
+    let train_tables: Vec<&RechargeTable> = cell.train.iter().map(|c| &c.fit_table).collect();
     let evaluation = evaluate(
-        &family,
+        family,
         setting.n_g,
-        &test,
+        &cell.test,
         &train_tables,
         &models,
-        e.random_selections,
+        config.experiment.random_selections,
         seed,
     )?;
-    let first_test_decision = match (models.first(), test.first()) {
-        (Some(m), Some(c)) => dol_learn::decide(&family, setting.n_g, &m.predict(&c.z))?,
+    let dol = models
+        .iter()
+        .find(|m| m.method == Method::Dol)
+        .or(models.first());
+    let first_test_decision = match (dol, cell.test.first()) {
+        (Some(m), Some(c)) => dol_learn::decide(family, setting.n_g, &m.predict(&c.z))?,
         _ => Vec::new(),
     };
-    let all: Vec<&Prepared> = train.iter().chain(&val).chain(&test).collect();
-    let mean_fit_r2 = all.iter().map(|c| c.r2).sum::<f64>() / all.len() as f64;
     Ok(CellResult {
         setting,
         seed,
         evaluation,
-        mean_fit_r2,
+        r2: cell.r2(),
         training,
         first_test_decision,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> (ReproConfig, World, Setting) {
+        let mut config = ReproConfig::default().quick();
+        config.experiment.train_contexts = 80;
+        config.experiment.val_contexts = 30;
+        config.train.epochs = 2;
+        config.train.warm_start = true;
+        let setting = Setting { n_a: 6, n_g: 2 };
+        let world = setting.world(&config).expect("the default world builds");
+        (config, world, setting)
+    }
+
+    #[test]
+    fn a_warm_start_begins_from_two_stages_kept_network_bit_for_bit() {
+        let (mut config, world, setting) = small();
+        config.train.epochs = 30;
+        config.train.lr = 0.01;
+        let cell = PreparedCell::new(&config, &world, setting, 4).expect("cell");
+        let (ts, _) = train_model(
+            &cell.family,
+            setting.n_g,
+            Method::TwoStage,
+            cell.splits(),
+            &config,
+            4,
+            None,
+        )
+        .expect("two-stage trains");
+        assert!(ts.best_epoch > 0, "two-stage kept its initialisation: the test would be vacuous");
+        config.train.epochs = 2;
+        // Steps too small to change a decision: no epoch beats the start, so the kept network is
+        // the start itself, which must be two-stage's, to the bit.
+        config.train.lr = 1e-300;
+        for method in [Method::Dol, Method::Pfyl, Method::SpoPlus] {
+            let (m, log) = train_model(
+                &cell.family,
+                setting.n_g,
+                method,
+                cell.splits(),
+                &config,
+                4,
+                Some(&ts),
+            )
+            .expect("trains");
+            assert!(!log.is_empty(), "{method:?} ran no epoch");
+            assert_eq!(m.best_epoch, 0, "{method:?}");
+            assert_eq!(m.mlp.params(), ts.mlp.params(), "{method:?}");
+            assert_eq!(m.val_value, ts.val_value);
+        }
+        // Cold, the same method starts elsewhere.
+        let (cold, _) = train_model(
+            &cell.family,
+            setting.n_g,
+            Method::Dol,
+            cell.splits(),
+            &config,
+            4,
+            None,
+        )
+        .expect("trains");
+        assert_ne!(cold.mlp.params(), ts.mlp.params());
+    }
 }

@@ -8,7 +8,8 @@ mod stochastic;
 pub use exhaustive::{EXHAUSTIVE_LIMIT, exhaustive};
 pub use greedy::{greedy, lazy_greedy};
 pub use smoothed::{
-    DISTRIBUTION_LIMIT, GradSample, Outcome, Regularizer, Sample, Scratch, SmoothedGreedy,
+    DISTRIBUTION_LIMIT, Expectation, GradSample, Outcome, Regularizer, Sample, Scratch,
+    SmoothedGreedy,
 };
 pub use stochastic::stochastic_greedy;
 

@@ -91,6 +91,26 @@ pub struct GradSample {
     pub features: Vec<f64>,
 }
 
+/// `E[Q(S)]` and `∇_w E[Q(S)]` from [`SmoothedGreedy::exact_expectation`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expectation {
+    /// `E[Q(S)]`.
+    pub value: f64,
+    /// `∇_w E[Q(S)]`.
+    pub gradient: Vec<f64>,
+    /// The number of sequences of positive probability walked.
+    pub outcomes: usize,
+}
+
+/// The state of [`SmoothedGreedy::exact_expectation`]'s walk that every node shares.
+struct Walk<'a, Q> {
+    q: &'a mut Q,
+    max_outcomes: usize,
+    out: Expectation,
+    prefix: Vec<usize>,
+    chosen: Vec<bool>,
+}
+
 /// One possible output of the smoothed greedy and its probability.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
@@ -630,6 +650,147 @@ impl SmoothedGreedy {
             obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
         })?;
         Ok(grad)
+    }
+
+    /// `E[Q(S)]` and its exact gradient `∇_w E[Q(S)] = Σ_S p(S; w) Q(S) ∇_w ln p(S; w)` over the
+    /// sequences of positive probability, by one depth-first walk that computes each prefix's step
+    /// (candidates, distribution, expectation `Σ_u c_u Δ(u)`) once and carries `∇_w ln p` and
+    /// `φ` of the prefix down to the leaves, where `q(items, φ(items))` is called. Flushed softmax
+    /// weights (below `e⁻⁵⁰` of the largest) and sparsemax zeros are not walked, so the cost
+    /// follows the support rather than `n (n−1) ⋯`.
+    ///
+    /// Returns `None` as soon as more than `max_outcomes` sequences have been reached (the support
+    /// is too large to enumerate; use the score-function estimator instead).
+    ///
+    /// Complexity: `O(prefixes · n · |w|)` for the steps plus `O(outcomes · |w|)` at the leaves.
+    ///
+    /// # Errors
+    /// [`Error::SizeMismatch`] if the objective and the constraint have different ground sets.
+    pub fn exact_expectation<O, C>(
+        &self,
+        obj: &O,
+        cons: &C,
+        mut q: impl FnMut(&[usize], &[f64]) -> f64,
+        max_outcomes: usize,
+    ) -> Result<Option<Expectation>>
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let n = check_sizes(obj, cons)?;
+        let dim = obj.weights().len();
+        let mut walk = Walk {
+            q: &mut q,
+            max_outcomes,
+            out: Expectation {
+                value: 0.0,
+                gradient: vec![0.0; dim],
+                outcomes: 0,
+            },
+            prefix: Vec::with_capacity(cons.max_size().min(n)),
+            chosen: vec![false; n],
+        };
+        let score = vec![0.0; dim];
+        let phi = vec![0.0; dim];
+        let complete = self.walk(
+            obj,
+            cons,
+            &obj.empty_state(),
+            &cons.empty_state(),
+            1.0,
+            &score,
+            &phi,
+            &mut walk,
+        );
+        Ok(complete.then_some(walk.out))
+    }
+
+    /// One node of [`exact_expectation`](Self::exact_expectation)'s walk; false once the outcome
+    /// budget is exceeded.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the recursion carries the prefix's state, probability, score and features"
+    )]
+    fn walk<O, C, Q>(
+        &self,
+        obj: &O,
+        cons: &C,
+        state: &O::State,
+        cstate: &C::State,
+        prob: f64,
+        score: &[f64],
+        phi: &[f64],
+        walk: &mut Walk<'_, Q>,
+    ) -> bool
+    where
+        O: LinearObjective + ?Sized,
+        C: Constraint + ?Sized,
+        Q: FnMut(&[usize], &[f64]) -> f64,
+    {
+        let mut scratch = Scratch::new();
+        std::mem::swap(&mut scratch.chosen, &mut walk.chosen);
+        let any = Self::candidates(obj, cons, state, cstate, &mut scratch);
+        std::mem::swap(&mut scratch.chosen, &mut walk.chosen);
+        if !any {
+            walk.out.outcomes += 1;
+            if walk.out.outcomes > walk.max_outcomes {
+                return false;
+            }
+            let value = (walk.q)(&walk.prefix, phi);
+            walk.out.value += prob * value;
+            for (g, s) in walk.out.gradient.iter_mut().zip(score) {
+                *g += prob * value * s;
+            }
+            return true;
+        }
+        let dist = self.probabilities(
+            &scratch.gains,
+            &mut scratch.probs,
+            &mut scratch.support,
+            &mut scratch.sorted,
+        );
+        let dim = score.len();
+        let mut expected = vec![0.0; dim];
+        self.expectation(obj, state, &mut scratch, dist.total, &mut expected);
+        let (mut child_score, mut child_phi, mut delta) =
+            (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        for &pos in &scratch.support {
+            let p_s = scratch.probs[pos] / dist.total;
+            let child_prob = prob * p_s;
+            if child_prob <= 0.0 {
+                continue;
+            }
+            let item = scratch.candidates[pos];
+            delta.iter_mut().for_each(|d| *d = 0.0);
+            obj.add_gain_features(state, item, 1.0, &mut delta);
+            let coef = self.step_coefficient(p_s);
+            for k in 0..dim {
+                child_score[k] = score[k] + coef * (delta[k] - expected[k]);
+                child_phi[k] = phi[k] + delta[k];
+            }
+            let mut next = state.clone();
+            obj.insert(&mut next, item);
+            let mut cnext = cstate.clone();
+            cons.insert(&mut cnext, item);
+            walk.chosen[item] = true;
+            walk.prefix.push(item);
+            let go_on = self.walk(
+                obj,
+                cons,
+                &next,
+                &cnext,
+                child_prob,
+                &child_score,
+                &child_phi,
+                walk,
+            );
+            walk.prefix.pop();
+            walk.chosen[item] = false;
+            if !go_on {
+                return false;
+            }
+        }
+        true
     }
 
     /// The exact output distribution, by enumerating every sequence of positive probability

@@ -1,0 +1,365 @@
+//! `dol ablation`: each lever of the decision-focused trainers on and off, on the same data, with
+//! validation and test values side by side. Choices of default are made on the validation column;
+//! the test column is reported, never chosen on.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context as _, Result};
+use clap::{Args, ValueEnum};
+use dol_learn::{GradientKind, LinearFamily, Method, TrainConfig};
+use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
+use serde::Serialize;
+
+use crate::config::{self, ReproConfig};
+use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::pipeline::{PreparedCell, evaluate_model, train_model};
+use crate::reproduce::CLUSTERED_CONFIG;
+use crate::runtime::{progress, thread_pool};
+use crate::stats::{Interval, mean_sd};
+
+/// The bundled scenarios.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ScenarioArg {
+    /// The paper's: circles anywhere in the area, 9 parts.
+    Paper,
+    /// Circles within 3 km of a mission centre, one part per vertex.
+    Clustered,
+}
+
+/// Arguments of `dol ablation`.
+#[derive(Debug, Args)]
+pub struct AblationArgs {
+    /// A bundled scenario.
+    #[arg(long, value_enum, default_value_t = ScenarioArg::Paper)]
+    scenario: ScenarioArg,
+    /// An experiment config instead of a bundled scenario.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Seeds per setting.
+    #[arg(long, default_value_t = 3)]
+    seeds: usize,
+    /// A small version for CI.
+    #[arg(long)]
+    quick: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "out/ablation")]
+    out: PathBuf,
+}
+
+/// One variant of the training options and the methods it is tried on.
+struct Variant {
+    name: &'static str,
+    change: fn(&mut TrainConfig),
+    methods: &'static [Method],
+}
+
+const DFL: &[Method] = &[
+    Method::Dol,
+    Method::ModelFree,
+    Method::Pfyl,
+    Method::SpoPlus,
+];
+const DOLS: &[Method] = &[Method::Dol, Method::ModelFree];
+
+/// Every lever, on top of the config's own training options (in the bundled configs: warm start,
+/// score function, 10 samples, ε = 0.2, no MSE term), and a control: two-stage with the epochs of
+/// its own run and a warm-started method's run together.
+fn variants() -> Vec<Variant> {
+    vec![
+        Variant {
+            name: "twice the epochs (a warm start's whole budget)",
+            change: |t| t.epochs *= 2,
+            methods: &[Method::TwoStage],
+        },
+        Variant {
+            name: "cold start, no MSE term",
+            change: |t| {
+                t.warm_start = false;
+                t.mse_weight = 0.0;
+            },
+            methods: DFL,
+        },
+        Variant {
+            name: "warm start from two-stage",
+            change: |t| {
+                t.warm_start = true;
+                t.mse_weight = 0.0;
+            },
+            methods: DFL,
+        },
+        Variant {
+            name: "cold start + λ = 1 MSE term",
+            change: |t| {
+                t.warm_start = false;
+                t.mse_weight = 1.0;
+            },
+            methods: DOLS,
+        },
+        Variant {
+            name: "warm start + λ = 1 MSE term",
+            change: |t| {
+                t.warm_start = true;
+                t.mse_weight = 1.0;
+            },
+            methods: DOLS,
+        },
+        Variant {
+            name: "warm start + 40 samples",
+            change: |t| {
+                t.warm_start = true;
+                t.mse_weight = 0.0;
+                t.samples = 40;
+            },
+            methods: DOLS,
+        },
+        Variant {
+            name: "warm start + ε 0.2 → 0.05 over the epochs",
+            change: |t| {
+                t.warm_start = true;
+                t.mse_weight = 0.0;
+                t.epsilon_final = Some(0.05);
+            },
+            methods: DOLS,
+        },
+        Variant {
+            name: "warm start + exact gradient where the support ≤ 4096",
+            change: |t| {
+                t.warm_start = true;
+                t.mse_weight = 0.0;
+                t.gradient = GradientKind::Exact;
+                t.exact_max_outcomes = 4096;
+            },
+            methods: &[Method::Dol],
+        },
+    ]
+}
+
+/// One (variant, method) result over seeds.
+#[derive(Debug, Clone, Serialize)]
+struct AblationRow {
+    n_a: usize,
+    n_g: usize,
+    variant: &'static str,
+    method: &'static str,
+    validation: f64,
+    validation_ci95: f64,
+    test: f64,
+    test_ci95: f64,
+    test_minus_two_stage: f64,
+    test_minus_two_stage_ci95: f64,
+}
+
+/// The per-seed results of one (variant, method).
+#[derive(Default, Clone)]
+struct Seeds {
+    validation: Vec<f64>,
+    test: Vec<f64>,
+}
+
+fn load(args: &AblationArgs) -> Result<(String, ReproConfig)> {
+    let (name, mut config) = match (&args.config, args.scenario) {
+        (Some(p), _) => (
+            p.file_stem()
+                .map_or_else(|| "custom".into(), |s| s.to_string_lossy().into_owned()),
+            config::load(Some(p), false)?,
+        ),
+        (None, ScenarioArg::Paper) => ("paper".into(), ReproConfig::default()),
+        (None, ScenarioArg::Clustered) => (
+            "clustered".into(),
+            toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?,
+        ),
+    };
+    if args.quick {
+        config = config.quick();
+    }
+    config.experiment.seeds = if args.quick { 1 } else { args.seeds };
+    config.validate()?;
+    Ok((name, config))
+}
+
+/// How often the smoothed greedy's support at the fitted weights is small enough for the exact
+/// gradient: the share of a cell's validation contexts with at most 4096 outcomes, per ε.
+fn support_shares(cell: &PreparedCell, n_g: usize) -> Result<Vec<(f64, f64)>> {
+    let card = Cardinality::new(cell.family.n_items(), n_g)?;
+    [0.2, 0.05, 0.02]
+        .into_iter()
+        .map(|eps| {
+            let sg = SmoothedGreedy::new(Regularizer::Entropy, eps)?;
+            let mut small = 0;
+            for c in &cell.val {
+                let f = cell.family.objective(&c.w_true)?;
+                small += usize::from(sg.exact_expectation(&f, &card, |_, _| 0.0, 4096)?.is_some());
+            }
+            Ok((eps, small as f64 / cell.val.len().max(1) as f64))
+        })
+        .collect()
+}
+
+/// Runs `dol ablation`.
+pub fn run(args: &AblationArgs) -> Result<()> {
+    let (name, config) = load(args)?;
+    let (pool, _) = thread_pool(args.threads)?;
+    let variants = variants();
+    let e = &config.experiment;
+    let bar = progress((e.settings.len() * e.seeds) as u64, "cells");
+    let mut rows = Vec::new();
+    let mut support_lines = Vec::new();
+    pool.install(|| -> Result<()> {
+        for setting in config.settings() {
+            let world = setting.world(&config)?;
+            let mut two_stage = Seeds::default();
+            let mut results: Vec<Vec<Seeds>> = variants
+                .iter()
+                .map(|v| vec![Seeds::default(); v.methods.len()])
+                .collect();
+            for k in 0..e.seeds {
+                let seed = e.first_seed + k as u64;
+                bar.set_message(format!("{name}: {setting}, seed {seed}"));
+                let cell = PreparedCell::new(&config, &world, setting, seed)?;
+                if k == 0 {
+                    support_lines.push((setting, support_shares(&cell, setting.n_g)?));
+                }
+                let family = &cell.family;
+                let (ts, _) = train_model(
+                    family,
+                    setting.n_g,
+                    Method::TwoStage,
+                    cell.splits(),
+                    &config,
+                    seed,
+                    None,
+                )?;
+                two_stage.validation.push(ts.val_value);
+                two_stage
+                    .test
+                    .push(mean_sd(&evaluate_model(family, setting.n_g, &cell.test, &ts)?).0);
+                for (v, out) in variants.iter().zip(&mut results) {
+                    let mut c = config.clone();
+                    (v.change)(&mut c.train);
+                    for (&m, o) in v.methods.iter().zip(out.iter_mut()) {
+                        let warm = c.train.warm_start.then_some(&ts);
+                        let (model, _) =
+                            train_model(family, setting.n_g, m, cell.splits(), &c, seed, warm)?;
+                        o.validation.push(model.val_value);
+                        let test = evaluate_model(family, setting.n_g, &cell.test, &model)?;
+                        o.test.push(mean_sd(&test).0);
+                    }
+                }
+                bar.inc(1);
+            }
+            rows.push(row(
+                setting,
+                "reference",
+                Method::TwoStage,
+                &two_stage,
+                &two_stage,
+            ));
+            for (v, out) in variants.iter().zip(&results) {
+                for (&m, o) in v.methods.iter().zip(out) {
+                    rows.push(row(setting, v.name, m, o, &two_stage));
+                }
+            }
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    let md = markdown(&name, &config, &rows, &support_lines, args.quick);
+    ensure_dir(&args.out)?;
+    write_atomic(&args.out.join("ablation.md"), md.as_bytes())?;
+    write_csv(&args.out.join("ablation.csv"), &rows)?;
+    write_atomic(
+        &args.out.join("ablation.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    write_atomic(
+        &args.out.join("config.toml"),
+        toml::to_string_pretty(&config)?.as_bytes(),
+    )?;
+    print!("{md}");
+    Ok(())
+}
+
+fn row(
+    setting: crate::config::Setting,
+    variant: &'static str,
+    method: Method,
+    seeds: &Seeds,
+    two_stage: &Seeds,
+) -> AblationRow {
+    let (v, t) = (Interval::of(&seeds.validation), Interval::of(&seeds.test));
+    let d: Vec<f64> = seeds
+        .test
+        .iter()
+        .zip(&two_stage.test)
+        .map(|(a, b)| a - b)
+        .collect();
+    let d = Interval::of(&d);
+    AblationRow {
+        n_a: setting.n_a,
+        n_g: setting.n_g,
+        variant,
+        method: method.label(),
+        validation: v.mean,
+        validation_ci95: v.ci95,
+        test: t.mean,
+        test_ci95: t.ci95,
+        test_minus_two_stage: d.mean,
+        test_minus_two_stage_ci95: d.ci95,
+    }
+}
+
+fn markdown(
+    name: &str,
+    config: &ReproConfig,
+    rows: &[AblationRow],
+    support: &[(crate::config::Setting, Vec<(f64, f64)>)],
+    quick: bool,
+) -> String {
+    let pm = |m: f64, h: f64| {
+        if h.is_finite() {
+            format!("{m:.3} [± {h:.3}]")
+        } else {
+            format!("{m:.3}")
+        }
+    };
+    let mut md = format!(
+        "## Ablation, scenario `{name}`{} ({} seeds, {} training contexts)\n\nMean over seeds [95 % CI] of the kept network's validation value (what choices are made on) and of the test value (fresh rollouts; reported, never chosen on); the paired test difference against two-stage. Every variant starts from the config's training options and changes only what its name says.\n\n| setting | variant | method | validation | test | test − two-stage |\n|---|---|---|---|---|---|\n",
+        if quick {
+            " — QUICK MODE: a smoke test"
+        } else {
+            ""
+        },
+        config.experiment.seeds,
+        config.experiment.train_contexts
+    );
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| ({}, {}) | {} | {} | {} | {} | {} |",
+            r.n_a,
+            r.n_g,
+            r.variant,
+            r.method,
+            pm(r.validation, r.validation_ci95),
+            pm(r.test, r.test_ci95),
+            if r.variant == "reference" {
+                "—".into()
+            } else {
+                pm(r.test_minus_two_stage, r.test_minus_two_stage_ci95)
+            }
+        );
+    }
+    md.push_str("\nShare of the first seed's validation contexts whose smoothed-greedy support at the fitted weights has at most 4096 sequences (where `gradient = \"exact\"` enumerates instead of sampling):\n\n");
+    for (s, shares) in support {
+        let parts: Vec<String> = shares
+            .iter()
+            .map(|(eps, share)| format!("ε = {eps}: {:.0} %", 100.0 * share))
+            .collect();
+        let _ = writeln!(md, "- ({}, {}): {}", s.n_a, s.n_g, parts.join(", "));
+    }
+    md
+}

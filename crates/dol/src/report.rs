@@ -1,0 +1,517 @@
+//! The tables of `dol reproduce`: per setting every row's mean over seeds with its interval, the
+//! paired differences, the fit's quality; the summary of both scenarios and the targets.
+
+use std::fmt::Write as _;
+
+use dol_learn::Method;
+use serde::Serialize;
+
+use crate::config::Setting;
+use crate::pipeline::{CellResult, Row};
+use crate::stats::{Interval, R2Summary, mean_sd};
+
+/// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MeanSd(f64, f64);
+
+/// The paper's Table I (avg # UAVs recharged), for comparison only.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PaperRow {
+    dol: MeanSd,
+    two_stage: MeanSd,
+    random: MeanSd,
+}
+
+impl PaperRow {
+    /// The paper's numbers for `setting`, if it reports it.
+    fn of(setting: Setting) -> Option<Self> {
+        let row = |d: (f64, f64), t: (f64, f64), r: (f64, f64)| PaperRow {
+            dol: MeanSd(d.0, d.1),
+            two_stage: MeanSd(t.0, t.1),
+            random: MeanSd(r.0, r.1),
+        };
+        match (setting.n_a, setting.n_g) {
+            (6, 3) => Some(row((5.3, 0.5), (4.6, 0.4), (2.1, 1.4))),
+            (10, 3) => Some(row((9.2, 0.7), (8.5, 0.6), (4.5, 1.3))),
+            (15, 4) => Some(row((14.1, 0.8), (13.2, 0.7), (7.5, 1.6))),
+            _ => None,
+        }
+    }
+
+    /// The paper's figure for `row`, where it has one.
+    fn cell(&self, row: Row) -> Option<MeanSd> {
+        match row {
+            Row::Trained(Method::Dol) => Some(self.dol),
+            Row::Trained(Method::TwoStage) => Some(self.two_stage),
+            Row::Random => Some(self.random),
+            _ => None,
+        }
+    }
+}
+
+/// One row of a setting's table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    /// The row.
+    #[serde(skip)]
+    pub kind: Row,
+    /// The row's name.
+    pub row: &'static str,
+    /// Mean over seeds of the per-seed mean over test contexts.
+    pub mean: f64,
+    /// Mean over seeds of the per-seed standard deviation over test contexts.
+    pub sd_over_contexts: f64,
+    /// 95 % confidence half-width over seeds (`null` from one seed).
+    pub ci95_over_seeds: f64,
+    /// Σ (oracle − row) / Σ oracle against the simulator oracle, mean over seeds.
+    pub normalized_regret: f64,
+    /// Trained rows: mean over seeds of the kept network's validation value (what every choice
+    /// is made on).
+    pub validation: Option<f64>,
+}
+
+/// A paired difference of two rows over seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Difference {
+    /// The row subtracted from.
+    pub a: &'static str,
+    /// The row subtracted.
+    pub b: &'static str,
+    /// Mean over seeds of the per-seed difference of the test means.
+    pub mean: f64,
+    /// Its 95 % half-width (`null` from one seed).
+    pub ci95: f64,
+}
+
+impl Difference {
+    fn lower(&self) -> f64 {
+        self.mean - self.ci95
+    }
+}
+
+/// One setting's table.
+#[derive(Debug, Clone, Serialize)]
+pub struct SettingTable {
+    /// UAVs.
+    pub n_a: usize,
+    /// UGVs.
+    pub n_g: usize,
+    /// Seeds.
+    pub seeds: usize,
+    /// Test contexts per seed.
+    pub test_contexts: usize,
+    /// Every row.
+    pub cells: Vec<Cell>,
+    /// The learned row with the best validation value (mean over seeds).
+    pub best_learned: &'static str,
+    /// Paired differences: each learned row − two-stage, and DOL and the best learned row −
+    /// context-free.
+    pub differences: Vec<Difference>,
+    /// The fits' R² over every context of every seed.
+    pub fit_r2: R2Summary,
+    /// The paper's numbers, where it reports the setting.
+    pub paper: Option<PaperRow>,
+}
+
+/// A row's per-seed mean over test contexts.
+fn per_seed_means(cells: &[CellResult], row: Row) -> Vec<f64> {
+    cells
+        .iter()
+        .map(|c| mean_sd(c.evaluation.values(row)).0)
+        .collect()
+}
+
+fn paired(cells: &[CellResult], a: Row, b: Row) -> Difference {
+    let d: Vec<f64> = per_seed_means(cells, a)
+        .iter()
+        .zip(per_seed_means(cells, b))
+        .map(|(x, y)| x - y)
+        .collect();
+    let i = Interval::of(&d);
+    Difference {
+        a: a.label(),
+        b: b.label(),
+        mean: i.mean,
+        ci95: i.ci95,
+    }
+}
+
+/// The mean over seeds of a method's kept validation value.
+fn validation(cells: &[CellResult], method: Method) -> Option<f64> {
+    let v: Vec<f64> = cells
+        .iter()
+        .filter_map(|c| c.training.iter().find(|t| t.method == method))
+        .map(|t| t.val_value)
+        .collect();
+    (!v.is_empty()).then(|| mean_sd(&v).0)
+}
+
+/// Summarises one setting's cells (one per seed).
+#[must_use]
+pub fn summarise(cells: &[CellResult], test_contexts: usize) -> SettingTable {
+    let seeds = cells.len();
+    let rows: Vec<Row> = cells
+        .first()
+        .map(|c| c.evaluation.rows().collect())
+        .unwrap_or_default();
+    let cell_of = |row: Row| {
+        let per_seed: Vec<(f64, f64)> = cells
+            .iter()
+            .map(|c| mean_sd(c.evaluation.values(row)))
+            .collect();
+        let means: Vec<f64> = per_seed.iter().map(|p| p.0).collect();
+        let nreg: Vec<f64> = cells
+            .iter()
+            .map(|c| {
+                let opt: f64 = c.evaluation.values(Row::OracleSimulator).iter().sum();
+                let got: f64 = c.evaluation.values(row).iter().sum();
+                if opt > 0.0 { (opt - got) / opt } else { 0.0 }
+            })
+            .collect();
+        let i = Interval::of(&means);
+        Cell {
+            kind: row,
+            row: row.label(),
+            mean: i.mean,
+            sd_over_contexts: per_seed.iter().map(|p| p.1).sum::<f64>() / seeds.max(1) as f64,
+            ci95_over_seeds: i.ci95,
+            normalized_regret: mean_sd(&nreg).0,
+            validation: match row {
+                Row::Trained(m) => validation(cells, m),
+                _ => None,
+            },
+        }
+    };
+    let learned: Vec<Method> = rows
+        .iter()
+        .filter_map(|r| match r {
+            Row::Trained(m) => Some(*m),
+            _ => None,
+        })
+        .collect();
+    let best = learned
+        .iter()
+        .copied()
+        .max_by(|a, b| {
+            let (va, vb) = (validation(cells, *a), validation(cells, *b));
+            va.unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&vb.unwrap_or(f64::NEG_INFINITY))
+        })
+        .unwrap_or(Method::Dol);
+    let two_stage = Row::Trained(Method::TwoStage);
+    let mut differences: Vec<Difference> = learned
+        .iter()
+        .filter(|&&m| m != Method::TwoStage)
+        .map(|&m| paired(cells, Row::Trained(m), two_stage))
+        .collect();
+    differences.push(paired(cells, Row::Trained(Method::Dol), Row::ContextFree));
+    differences.push(paired(cells, Row::Trained(best), Row::ContextFree));
+    let setting = cells
+        .first()
+        .map_or(Setting { n_a: 0, n_g: 0 }, |c| c.setting);
+    let r2: Vec<f64> = cells.iter().flat_map(|c| c.r2.iter().copied()).collect();
+    SettingTable {
+        n_a: setting.n_a,
+        n_g: setting.n_g,
+        seeds,
+        test_contexts,
+        cells: rows.into_iter().map(cell_of).collect(),
+        best_learned: best.label(),
+        differences,
+        fit_r2: R2Summary::of(&r2),
+        paper: PaperRow::of(setting),
+    }
+}
+
+impl SettingTable {
+    fn cell(&self, row: &str) -> Option<&Cell> {
+        self.cells.iter().find(|c| c.row == row)
+    }
+
+    fn difference(&self, a: &str, b: &str) -> Option<&Difference> {
+        self.differences.iter().find(|d| d.a == a && d.b == b)
+    }
+}
+
+/// `x [lo, hi]`, or a note where one seed gives no interval.
+fn interval(mean: f64, half: f64) -> String {
+    if half.is_finite() {
+        format!("[{:.2}, {:.2}]", mean - half, mean + half)
+    } else {
+        "— (one seed: no interval)".into()
+    }
+}
+
+fn signed(d: &Difference) -> String {
+    if d.ci95.is_finite() {
+        format!("{:+.3} [± {:.3}]", d.mean, d.ci95)
+    } else {
+        format!("{:+.3} [one seed: no interval]", d.mean)
+    }
+}
+
+/// The Markdown tables of one scenario.
+#[must_use]
+pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String {
+    let mut out = String::new();
+    let smoke = if quick {
+        " — QUICK MODE: a smoke test, its numbers mean nothing"
+    } else {
+        ""
+    };
+    let _ = writeln!(
+        out,
+        "## Scenario `{scenario}`{smoke}\n\nAverage number of UAVs recharged on held-out contexts (fresh rollouts): mean ± sd over test contexts, [95 % CI of the mean over seeds]; normalised regret against the simulator oracle; the validation value (mean simulated recharges of the kept network's validation decisions) on which every choice is made.\n"
+    );
+    for t in tables {
+        let r2 = &t.fit_r2;
+        let _ = writeln!(
+            out,
+            "### n_a = {}, n_g = {} ({} seeds × {} test contexts; fit R² mean {:.3}, median {:.3}, {:.0} % below 0.5, {} constant contexts of {})\n",
+            t.n_a,
+            t.n_g,
+            t.seeds,
+            t.test_contexts,
+            r2.mean,
+            r2.median,
+            100.0 * r2.share_below_half,
+            r2.constant_contexts,
+            r2.contexts
+        );
+        let _ = writeln!(
+            out,
+            "| method | recharged | 95 % CI (seeds) | normalised regret | validation | paper |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|---|");
+        for c in &t.cells {
+            let paper = t
+                .paper
+                .and_then(|p| p.cell(c.kind))
+                .map_or_else(|| "—".into(), |p| format!("{:.1} ± {:.1}", p.0, p.1));
+            let _ = writeln!(
+                out,
+                "| {} | {:.2} ± {:.2} | {} | {:.3} | {} | {} |",
+                c.row,
+                c.mean,
+                c.sd_over_contexts,
+                interval(c.mean, c.ci95_over_seeds),
+                c.normalized_regret,
+                c.validation
+                    .map_or_else(|| "—".into(), |v| format!("{v:.2}")),
+                paper
+            );
+        }
+        let diffs: Vec<String> = t
+            .differences
+            .iter()
+            .map(|d| format!("{} − {} {}", d.a, d.b, signed(d)))
+            .collect();
+        let _ = writeln!(
+            out,
+            "\nPaired differences over seeds (95 % CI): {}. Best learned row by validation: {}. The paper's column is the paper's own numbers (their simulator), not ours.\n",
+            diffs.join("; "),
+            t.best_learned
+        );
+    }
+    out
+}
+
+/// One scenario's results, for the summary.
+pub struct ScenarioTables<'a> {
+    /// Its name (`paper`, `clustered`, or a config's).
+    pub name: &'a str,
+    /// Its tables.
+    pub tables: &'a [SettingTable],
+}
+
+/// One target of the summary and whether it was met.
+#[derive(Debug, Clone, Serialize)]
+pub struct Target {
+    /// What it asks.
+    pub what: String,
+    /// Whether the run met it.
+    pub met: bool,
+    /// The figures it was judged on.
+    pub evidence: String,
+}
+
+/// The targets of the decision-oriented trainer, judged on the tables (they are benchmarks,
+/// printed, not tests).
+#[must_use]
+pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) -> Vec<Target> {
+    let dol = Method::Dol.label();
+    let two = Method::TwoStage.label();
+    let cf = Row::ContextFree.label();
+    let all: Vec<(&str, &SettingTable)> = scenarios
+        .iter()
+        .flat_map(|s| s.tables.iter().map(move |t| (s.name, t)))
+        .collect();
+    let name = |s: &str, t: &SettingTable| format!("{s} ({}, {})", t.n_a, t.n_g);
+    let mut out = Vec::new();
+    let diffs: Vec<(String, Option<&Difference>)> = all
+        .iter()
+        .map(|(s, t)| (name(s, t), t.difference(dol, two)))
+        .collect();
+    let not_worse = diffs
+        .iter()
+        .all(|(_, d)| d.is_some_and(|d| d.mean >= 0.0 && d.lower() > -0.05));
+    let above = diffs
+        .iter()
+        .filter(|(_, d)| d.is_some_and(|d| d.lower() > 0.0))
+        .count();
+    let evidence = diffs
+        .iter()
+        .map(|(n, d)| format!("{n}: {}", d.map_or_else(|| "—".into(), signed)))
+        .collect::<Vec<_>>()
+        .join("; ");
+    out.push(Target {
+        what:
+            "DOL − two-stage ≥ 0 with the paired interval's lower end above −0.05 in every setting"
+                .into(),
+        met: not_worse,
+        evidence: evidence.clone(),
+    });
+    let needed = (2 * all.len()).div_ceil(3);
+    out.push(Target {
+        what: format!(
+            "DOL − two-stage's interval above 0 in at least {needed} of the {} settings",
+            all.len()
+        ),
+        met: above >= needed,
+        evidence: format!("{above} of {}", all.len()),
+    });
+    for s in scenarios.iter().filter(|s| s.name == "clustered") {
+        let beats: Vec<String> = s
+            .tables
+            .iter()
+            .map(|t| {
+                let d = t.difference(t.best_learned, cf);
+                format!(
+                    "({}, {}) {} − context-free {}",
+                    t.n_a,
+                    t.n_g,
+                    t.best_learned,
+                    d.map_or_else(|| "—".into(), signed)
+                )
+            })
+            .collect();
+        out.push(Target {
+            what: "clustered: the best learned row (by validation) beats context-free, interval excluding 0, in every setting".into(),
+            met: s.tables.iter().all(|t| {
+                t.difference(t.best_learned, cf)
+                    .is_some_and(|d| d.lower() > 0.0)
+            }),
+            evidence: beats.join("; "),
+        });
+        out.push(Target {
+            what: "clustered: DOL's normalised regret ≤ 0.05 in every setting".into(),
+            met: s
+                .tables
+                .iter()
+                .all(|t| t.cell(dol).is_some_and(|c| c.normalized_regret <= 0.05)),
+            evidence: s
+                .tables
+                .iter()
+                .map(|t| {
+                    format!(
+                        "({}, {}) {:.3}",
+                        t.n_a,
+                        t.n_g,
+                        t.cell(dol).map_or(f64::NAN, |c| c.normalized_regret)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
+    for s in scenarios.iter().filter(|s| s.name == "paper") {
+        out.push(Target {
+            what: "paper: DOL ≥ context-free in every setting".into(),
+            met: s
+                .tables
+                .iter()
+                .all(|t| t.difference(dol, cf).is_some_and(|d| d.mean >= 0.0)),
+            evidence: s
+                .tables
+                .iter()
+                .map(|t| {
+                    format!(
+                        "({}, {}) DOL − context-free {}",
+                        t.n_a,
+                        t.n_g,
+                        t.difference(dol, cf).map_or_else(|| "—".into(), signed)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
+    out.push(Target {
+        what: format!("the whole run within {:.0} minutes", budget_s / 60.0),
+        met: seconds <= budget_s,
+        evidence: format!("{seconds:.0} s"),
+    });
+    out
+}
+
+/// `summary.md`: each scenario's headline rows per setting, then the targets.
+#[must_use]
+pub fn summary_markdown(
+    scenarios: &[ScenarioTables<'_>],
+    targets: &[Target],
+    quick: bool,
+) -> String {
+    let mut out = String::from("# dol reproduce — summary\n\n");
+    if quick {
+        out.push_str("QUICK MODE: a smoke test; its numbers mean nothing.\n\n");
+    }
+    out.push_str("Average number of UAVs recharged on held-out contexts, mean over seeds [95 % CI]; the best learned row is chosen by validation value. Full tables in each scenario's folder.\n\n");
+    out.push_str("| scenario | setting | DOL | two-stage | best learned (by validation) | context-free | simulator oracle | DOL − two-stage | best − context-free | DOL normalised regret |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    let fmt = |c: Option<&Cell>| {
+        c.map_or_else(
+            || "—".into(),
+            |c| {
+                if c.ci95_over_seeds.is_finite() {
+                    format!("{:.2} [± {:.2}]", c.mean, c.ci95_over_seeds)
+                } else {
+                    format!("{:.2}", c.mean)
+                }
+            },
+        )
+    };
+    for s in scenarios {
+        for t in s.tables {
+            let dol = Method::Dol.label();
+            let two = Method::TwoStage.label();
+            let cf = Row::ContextFree.label();
+            let _ = writeln!(
+                out,
+                "| {} | ({}, {}) | {} | {} | {}: {} | {} | {} | {} | {} | {:.3} |",
+                s.name,
+                t.n_a,
+                t.n_g,
+                fmt(t.cell(dol)),
+                fmt(t.cell(two)),
+                t.best_learned,
+                fmt(t.cell(t.best_learned)),
+                fmt(t.cell(cf)),
+                fmt(t.cell(Row::OracleSimulator.label())),
+                t.difference(dol, two).map_or_else(|| "—".into(), signed),
+                t.difference(t.best_learned, cf)
+                    .map_or_else(|| "—".into(), signed),
+                t.cell(dol).map_or(f64::NAN, |c| c.normalized_regret)
+            );
+        }
+    }
+    out.push_str("\n## Targets (benchmarks of this run, not tests)\n\n");
+    for t in targets {
+        let _ = writeln!(
+            out,
+            "- [{}] {} — {}",
+            if t.met { "x" } else { " " },
+            t.what,
+            t.evidence
+        );
+    }
+    out
+}
