@@ -5,34 +5,24 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{Context as _, Result};
-use clap::{Args, ValueEnum};
+use anyhow::Result;
+use clap::Args;
 use dol_learn::{GradientKind, LinearFamily, Method, TrainConfig};
 use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig};
+use crate::config::{self, ReproConfig, Scenario};
 use crate::output::{ensure_dir, write_atomic, write_csv};
 use crate::pipeline::{PreparedCell, evaluate_model, train_model};
-use crate::reproduce::CLUSTERED_CONFIG;
 use crate::runtime::{progress, thread_pool};
 use crate::stats::{Interval, mean_sd};
-
-/// The bundled scenarios.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum ScenarioArg {
-    /// The paper's: circles anywhere in the area, 9 parts.
-    Paper,
-    /// Circles within 3 km of a mission centre, one part per vertex.
-    Clustered,
-}
 
 /// Arguments of `dol ablation`.
 #[derive(Debug, Args)]
 pub struct AblationArgs {
     /// A bundled scenario.
-    #[arg(long, value_enum, default_value_t = ScenarioArg::Paper)]
-    scenario: ScenarioArg,
+    #[arg(long, value_enum, default_value_t = Scenario::Paper)]
+    scenario: Scenario,
     /// An experiment config instead of a bundled scenario.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -161,21 +151,7 @@ struct Seeds {
 }
 
 fn load(args: &AblationArgs) -> Result<(String, ReproConfig)> {
-    let (name, mut config) = match (&args.config, args.scenario) {
-        (Some(p), _) => (
-            p.file_stem()
-                .map_or_else(|| "custom".into(), |s| s.to_string_lossy().into_owned()),
-            config::load(Some(p), false)?,
-        ),
-        (None, ScenarioArg::Paper) => ("paper".into(), ReproConfig::default()),
-        (None, ScenarioArg::Clustered) => (
-            "clustered".into(),
-            toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?,
-        ),
-    };
-    if args.quick {
-        config = config.quick();
-    }
+    let (name, mut config) = config::named(args.config.as_deref(), args.scenario, args.quick)?;
     config.experiment.seeds = if args.quick { 1 } else { args.seeds };
     config.validate()?;
     Ok((name, config))

@@ -153,6 +153,66 @@ impl ReproConfig {
     }
 }
 
+/// The bundled clustered scenario (`configs/clustered.toml`).
+pub const CLUSTERED_CONFIG: &str = include_str!("../../../configs/clustered.toml");
+
+/// The bundled scenarios.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenario {
+    /// The paper's: UAV circles anywhere in the area, 9 parts (`configs/reproduce.toml`).
+    Paper,
+    /// Circles within 3 km of a mission centre, one part per road vertex
+    /// (`configs/clustered.toml`).
+    Clustered,
+}
+
+impl Scenario {
+    /// Both, in the order `dol reproduce` runs them.
+    pub const ALL: [Self; 2] = [Self::Paper, Self::Clustered];
+
+    /// The name of its output folder and table.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Clustered => "clustered",
+        }
+    }
+
+    /// Its config.
+    ///
+    /// # Errors
+    /// A bundled file that does not parse (a test keeps them parsing).
+    pub fn config(self) -> Result<ReproConfig> {
+        Ok(match self {
+            Self::Paper => ReproConfig::default(),
+            Self::Clustered => {
+                toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?
+            }
+        })
+    }
+}
+
+/// The name and config of a run: `--config FILE` (named after the file) or a bundled scenario.
+///
+/// # Errors
+/// As [`load`] and [`Scenario::config`].
+pub fn named(
+    path: Option<&Path>,
+    scenario: Scenario,
+    quick: bool,
+) -> Result<(String, ReproConfig)> {
+    let (name, config) = match path {
+        Some(p) => (
+            p.file_stem()
+                .map_or_else(|| "custom".into(), |s| s.to_string_lossy().into_owned()),
+            load(Some(p), false)?,
+        ),
+        None => (scenario.name().into(), scenario.config()?),
+    };
+    Ok((name, if quick { config.quick() } else { config }))
+}
+
 /// Reads an experiment config from `path` (TOML), or the bundled defaults without one; `--quick`
 /// shrinks it. Validation is the caller's, after its own overrides ([`ReproConfig::validate`]).
 ///

@@ -146,9 +146,10 @@ fn validation(cells: &[CellResult], method: Method) -> Option<f64> {
     (!v.is_empty()).then(|| mean_sd(&v).0)
 }
 
-/// Summarises one setting's cells (one per seed).
+/// Summarises one setting's cells (one per seed); `with_paper` puts the paper's own numbers
+/// beside ours (for its scenario only: they mean nothing beside another one).
 #[must_use]
-pub fn summarise(cells: &[CellResult], test_contexts: usize) -> SettingTable {
+pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -> SettingTable {
     let seeds = cells.len();
     let rows: Vec<Row> = cells
         .first()
@@ -219,7 +220,11 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize) -> SettingTable {
         best_learned: best.label(),
         differences,
         fit_r2: R2Summary::of(&r2),
-        paper: PaperRow::of(setting),
+        paper: if with_paper {
+            PaperRow::of(setting)
+        } else {
+            None
+        },
     }
 }
 
@@ -278,19 +283,22 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
             r2.constant_contexts,
             r2.contexts
         );
+        let paper_col = if t.paper.is_some() { " paper |" } else { "" };
         let _ = writeln!(
             out,
-            "| method | recharged | 95 % CI (seeds) | normalised regret | validation | paper |"
+            "| method | recharged | 95 % CI (seeds) | normalised regret | validation |{paper_col}\n|---|---|---|---|---|{}",
+            if t.paper.is_some() { "---|" } else { "" }
         );
-        let _ = writeln!(out, "|---|---|---|---|---|---|");
         for c in &t.cells {
-            let paper = t
-                .paper
-                .and_then(|p| p.cell(c.kind))
-                .map_or_else(|| "—".into(), |p| format!("{:.1} ± {:.1}", p.0, p.1));
+            let paper = match t.paper {
+                Some(p) => p
+                    .cell(c.kind)
+                    .map_or_else(|| " — |".into(), |p| format!(" {:.1} ± {:.1} |", p.0, p.1)),
+                None => String::new(),
+            };
             let _ = writeln!(
                 out,
-                "| {} | {:.2} ± {:.2} | {} | {:.3} | {} | {} |",
+                "| {} | {:.2} ± {:.2} | {} | {:.3} | {} |{paper}",
                 c.row,
                 c.mean,
                 c.sd_over_contexts,
@@ -298,7 +306,6 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
                 c.normalized_regret,
                 c.validation
                     .map_or_else(|| "—".into(), |v| format!("{v:.2}")),
-                paper
             );
         }
         let diffs: Vec<String> = t
@@ -308,9 +315,14 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
             .collect();
         let _ = writeln!(
             out,
-            "\nPaired differences over seeds (95 % CI): {}. Best learned row by validation: {}. The paper's column is the paper's own numbers (their simulator), not ours.\n",
+            "\nPaired differences over seeds (95 % CI): {}. Best learned row by validation: {}.{}\n",
             diffs.join("; "),
-            t.best_learned
+            t.best_learned,
+            if t.paper.is_some() {
+                " The paper's column is the paper's own numbers (their simulator), not ours."
+            } else {
+                ""
+            }
         );
     }
     out

@@ -39,9 +39,6 @@ pub struct ReproduceArgs {
     out: PathBuf,
 }
 
-/// The bundled clustered scenario (`configs/clustered.toml`).
-pub const CLUSTERED_CONFIG: &str = include_str!("../../../configs/clustered.toml");
-
 /// The whole default run should take at most this long on 2 cores.
 const BUDGET_S: f64 = 300.0;
 
@@ -128,20 +125,16 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
             out: args.out.clone(),
         }]);
     }
-    let clustered: ReproConfig =
-        toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?;
-    Ok(vec![
-        Scenario {
-            name: "paper".into(),
-            config: finish(ReproConfig::default())?,
-            out: args.out.join("paper"),
-        },
-        Scenario {
-            name: "clustered".into(),
-            config: finish(clustered)?,
-            out: args.out.join("clustered"),
-        },
-    ])
+    config::Scenario::ALL
+        .into_iter()
+        .map(|s| {
+            Ok(Scenario {
+                name: s.name().into(),
+                config: finish(s.config()?)?,
+                out: args.out.join(s.name()),
+            })
+        })
+        .collect()
 }
 
 /// Refuses an output folder that holds another config's results (they would be mixed).
@@ -206,7 +199,13 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         let runs = pool.install(|| run_cells(scenario))?;
         let tables: Vec<SettingTable> = runs
             .iter()
-            .map(|r| report::summarise(&r.cells, scenario.config.experiment.test_contexts))
+            .map(|r| {
+                report::summarise(
+                    &r.cells,
+                    scenario.config.experiment.test_contexts,
+                    scenario.name != config::Scenario::Clustered.name(),
+                )
+            })
             .collect();
         let info = RunInfo {
             command: std::env::args().collect::<Vec<_>>().join(" "),

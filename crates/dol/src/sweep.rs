@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig, Setting};
+use crate::config::{self, ReproConfig, Scenario, Setting};
 use crate::output::{ensure_dir, write_atomic, write_csv};
 use crate::pipeline::{Row, run_cell};
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
@@ -20,11 +20,14 @@ use crate::stats::{Interval, mean_sd};
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
 pub struct SweepArgs {
-    /// Experiment config (TOML; `dol config --experiment` prints the defaults).
+    /// A bundled scenario.
+    #[arg(long, value_enum, default_value_t = Scenario::Paper)]
+    scenario: Scenario,
+    /// An experiment config instead of a bundled scenario.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Training-set sizes.
-    #[arg(long, value_delimiter = ',', default_value = "50,100,200,500,1000")]
+    #[arg(long, value_delimiter = ',', default_value = "50,200,1000,5000")]
     sizes: Vec<usize>,
     /// The setting `n_a,n_g`.
     #[arg(long, default_value = "10,3")]
@@ -62,6 +65,7 @@ struct Difference {
 
 #[derive(Serialize)]
 struct SweepReport {
+    scenario: String,
     n_a: usize,
     n_g: usize,
     seeds: usize,
@@ -69,17 +73,27 @@ struct SweepReport {
     dol_minus_two_stage: Vec<Difference>,
 }
 
+/// The methods the sweep trains.
+const METHODS: [Method; 4] = [
+    Method::Dol,
+    Method::ModelFree,
+    Method::TwoStage,
+    Method::SpoPlus,
+];
+
 /// The rows the sweep shows.
-const SHOWN: [Row; 4] = [
+const SHOWN: [Row; 6] = [
     Row::Trained(Method::Dol),
     Row::Trained(Method::ModelFree),
     Row::Trained(Method::TwoStage),
+    Row::Trained(Method::SpoPlus),
     Row::ContextFree,
+    Row::OracleSimulator,
 ];
 
 /// The sweep's config, sizes and seeds: `--quick` shrinks all three.
-fn load(args: &SweepArgs) -> Result<(ReproConfig, Vec<usize>, usize)> {
-    let config = config::load(args.config.as_deref(), args.quick)?;
+fn load(args: &SweepArgs) -> Result<(String, ReproConfig, Vec<usize>, usize)> {
+    let (name, config) = config::named(args.config.as_deref(), args.scenario, args.quick)?;
     let (sizes, seeds) = if args.quick {
         (vec![20, 40], 2)
     } else {
@@ -93,7 +107,7 @@ fn load(args: &SweepArgs) -> Result<(ReproConfig, Vec<usize>, usize)> {
     }
     config.validate()?;
     config.check_setting(args.setting)?;
-    Ok((config, sizes, seeds))
+    Ok((name, config, sizes, seeds))
 }
 
 /// Runs every (size, seed) cell; per size, every shown row's interval over seeds and the paired
@@ -119,7 +133,7 @@ fn run_sizes(
                 &world,
                 setting,
                 c.experiment.first_seed + k as u64,
-                &Method::ALL,
+                &METHODS,
             )?);
             bar.inc(1);
         }
@@ -156,8 +170,8 @@ fn run_sizes(
 
 fn markdown(report: &SweepReport, sizes: &[usize]) -> String {
     let mut md = format!(
-        "Average number of UAVs recharged on held-out contexts vs training-set size (n_a = {}, n_g = {}; mean over {} seeds [95 % CI]).\n\n| training contexts |",
-        report.n_a, report.n_g, report.seeds
+        "Average number of UAVs recharged on held-out contexts vs training-set size (scenario `{}`, n_a = {}, n_g = {}; mean over {} seeds [95 % CI]).\n\n| training contexts |",
+        report.scenario, report.n_a, report.n_g, report.seeds
     );
     for r in SHOWN {
         let _ = write!(md, " {} |", r.label());
@@ -170,21 +184,30 @@ fn markdown(report: &SweepReport, sizes: &[usize]) -> String {
     for (i, &size) in sizes.iter().enumerate() {
         let _ = write!(md, "| {size} |");
         for p in &report.points[i * SHOWN.len()..(i + 1) * SHOWN.len()] {
-            let _ = write!(md, " {:.2} [± {:.2}] |", p.mean, p.ci95_over_seeds);
+            if p.ci95_over_seeds.is_finite() {
+                let _ = write!(md, " {:.2} [± {:.2}] |", p.mean, p.ci95_over_seeds);
+            } else {
+                let _ = write!(md, " {:.2} (one seed) |", p.mean);
+            }
         }
         let d = &report.dol_minus_two_stage[i];
-        let _ = writeln!(md, " {:+.3} [± {:.3}] |", d.mean, d.ci95);
+        if d.ci95.is_finite() {
+            let _ = writeln!(md, " {:+.3} [± {:.3}] |", d.mean, d.ci95);
+        } else {
+            let _ = writeln!(md, " {:+.3} (one seed) |", d.mean);
+        }
     }
     md
 }
 
 /// Runs `dol sweep`.
 pub fn run(args: &SweepArgs) -> Result<()> {
-    let (config, sizes, seeds) = load(args)?;
+    let (name, config, sizes, seeds) = load(args)?;
     let (pool, _) = thread_pool(args.threads)?;
     let setting = args.setting;
     let (points, diffs) = pool.install(|| run_sizes(&config, setting, &sizes, seeds))?;
     let report = SweepReport {
+        scenario: name,
         n_a: setting.n_a,
         n_g: setting.n_g,
         seeds,
@@ -261,8 +284,8 @@ where
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "training-set size (n_a = {}, n_g = {})",
-                report.n_a, report.n_g
+                "scenario {}: training-set size (n_a = {}, n_g = {})",
+                report.scenario, report.n_a, report.n_g
             ),
             ("sans-serif", 22),
         )

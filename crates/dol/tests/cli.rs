@@ -209,6 +209,7 @@ fn bad_configs_name_the_field_and_write_nothing() {
         ("[uav]\nn_uav = 4\n", "n_uav"),
         ("[recharge]\nn_ugvs = 40\n", "recharge.n_ugvs"),
         ("[wind]\nshape_min = 0.0\n", "wind.shape_min"),
+        ("[uav]\nmission_radius_m = -3.0\n", "uav.mission_radius_m"),
     ] {
         let cfg = dir.join("bad.toml");
         std::fs::write(&cfg, text).unwrap();
@@ -387,6 +388,8 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
             "experiment.settings",
         ),
         ("[experimnt]\nseeds = 2\n", "experimnt"),
+        ("[train]\nmse_weight = -1.0\n", "mse_weight"),
+        ("[train]\ngradient = \"exakt\"\n", "gradient"),
     ] {
         let path = cfg.join("bad.toml");
         std::fs::write(&path, text).unwrap();
@@ -436,6 +439,32 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
         dol_["suboptimal_fraction"].as_f64().unwrap()
             < mse["suboptimal_fraction"].as_f64().unwrap()
     );
+}
+
+#[test]
+fn ablation_quick_lists_every_lever_with_validation_and_test() {
+    let dir = temp_dir("ablation");
+    dol_ok(&["ablation", "--quick", "--out", dir.to_str().unwrap()]);
+    let rows: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("ablation.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    let variants: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .map(|r| r["variant"].as_str().unwrap())
+        .collect();
+    for needed in [
+        "reference",
+        "cold start, no MSE term",
+        "warm start from two-stage",
+    ] {
+        assert!(variants.contains(needed), "{needed} missing: {variants:?}");
+    }
+    for r in rows {
+        assert!(r["validation"].as_f64().unwrap().is_finite());
+        assert!(r["test"].as_f64().unwrap().is_finite());
+    }
+    let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
+    assert!(md.contains("QUICK MODE") && md.contains("support"));
 }
 
 #[test]

@@ -350,7 +350,10 @@ mod tests {
             None,
         )
         .expect("two-stage trains");
-        assert!(ts.best_epoch > 0, "two-stage kept its initialisation: the test would be vacuous");
+        assert!(
+            ts.best_epoch > 0,
+            "two-stage kept its initialisation: the test would be vacuous"
+        );
         config.train.epochs = 2;
         // Steps too small to change a decision: no epoch beats the start, so the kept network is
         // the start itself, which must be two-stage's, to the bit.
