@@ -12,7 +12,7 @@ use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario};
-use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::output::{ensure_dir, write_atomic, write_csv, write_json, write_toml};
 use crate::pipeline::{PreparedCell, evaluate_model, train_model};
 use crate::runtime::{progress, thread_pool};
 use crate::stats::{Interval, mean_sd};
@@ -40,10 +40,55 @@ pub struct AblationArgs {
     out: PathBuf,
 }
 
+/// What a variant sets in the training options.
+#[derive(Debug, Clone, Copy)]
+struct Lever {
+    warm_start: bool,
+    mse_weight: f64,
+    samples: Option<usize>,
+    epsilon_final: Option<f64>,
+    exact: bool,
+    epochs_factor: usize,
+}
+
+impl Lever {
+    fn apply(&self, t: &mut TrainConfig) {
+        t.warm_start = self.warm_start;
+        t.mse_weight = self.mse_weight;
+        if let Some(n) = self.samples {
+            t.samples = n;
+        }
+        if self.epsilon_final.is_some() {
+            t.epsilon_final = self.epsilon_final;
+        }
+        if self.exact {
+            t.gradient = GradientKind::Exact;
+            t.exact_max_outcomes = 4096;
+        }
+        t.epochs *= self.epochs_factor;
+    }
+}
+
+/// Cold start and nothing else: the paper's DOL.
+const COLD: Lever = Lever {
+    warm_start: false,
+    mse_weight: 0.0,
+    samples: None,
+    epsilon_final: None,
+    exact: false,
+    epochs_factor: 1,
+};
+
+/// The warm start alone.
+const WARM: Lever = Lever {
+    warm_start: true,
+    ..COLD
+};
+
 /// One variant of the training options and the methods it is tried on.
 struct Variant {
     name: &'static str,
-    change: fn(&mut TrainConfig),
+    lever: Lever,
     methods: &'static [Method],
 }
 
@@ -55,76 +100,66 @@ const DFL: &[Method] = &[
 ];
 const DOLS: &[Method] = &[Method::Dol, Method::ModelFree];
 
-/// Every lever, on top of the config's own training options (in the bundled configs: warm start,
-/// score function, 10 samples, ε = 0.2, no MSE term), and a control: two-stage with the epochs of
-/// its own run and a warm-started method's run together.
+/// Every lever, on top of the config's other training options (in the bundled configs: score
+/// function, 10 samples, ε = 0.2), and a control: two-stage with the epochs of its own run and a
+/// warm-started method's run together.
 fn variants() -> Vec<Variant> {
+    let v = |name, lever, methods| Variant {
+        name,
+        lever,
+        methods,
+    };
     vec![
-        Variant {
-            name: "twice the epochs (a warm start's whole budget)",
-            change: |t| t.epochs *= 2,
-            methods: &[Method::TwoStage],
-        },
-        Variant {
-            name: "cold start, no MSE term",
-            change: |t| {
-                t.warm_start = false;
-                t.mse_weight = 0.0;
+        v(
+            "twice the epochs (a warm start's whole budget)",
+            Lever {
+                epochs_factor: 2,
+                ..COLD
             },
-            methods: DFL,
-        },
-        Variant {
-            name: "warm start from two-stage",
-            change: |t| {
-                t.warm_start = true;
-                t.mse_weight = 0.0;
+            &[Method::TwoStage],
+        ),
+        v("cold start, no MSE term", COLD, DFL),
+        v("warm start from two-stage", WARM, DFL),
+        v(
+            "cold start + λ = 1 MSE term",
+            Lever {
+                mse_weight: 1.0,
+                ..COLD
             },
-            methods: DFL,
-        },
-        Variant {
-            name: "cold start + λ = 1 MSE term",
-            change: |t| {
-                t.warm_start = false;
-                t.mse_weight = 1.0;
+            DOLS,
+        ),
+        v(
+            "warm start + λ = 1 MSE term",
+            Lever {
+                mse_weight: 1.0,
+                ..WARM
             },
-            methods: DOLS,
-        },
-        Variant {
-            name: "warm start + λ = 1 MSE term",
-            change: |t| {
-                t.warm_start = true;
-                t.mse_weight = 1.0;
+            DOLS,
+        ),
+        v(
+            "warm start + 40 samples",
+            Lever {
+                samples: Some(40),
+                ..WARM
             },
-            methods: DOLS,
-        },
-        Variant {
-            name: "warm start + 40 samples",
-            change: |t| {
-                t.warm_start = true;
-                t.mse_weight = 0.0;
-                t.samples = 40;
+            DOLS,
+        ),
+        v(
+            "warm start + ε 0.2 → 0.05 over the epochs",
+            Lever {
+                epsilon_final: Some(0.05),
+                ..WARM
             },
-            methods: DOLS,
-        },
-        Variant {
-            name: "warm start + ε 0.2 → 0.05 over the epochs",
-            change: |t| {
-                t.warm_start = true;
-                t.mse_weight = 0.0;
-                t.epsilon_final = Some(0.05);
+            DOLS,
+        ),
+        v(
+            "warm start + exact gradient where the support ≤ 4096",
+            Lever {
+                exact: true,
+                ..WARM
             },
-            methods: DOLS,
-        },
-        Variant {
-            name: "warm start + exact gradient where the support ≤ 4096",
-            change: |t| {
-                t.warm_start = true;
-                t.mse_weight = 0.0;
-                t.gradient = GradientKind::Exact;
-                t.exact_max_outcomes = 4096;
-            },
-            methods: &[Method::Dol],
-        },
+            &[Method::Dol],
+        ),
     ]
 }
 
@@ -215,7 +250,7 @@ pub fn run(args: &AblationArgs) -> Result<()> {
                     .push(mean_sd(&evaluate_model(family, setting.n_g, &cell.test, &ts)?).0);
                 for (v, out) in variants.iter().zip(&mut results) {
                     let mut c = config.clone();
-                    (v.change)(&mut c.train);
+                    v.lever.apply(&mut c.train);
                     for (&m, o) in v.methods.iter().zip(out.iter_mut()) {
                         let warm = c.train.warm_start.then_some(&ts);
                         let (model, _) =
@@ -247,14 +282,8 @@ pub fn run(args: &AblationArgs) -> Result<()> {
     ensure_dir(&args.out)?;
     write_atomic(&args.out.join("ablation.md"), md.as_bytes())?;
     write_csv(&args.out.join("ablation.csv"), &rows)?;
-    write_atomic(
-        &args.out.join("ablation.json"),
-        serde_json::to_string_pretty(&rows)?.as_bytes(),
-    )?;
-    write_atomic(
-        &args.out.join("config.toml"),
-        toml::to_string_pretty(&config)?.as_bytes(),
-    )?;
+    write_json(&args.out.join("ablation.json"), &rows)?;
+    write_toml(&args.out.join("config.toml"), &config)?;
     print!("{md}");
     Ok(())
 }

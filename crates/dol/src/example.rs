@@ -13,7 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::{ensure_dir, write_json};
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 
 /// Arguments of `dol example misalignment`.
@@ -256,10 +256,7 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
             report: &report,
         },
     )?;
-    write_atomic(
-        &args.out.join("misalignment.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
+    write_json(&args.out.join("misalignment.json"), &report)?;
     println!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
     for (name, m) in [("MSE", &report.mse), ("DOL", &report.dol)] {
         println!(

@@ -67,3 +67,13 @@ pub fn write_csv<T: Serialize>(path: &Path, records: impl IntoIterator<Item = T>
         .map_err(|e| anyhow::anyhow!("formatting {}: {e}", path.display()))?;
     write_atomic(path, &bytes)
 }
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
+    write_atomic(path, serde_json::to_string_pretty(value)?.as_bytes())
+}
+
+/// Writes `value` as TOML to `path`, atomically.
+pub fn write_toml<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
+    write_atomic(path, toml::to_string_pretty(value)?.as_bytes())
+}

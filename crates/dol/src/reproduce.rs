@@ -12,7 +12,7 @@ use dol_sim::{World, simulate};
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig};
-use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::output::{ensure_dir, write_atomic, write_csv, write_json};
 use crate::pipeline::{self, CellResult};
 use crate::plot::{Curves, MapData, save_figure};
 use crate::report::{self, ScenarioTables, SettingTable};
@@ -229,10 +229,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     if args.config.is_none() {
         ensure_dir(&args.out)?;
         write_atomic(&args.out.join("summary.md"), summary.as_bytes())?;
-        write_atomic(
-            &args.out.join("summary.json"),
-            serde_json::to_string_pretty(&targets)?.as_bytes(),
-        )?;
+        write_json(&args.out.join("summary.json"), &targets)?;
     }
     print!("{summary}");
     println!(
@@ -265,15 +262,9 @@ fn write_scenario(
     ));
     ensure_dir(out)?;
     write_atomic(&out.join("table.md"), md.as_bytes())?;
-    write_atomic(
-        &out.join("run.json"),
-        serde_json::to_string_pretty(info)?.as_bytes(),
-    )?;
+    write_json(&out.join("run.json"), info)?;
     write_csv(&out.join("table.csv"), csv_rows(tables))?;
-    write_atomic(
-        &out.join("table.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
+    write_json(&out.join("table.json"), &report)?;
     write_csv(&out.join("curves.csv"), curve_rows(runs))?;
     write_figures(out, &scenario.config, runs)?;
     write_atomic(&out.join("config.toml"), resolved.as_bytes())?;

@@ -15,7 +15,7 @@ use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::{ensure_dir, write_json, write_toml};
 use crate::plot::{MapData, save_figure};
 
 /// Arguments of `dol simulate`.
@@ -244,14 +244,8 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         title,
     };
     save_figure(&args.out, "map", &data)?;
-    write_atomic(
-        &args.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    write_atomic(
-        &args.out.join("config.toml"),
-        toml::to_string_pretty(&cfg)?.as_bytes(),
-    )?;
+    write_json(&args.out.join("summary.json"), &summary)?;
+    write_toml(&args.out.join("config.toml"), &cfg)?;
     let (p, l) = (world.partition(), &summary.landings);
     println!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",

@@ -25,7 +25,7 @@ use ndarray_npy::{read_npy, write_npy};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{self, ReproConfig, Setting};
-use crate::output::{ensure_dir, render_atomic, write_atomic, write_csv};
+use crate::output::{ensure_dir, render_atomic, write_atomic, write_csv, write_json, write_toml};
 use crate::pipeline::{
     self, Evaluated, Model, Prepared, RawContext, Row, Split, family_of, fit_all,
 };
@@ -246,10 +246,7 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         seed: args.seed,
         config,
     };
-    write_atomic(
-        &args.data.join("config.toml"),
-        toml::to_string_pretty(&dc)?.as_bytes(),
-    )?;
+    write_toml(&args.data.join("config.toml"), &dc)?;
     let e = &dc.config.experiment;
     println!(
         "generated {} / {} / {} contexts for {setting}, seed {} in {}",
@@ -502,10 +499,7 @@ pub fn evaluate(args: &DataArgs) -> Result<()> {
     }
     write_atomic(&args.data.join("evaluation.md"), md.as_bytes())?;
     write_csv(&args.data.join("evaluation.csv"), &out_rows)?;
-    write_atomic(
-        &args.data.join("evaluation.json"),
-        serde_json::to_string_pretty(&out_rows)?.as_bytes(),
-    )?;
+    write_json(&args.data.join("evaluation.json"), &out_rows)?;
     print!("{md}");
     Ok(())
 }

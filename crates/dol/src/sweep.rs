@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario, Setting};
-use crate::output::{ensure_dir, write_atomic, write_csv};
+use crate::output::{ensure_dir, write_atomic, write_csv, write_json, write_toml};
 use crate::pipeline::{Row, run_cell};
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 use crate::runtime::{progress, thread_pool};
@@ -218,10 +218,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     ensure_dir(&args.out)?;
     write_atomic(&args.out.join("sweep.md"), md.as_bytes())?;
     write_csv(&args.out.join("sweep.csv"), &report.points)?;
-    write_atomic(
-        &args.out.join("sweep.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
+    write_json(&args.out.join("sweep.json"), &report)?;
     save_figure(
         &args.out,
         "sweep",
@@ -230,10 +227,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             sizes: &sizes,
         },
     )?;
-    write_atomic(
-        &args.out.join("config.toml"),
-        toml::to_string_pretty(&config)?.as_bytes(),
-    )?;
+    write_toml(&args.out.join("config.toml"), &config)?;
     print!("{md}");
     println!(
         "wrote {}/{{sweep.md, sweep.csv, sweep.json, sweep.svg, sweep.png, config.toml}}",

@@ -22,6 +22,35 @@ fn assert_same_file(a: &std::path::Path, b: &std::path::Path, name: &str, why: &
     );
 }
 
+/// Every row of the results tables, in order.
+const ALL_ROWS: [&str; 9] = [
+    "DOL",
+    "model-free DOL",
+    "two-stage",
+    "PFYL",
+    "SPO+",
+    "random",
+    "context-free",
+    "oracle: greedy on fitted w",
+    "oracle: greedy on simulator",
+];
+
+/// Reads a JSON file.
+fn read_json(path: impl AsRef<std::path::Path>) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// Asserts that every file of `names` is in `dir`.
+fn assert_files(dir: &std::path::Path, names: &[&str]) {
+    for name in names {
+        assert!(
+            dir.join(name).is_file(),
+            "{} missing",
+            dir.join(name).display()
+        );
+    }
+}
+
 /// Runs `dol` and asserts that it succeeded, showing its stderr otherwise.
 fn dol_ok(args: &[&str]) -> std::process::Output {
     let out = dol(args);
@@ -123,9 +152,7 @@ fn simulate_writes_map_summary_and_config_deterministically() {
             dir.to_str().unwrap(),
         ]);
     }
-    for name in ["map.svg", "map.png", "summary.json", "config.toml"] {
-        assert!(a.join(name).is_file(), "{name} missing");
-    }
+    assert_files(&a, &["map.svg", "map.png", "summary.json", "config.toml"]);
     let leftovers: Vec<_> = std::fs::read_dir(&a)
         .unwrap()
         .filter_map(|e| e.ok())
@@ -136,8 +163,7 @@ fn simulate_writes_map_summary_and_config_deterministically() {
     assert_eq!(&png[..4], b"\x89PNG");
     let svg = std::fs::read_to_string(a.join("map.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("depot"));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = read_json(a.join("summary.json"));
     let greedy = summary["recharged"]["greedy_expected"].as_f64().unwrap();
     let random = summary["recharged"]["random_expected_mean"]
         .as_f64()
@@ -278,29 +304,27 @@ fn reproduce_quick_writes_both_scenarios_with_every_row_and_is_thread_independen
             dir.to_str().unwrap(),
         ]);
     }
-    for name in ["summary.md", "summary.json"] {
-        assert!(a.join(name).is_file(), "{name} missing");
-    }
+    assert_files(&a, &["summary.md", "summary.json"]);
     let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
     assert!(summary.contains("QUICK MODE") && summary.contains("Targets"));
     for scenario in ["paper", "clustered"] {
         let dir = a.join(scenario);
-        for name in [
-            "table.md",
-            "table.csv",
-            "table.json",
-            "run.json",
-            "curves.csv",
-            "curves.svg",
-            "curves.png",
-            "map.svg",
-            "map.png",
-            "config.toml",
-        ] {
-            assert!(dir.join(name).is_file(), "{scenario}/{name} missing");
-        }
-        let table: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("table.json")).unwrap()).unwrap();
+        assert_files(
+            &dir,
+            &[
+                "table.md",
+                "table.csv",
+                "table.json",
+                "run.json",
+                "curves.csv",
+                "curves.svg",
+                "curves.png",
+                "map.svg",
+                "map.png",
+                "config.toml",
+            ],
+        );
+        let table: serde_json::Value = read_json(dir.join("table.json"));
         assert_eq!(table["scenario"], scenario);
         let tables = table["tables"].as_array().unwrap();
         assert_eq!(tables.len(), 3);
@@ -311,20 +335,7 @@ fn reproduce_quick_writes_both_scenarios_with_every_row_and_is_thread_independen
                 .iter()
                 .map(|c| c["row"].as_str().unwrap())
                 .collect();
-            assert_eq!(
-                rows,
-                [
-                    "DOL",
-                    "model-free DOL",
-                    "two-stage",
-                    "PFYL",
-                    "SPO+",
-                    "random",
-                    "context-free",
-                    "oracle: greedy on fitted w",
-                    "oracle: greedy on simulator"
-                ]
-            );
+            assert_eq!(rows, ALL_ROWS);
             for c in t["cells"].as_array().unwrap() {
                 for key in ["mean", "sd_over_contexts", "normalized_regret"] {
                     assert!(c[key].as_f64().is_some(), "{key} missing");
@@ -351,8 +362,7 @@ fn reproduce_quick_writes_both_scenarios_with_every_row_and_is_thread_independen
             "table.json differs between 1 and 2 threads",
         );
     }
-    let paper: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("paper/table.json")).unwrap()).unwrap();
+    let paper: serde_json::Value = read_json(a.join("paper/table.json"));
     assert!(paper["tables"][0]["paper"]["dol"].is_array());
     let md = std::fs::read_to_string(a.join("paper/table.md")).unwrap();
     assert!(md.contains("| model-free DOL |") && md.contains("paper") && md.contains("QUICK MODE"));
@@ -419,11 +429,11 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    for name in ["misalignment.svg", "misalignment.png", "misalignment.json"] {
-        assert!(dir.join(name).is_file(), "{name} missing");
-    }
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("misalignment.json")).unwrap()).unwrap();
+    assert_files(
+        &dir,
+        &["misalignment.svg", "misalignment.png", "misalignment.json"],
+    );
+    let v: serde_json::Value = read_json(dir.join("misalignment.json"));
     let z_star = v["optimal_boundary_z"].as_f64().unwrap();
     let (mse, dol_) = (&v["mse"], &v["dol"]);
     let gap = |m: &serde_json::Value| (m["boundary_z"].as_f64().unwrap() - z_star).abs();
@@ -445,8 +455,7 @@ fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
 fn ablation_quick_lists_every_lever_with_validation_and_test() {
     let dir = temp_dir("ablation");
     dol_ok(&["ablation", "--quick", "--out", dir.to_str().unwrap()]);
-    let rows: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("ablation.json")).unwrap()).unwrap();
+    let rows: serde_json::Value = read_json(dir.join("ablation.json"));
     let rows = rows.as_array().unwrap();
     let variants: std::collections::BTreeSet<&str> = rows
         .iter()
@@ -471,18 +480,18 @@ fn ablation_quick_lists_every_lever_with_validation_and_test() {
 fn sweep_quick_writes_its_table_and_plot() {
     let dir = temp_dir("sweep");
     dol_ok(&["sweep", "--quick", "--out", dir.to_str().unwrap()]);
-    for name in [
-        "sweep.md",
-        "sweep.csv",
-        "sweep.json",
-        "sweep.svg",
-        "sweep.png",
-        "config.toml",
-    ] {
-        assert!(dir.join(name).is_file(), "{name} missing");
-    }
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("sweep.json")).unwrap()).unwrap();
+    assert_files(
+        &dir,
+        &[
+            "sweep.md",
+            "sweep.csv",
+            "sweep.json",
+            "sweep.svg",
+            "sweep.png",
+            "config.toml",
+        ],
+    );
+    let v: serde_json::Value = read_json(dir.join("sweep.json"));
     assert_eq!(v["dol_minus_two_stage"].as_array().unwrap().len(), 2);
     assert!(
         !dol(&["sweep", "--sizes", "0", "--out", dir.to_str().unwrap()])
@@ -519,11 +528,8 @@ fn the_printed_experiment_config_is_the_default() {
         b.to_str().unwrap(),
     ]);
     assert!(without.status.success());
-    let tables = |path: std::path::PathBuf| -> serde_json::Value {
-        serde_json::from_slice::<serde_json::Value>(&std::fs::read(path).unwrap()).unwrap()
-            ["tables"]
-            .clone()
-    };
+    let tables =
+        |path: std::path::PathBuf| -> serde_json::Value { read_json(path)["tables"].clone() };
     assert_eq!(
         tables(a.join("table.json")),
         tables(b.join("paper/table.json")),
@@ -565,28 +571,14 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
         ok(&["train", "--data", d, "--method", m]);
     }
     ok(&["evaluate", "--data", d]);
-    let rows: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(data.join("evaluation.json")).unwrap()).unwrap();
+    let rows: serde_json::Value = read_json(data.join("evaluation.json"));
     let names: Vec<&str> = rows
         .as_array()
         .unwrap()
         .iter()
         .map(|r| r["row"].as_str().unwrap())
         .collect();
-    assert_eq!(
-        names,
-        [
-            "DOL",
-            "model-free DOL",
-            "two-stage",
-            "PFYL",
-            "SPO+",
-            "random",
-            "context-free",
-            "oracle: greedy on fitted w",
-            "oracle: greedy on simulator"
-        ]
-    );
+    assert_eq!(names, ALL_ROWS);
     // A corrupt array is an error naming the file.
     std::fs::write(data.join("test_z.npy"), b"not an array").unwrap();
     let bad = dol(&["evaluate", "--data", d]);
@@ -631,10 +623,8 @@ fn the_steps_and_a_reproduce_cell_agree() {
     }
     dol_ok(&["evaluate", "--data", d]);
     dol_ok(&["reproduce", "--config", c, "--out", out.to_str().unwrap()]);
-    let steps: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(data.join("evaluation.json")).unwrap()).unwrap();
-    let table: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("table.json")).unwrap()).unwrap();
+    let steps: serde_json::Value = read_json(data.join("evaluation.json"));
+    let table: serde_json::Value = read_json(out.join("table.json"));
     let cells = table["tables"][0]["cells"].as_array().unwrap();
     let steps = steps.as_array().unwrap();
     assert_eq!(steps.len(), cells.len());
