@@ -81,11 +81,39 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
     /// # Errors
     /// Weights the family rejects.
     pub fn gradient(&self, w_hat: &[f64], example: &Example<'_>, stream: u64) -> Result<Vec<f64>> {
+        let target = self.target(example)?;
+        self.gradient_given(w_hat, example, &target, stream)
+    }
+
+    /// The decision PFYL and SPO+ compare against, `φ(greedy(w))` of the example's true weights
+    /// (empty for the other methods). It is the same at every step: a trainer computes it once
+    /// per example and passes it to [`gradient_given`](Self::gradient_given).
+    ///
+    /// # Errors
+    /// Weights the family rejects.
+    pub fn target(&self, example: &Example<'_>) -> Result<Vec<f64>> {
+        match self.method {
+            Method::Pfyl | Method::SpoPlus => self.decision_features(&example.w_true),
+            Method::Dol | Method::ModelFree | Method::TwoStage => Ok(Vec::new()),
+        }
+    }
+
+    /// [`gradient`](Self::gradient) with the example's [`target`](Self::target) already computed.
+    ///
+    /// # Errors
+    /// Weights the family rejects.
+    pub fn gradient_given(
+        &self,
+        w_hat: &[f64],
+        example: &Example<'_>,
+        target: &[f64],
+        stream: u64,
+    ) -> Result<Vec<f64>> {
         let mut g = match self.method {
             Method::TwoStage => return Ok(mse_gradient(w_hat, &example.w_true, 1.0)),
             Method::Dol | Method::ModelFree => self.smoothed_gradient(w_hat, example, stream)?,
-            Method::Pfyl => self.pfyl_gradient(w_hat, example, stream)?,
-            Method::SpoPlus => self.spo_plus_gradient(w_hat, example)?,
+            Method::Pfyl => self.pfyl_gradient(w_hat, target, stream)?,
+            Method::SpoPlus => self.spo_plus_gradient(w_hat, example, target)?,
         };
         if self.mse_weight > 0.0 {
             for (gi, m) in g
@@ -144,11 +172,10 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         Ok(objective.features(&chosen.items)?)
     }
 
-    fn pfyl_gradient(&self, w_hat: &[f64], example: &Example<'_>, stream: u64) -> Result<Vec<f64>> {
+    fn pfyl_gradient(&self, w_hat: &[f64], target: &[f64], stream: u64) -> Result<Vec<f64>> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(stream);
-        let mut g = self.decision_features(&example.w_true)?;
-        g.iter_mut().for_each(|v| *v = -*v);
+        let mut g: Vec<f64> = target.iter().map(|v| -v).collect();
         let scale = 1.0 / self.samples as f64;
         let mut perturbed = vec![0.0; w_hat.len()];
         for _ in 0..self.samples {
@@ -167,17 +194,21 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         Ok(g)
     }
 
-    fn spo_plus_gradient(&self, w_hat: &[f64], example: &Example<'_>) -> Result<Vec<f64>> {
+    fn spo_plus_gradient(
+        &self,
+        w_hat: &[f64],
+        example: &Example<'_>,
+        target: &[f64],
+    ) -> Result<Vec<f64>> {
         let shifted: Vec<f64> = w_hat
             .iter()
             .zip(&example.w_true)
             .map(|(&a, &b)| (2.0 * a - b).max(0.0))
             .collect();
-        let best = self.decision_features(&example.w_true)?;
         Ok(self
             .decision_features(&shifted)?
             .iter()
-            .zip(&best)
+            .zip(target)
             .zip(&shifted)
             // Through the clamp: no gradient where 2ŵ − w was cut to zero.
             .map(|((a, b), &s)| 2.0 * if s > 0.0 { *a } else { 0.0 } - 2.0 * b)

@@ -377,8 +377,18 @@ impl<P: Clone> EarlyStopping<P> {
     }
 }
 
+/// The training examples with each one's [`Loss::target`] (computed once, before the first epoch).
+#[derive(Clone, Copy)]
+pub struct TrainingSet<'a, 'e> {
+    /// The examples.
+    pub examples: &'a [Example<'e>],
+    /// `targets[i]` is `examples[i]`'s target.
+    pub targets: &'a [Vec<f64>],
+}
+
 /// One pass over the training contexts in `order`, in batches of `config.batch`: per batch, every
-/// context's `∂L/∂ŵ` from `loss` chained through `model`, averaged over the batch (summed in
+/// context's `∂L/∂ŵ` from `loss` (given each example's [`Loss::target`] in `targets`) chained
+/// through `model`, averaged over the batch (summed in
 /// context order, so the thread count does not change the result), then one Adam step.
 ///
 /// # Errors
@@ -387,11 +397,15 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
     loss: &Loss<'_, F>,
     model: &mut P,
     adam: &mut Adam,
-    train: &[Example<'_>],
+    data: TrainingSet<'_, '_>,
     order: &[usize],
     epoch: usize,
     config: &TrainConfig,
 ) -> Result<()> {
+    let TrainingSet {
+        examples: train,
+        targets,
+    } = data;
     let n_params = model.params().len();
     for (b, batch) in order.chunks(config.batch).enumerate() {
         let scale = 1.0 / batch.len() as f64;
@@ -405,7 +419,7 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
                 let ex = &train[i];
                 let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
                 let upstream: Vec<f64> = loss
-                    .gradient(&current.predict(&ex.z), ex, stream)?
+                    .gradient_given(&current.predict(&ex.z), ex, &targets[i], stream)?
                     .iter()
                     .map(|g| g * scale)
                     .collect();
@@ -450,6 +464,12 @@ pub fn train<F: LinearFamily, P: Predictor>(
     let weights = train.iter().flat_map(|ex| &ex.w_true);
     let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
     let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
+    // The decisions PFYL and SPO+ compare against do not change with the epoch: once per example.
+    let first = Loss::new(family, k, method, config, config.epsilon_at(1), sigma)?;
+    let targets: Vec<Vec<f64>> = train
+        .par_iter()
+        .map(|ex| first.target(ex))
+        .collect::<Result<_>>()?;
     let mut model = init;
     let mut adam = Adam::new(model.params().len(), config.lr);
     let initial = evaluate(family, k, &model, val, &opt_val)?.value;
@@ -461,7 +481,18 @@ pub fn train<F: LinearFamily, P: Predictor>(
         let start = Instant::now();
         order.shuffle(&mut shuffle_rng);
         let loss = Loss::new(family, k, method, config, config.epsilon_at(epoch), sigma)?;
-        run_epoch(&loss, &mut model, &mut adam, train, &order, epoch, config)?;
+        run_epoch(
+            &loss,
+            &mut model,
+            &mut adam,
+            TrainingSet {
+                examples: train,
+                targets: &targets,
+            },
+            &order,
+            epoch,
+            config,
+        )?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
             evaluate(family, k, &model, train, &opt_train)?,
