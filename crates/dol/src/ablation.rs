@@ -12,7 +12,8 @@ use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario};
-use crate::output::{ensure_dir, write_atomic, write_csv, write_json, write_toml};
+use crate::folder::Staged;
+use crate::output::{write_atomic, write_csv, write_json};
 use crate::pipeline::{PreparedCell, evaluate_model, train_model};
 use crate::runtime::{progress, thread_pool};
 use crate::stats::{Interval, mean_sd};
@@ -214,6 +215,8 @@ fn support_shares(cell: &PreparedCell, n_g: usize) -> Result<Vec<(f64, f64)>> {
 pub fn run(args: &AblationArgs) -> Result<()> {
     let (name, config) = load(args)?;
     let (pool, _) = thread_pool(args.threads)?;
+    let config_text = toml::to_string_pretty(&config)?;
+    let staged = Staged::begin(&args.out, "ablation", &config_text, false)?;
     let variants = variants();
     let e = &config.experiment;
     let bar = progress((e.settings.len() * e.seeds) as u64, "cells");
@@ -279,11 +282,12 @@ pub fn run(args: &AblationArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     let md = markdown(&name, &config, &rows, &support_lines, args.quick);
-    ensure_dir(&args.out)?;
-    write_atomic(&args.out.join("ablation.md"), md.as_bytes())?;
-    write_csv(&args.out.join("ablation.csv"), &rows)?;
-    write_json(&args.out.join("ablation.json"), &rows)?;
-    write_toml(&args.out.join("config.toml"), &config)?;
+    let out = staged.dir();
+    write_atomic(&out.join("ablation.md"), md.as_bytes())?;
+    write_csv(&out.join("ablation.csv"), &rows)?;
+    write_json(&out.join("ablation.json"), &rows)?;
+    write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
+    staged.commit()?;
     print!("{md}");
     Ok(())
 }

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct ExperimentConfig {
     /// `(n_a, n_g)` settings: UAVs and UGVs.
+    #[serde(deserialize_with = "pairs")]
     pub settings: Vec<[usize; 2]>,
     /// Independent seeds per setting (contexts, rollouts, initialisation).
     pub seeds: usize,
@@ -55,33 +56,102 @@ impl Default for ExperimentConfig {
     }
 }
 
+/// `experiment.settings`: a list of `[n_a, n_g]` pairs, each exactly two numbers (a third would
+/// otherwise be dropped without a word).
+fn pairs<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<[usize; 2]>, D::Error> {
+    let lists = Vec::<Vec<usize>>::deserialize(d)?;
+    lists
+        .into_iter()
+        .enumerate()
+        .map(|(i, l)| {
+            <[usize; 2]>::try_from(l.as_slice()).map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "settings[{i}] = {l:?}: each setting is a pair [n_a, n_g]"
+                ))
+            })
+        })
+        .collect()
+}
+
+/// The range of every size an experiment config may give (see also
+/// [`dol_sim::config::limits`] for the world's).
+pub mod limits {
+    /// `experiment.seeds`.
+    pub const SEEDS: (usize, usize) = (1, 10_000);
+    /// `experiment.train_contexts`, `val_contexts`, `test_contexts`.
+    pub const CONTEXTS: (usize, usize) = (1, 100_000);
+    /// `experiment.fit_rollouts`, `eval_rollouts`.
+    pub const ROLLOUTS: (usize, usize) = (1, 100_000);
+    /// `experiment.fit_selections` (0: single tours only), `random_selections`.
+    pub const SELECTIONS: (usize, usize) = (0, 100_000);
+    /// `experiment.ridge`.
+    pub const RIDGE: (f64, f64) = (0.0, 1e6);
+    /// Landings a cell keeps in memory: contexts × rollouts × UAVs over the splits and the test
+    /// contexts' fresh rollouts (each about 64 bytes; 10⁸ is 6.4 GB).
+    pub const LANDINGS: u128 = 100_000_000;
+}
+
 impl ExperimentConfig {
-    /// Checks the options.
+    /// Checks the options against their [`limits`].
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("experiment.seeds", self.seeds),
-            ("experiment.train_contexts", self.train_contexts),
-            ("experiment.val_contexts", self.val_contexts),
-            ("experiment.test_contexts", self.test_contexts),
-            ("experiment.fit_rollouts", self.fit_rollouts),
-            ("experiment.eval_rollouts", self.eval_rollouts),
-            ("experiment.random_selections", self.random_selections),
+        use limits::*;
+        let counts = [
+            ("experiment.seeds", self.seeds, SEEDS),
+            ("experiment.train_contexts", self.train_contexts, CONTEXTS),
+            ("experiment.val_contexts", self.val_contexts, CONTEXTS),
+            ("experiment.test_contexts", self.test_contexts, CONTEXTS),
+            ("experiment.fit_rollouts", self.fit_rollouts, ROLLOUTS),
+            ("experiment.eval_rollouts", self.eval_rollouts, ROLLOUTS),
+            ("experiment.fit_selections", self.fit_selections, SELECTIONS),
+            (
+                "experiment.random_selections",
+                self.random_selections,
+                (1, SELECTIONS.1),
+            ),
         ];
-        for (field, v) in positive {
-            if v == 0 {
-                bail!("config field `{field}`: must be at least 1");
+        for (field, v, (lo, hi)) in counts {
+            if !(lo..=hi).contains(&v) {
+                bail!("config field `{field}`: {v} must be a whole number in [{lo}, {hi}]");
             }
+        }
+        if self.first_seed.checked_add(self.seeds as u64 - 1).is_none() {
+            bail!(
+                "config field `experiment.first_seed`: {} + {} seeds runs past the largest seed {}",
+                self.first_seed,
+                self.seeds,
+                u64::MAX
+            );
         }
         if self.settings.is_empty() {
             bail!("config field `experiment.settings`: needs at least one [n_a, n_g] pair");
         }
+        let (lo, hi) = dol_sim::config::limits::UAVS;
         for (i, s) in self.settings.iter().enumerate() {
             if s[0] == 0 || s[1] == 0 {
                 bail!("config field `experiment.settings[{i}]`: n_a and n_g must be at least 1");
             }
+            if !(lo..=hi).contains(&s[0]) {
+                bail!(
+                    "config field `experiment.settings[{i}]`: n_a = {} must lie in [{lo}, {hi}]",
+                    s[0]
+                );
+            }
+            let contexts = (self.train_contexts + self.val_contexts + self.test_contexts) as u128;
+            let landings = (contexts * self.fit_rollouts as u128
+                + self.test_contexts as u128 * self.eval_rollouts as u128)
+                * s[0] as u128;
+            if landings > LANDINGS {
+                bail!(
+                    "config fields `experiment.*_contexts`, `fit_rollouts`, `eval_rollouts` and `settings[{i}]`: a cell would hold {landings} landings in memory, more than {LANDINGS}"
+                );
+            }
         }
-        if !(self.ridge >= 0.0 && self.ridge.is_finite()) {
-            bail!("config field `experiment.ridge`: must be finite and ≥ 0");
+        let (lo, hi) = RIDGE;
+        if !(self.ridge.is_finite() && (lo..=hi).contains(&self.ridge)) {
+            bail!(
+                "config field `experiment.ridge`: {} must lie in [{lo}, {hi}]",
+                self.ridge
+            );
         }
         Ok(())
     }
@@ -116,9 +186,14 @@ impl ReproConfig {
         self
     }
 
-    /// Validates every part.
+    /// Validates every part; the world's fields are named with their `world.` table.
     pub fn validate(&self) -> Result<()> {
-        self.world.validate()?;
+        self.world.validate().map_err(|e| match e {
+            dol_sim::SimError::Config { field, reason } => {
+                anyhow::anyhow!("config field `world.{field}`: {reason}")
+            }
+            other => other.into(),
+        })?;
         self.experiment.validate()?;
         self.train.validate()?;
         for s in &self.experiment.settings {
@@ -232,7 +307,7 @@ pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
 }
 
 /// One `(n_a, n_g)` setting: UAVs and UGVs. On the command line, `n_a,n_g` (`--setting 10,3`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Setting {
     /// UAVs.
     pub n_a: usize,

@@ -13,7 +13,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, write_json};
+use crate::folder::Staged;
+use crate::output::write_json;
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 
 /// Arguments of `dol example misalignment`.
@@ -207,6 +208,8 @@ fn train_dol(
 /// Runs `dol example misalignment`.
 pub fn run(args: &MisalignmentArgs) -> Result<()> {
     let sg = SmoothedGreedy::new(Regularizer::Entropy, args.epsilon)?;
+    let options = format!("epsilon = {}\nsteps = {}\n", args.epsilon, args.steps);
+    let staged = Staged::begin(&args.out, "example misalignment", &options, false)?;
     let matroid = PartitionMatroid::new(&[vec![0], vec![1, 2]], &[1, 1])?;
     let _ = matroid.max_size();
     let n = 60;
@@ -246,9 +249,8 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
         steps: args.steps,
         training_points: n,
     };
-    ensure_dir(&args.out)?;
     save_figure(
-        &args.out,
+        staged.dir(),
         "misalignment",
         &Plot {
             zs: &zs,
@@ -256,7 +258,8 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
             report: &report,
         },
     )?;
-    write_json(&args.out.join("misalignment.json"), &report)?;
+    write_json(&staged.dir().join("misalignment.json"), &report)?;
+    staged.commit()?;
     println!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
     for (name, m) in [("MSE", &report.mse), ("DOL", &report.dol)] {
         println!(

@@ -3,8 +3,10 @@
 
 mod ablation;
 mod bench;
+mod cells;
 mod config;
 mod example;
+mod folder;
 mod output;
 mod pipeline;
 mod plot;

@@ -5,13 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context as _, Result, bail};
+use anyhow::Result;
 use clap::Args;
 use dol_learn::Method;
 use dol_sim::{World, simulate};
 use serde::Serialize;
 
+use crate::cells::{CellLog, CellRunner, CellStore, Shard};
 use crate::config::{self, ReproConfig};
+use crate::folder::{self, Staged, sha256_hex};
 use crate::output::{ensure_dir, write_atomic, write_csv, write_json};
 use crate::pipeline::{self, CellResult};
 use crate::plot::{Curves, MapData, save_figure};
@@ -34,19 +36,25 @@ pub struct ReproduceArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Output folder.
+    /// Output folder. Finished cells are kept in its `cells/`: a rerun with the same config
+    /// (after a kill, or after the shards) reuses them.
     #[arg(long, default_value = "out/reproduce")]
     out: PathBuf,
+    /// Compute only the I-th of every N cells into `OUT/cells` and write no tables (N processes
+    /// or machines share one experiment; a run without `--shard` then assembles the tables).
+    #[arg(long)]
+    shard: Option<Shard>,
 }
 
 /// The whole default run should take at most this long on 2 cores.
 const BUDGET_S: f64 = 300.0;
 
-/// One scenario to run: its name, its config and where its files go.
+/// One scenario to run: its name, its config and its sub-folder of the output folder (empty for
+/// a single `--config` run).
 struct Scenario {
     name: String,
     config: ReproConfig,
-    out: PathBuf,
+    sub: PathBuf,
 }
 
 /// `table.json`: results only, so the same seed gives the same file whatever the thread count
@@ -59,10 +67,11 @@ struct Report<'a> {
 }
 
 #[derive(Serialize)]
-struct RunInfo {
+struct RunInfo<'a> {
     command: String,
     seconds: f64,
     threads: usize,
+    cells: &'a CellLog,
 }
 
 /// One row of `table.csv`.
@@ -122,7 +131,7 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
         return Ok(vec![Scenario {
             name,
             config: finish(config::load(Some(path), false)?)?,
-            out: args.out.clone(),
+            sub: PathBuf::new(),
         }]);
     }
     config::Scenario::ALL
@@ -131,34 +140,27 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
             Ok(Scenario {
                 name: s.name().into(),
                 config: finish(s.config()?)?,
-                out: args.out.join(s.name()),
+                sub: PathBuf::from(s.name()),
             })
         })
         .collect()
 }
 
-/// Refuses an output folder that holds another config's results (they would be mixed).
-fn check_out_folder(out: &Path, resolved: &str) -> Result<()> {
-    let existing = out.join("config.toml");
-    if existing.exists() {
-        let previous = std::fs::read_to_string(&existing)
-            .with_context(|| format!("reading {}", existing.display()))?;
-        if previous != resolved {
-            bail!(
-                "{} holds results of another config ({}); choose another --out or remove it",
-                out.display(),
-                existing.display()
-            );
-        }
-    }
-    Ok(())
+/// The finished cells of a scenario: `OUT/cells/{scenario}/`.
+fn store(cells: &Path, scenario: &Scenario, resolved: &str) -> CellStore {
+    CellStore::new(cells.join(&scenario.name), &scenario.name, resolved)
 }
 
-/// Every (setting, seed) cell of a scenario, one after the other, each parallel inside.
-fn run_cells(scenario: &Scenario) -> Result<Vec<SettingRuns>> {
+/// Every (setting, seed) cell of a scenario, one after the other, each parallel inside: read
+/// back if finished, computed if this run's. Returns the settings whose cells are all present.
+fn run_cells(
+    scenario: &Scenario,
+    store: &CellStore,
+    runner: &mut CellRunner,
+    bar: &indicatif::ProgressBar,
+) -> Result<Vec<SettingRuns>> {
     let config = &scenario.config;
     let e = &config.experiment;
-    let bar = progress((e.settings.len() * e.seeds) as u64, "runs");
     let mut runs = Vec::new();
     for setting in config.settings() {
         let world = setting.world(config)?;
@@ -166,19 +168,26 @@ fn run_cells(scenario: &Scenario) -> Result<Vec<SettingRuns>> {
         for k in 0..e.seeds {
             let seed = e.first_seed + k as u64;
             bar.set_message(format!("{}: {setting}, seed {seed}", scenario.name));
-            cells.push(pipeline::run_cell(
-                config,
-                &world,
-                setting,
-                seed,
-                &Method::ALL,
-            )?);
+            let key = format!("{}x{}/seed-{seed}", setting.n_a, setting.n_g);
+            if let Some(cell) = runner.cell(store, &key, || {
+                pipeline::run_cell(config, &world, setting, seed, &Method::ALL)
+            })? {
+                cells.push(cell);
+            }
             bar.inc(1);
         }
         runs.push(SettingRuns { world, cells });
     }
-    bar.finish_and_clear();
     Ok(runs)
+}
+
+/// The text the folder's config hash is taken over: every scenario's resolved config.
+fn folder_config(scenarios: &[Scenario], resolved: &[String]) -> String {
+    scenarios
+        .iter()
+        .zip(resolved)
+        .map(|(s, r)| format!("# scenario {}\n{r}\n", s.name))
+        .collect()
 }
 
 /// Runs `dol reproduce`.
@@ -189,14 +198,42 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .iter()
         .map(|s| toml::to_string_pretty(&s.config))
         .collect::<Result<_, _>>()?;
-    for (s, r) in scenarios.iter().zip(&resolved) {
-        check_out_folder(&s.out, r)?;
+    let text = folder_config(&scenarios, &resolved);
+    let cells = args.out.join(folder::CELLS);
+    let total: usize = scenarios
+        .iter()
+        .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)
+        .sum();
+    if let Some(shard) = args.shard {
+        let _lock = folder::lock(&args.out, true)?;
+        folder::check_destination(&args.out, "reproduce", &sha256_hex(text.as_bytes()), true)?;
+        let mut runner = CellRunner::new(Some(shard));
+        let bar = progress(total as u64, "cells");
+        for (scenario, r) in scenarios.iter().zip(&resolved) {
+            pool.install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &bar))?;
+        }
+        bar.finish_and_clear();
+        println!("{}", runner.summary(&cells));
+        println!(
+            "run `dol reproduce` with the same options and no --shard to assemble the tables once every shard has finished"
+        );
+        return Ok(());
     }
+    let staged = Staged::begin(&args.out, "reproduce", &text, true)?;
     let start = Instant::now();
-    let mut all_tables = Vec::new();
-    for (scenario, resolved) in scenarios.iter().zip(&resolved) {
+    let mut runner = CellRunner::new(None);
+    let bar = progress(total as u64, "cells");
+    let mut all_runs = Vec::new();
+    for (scenario, r) in scenarios.iter().zip(&resolved) {
         let began = Instant::now();
-        let runs = pool.install(|| run_cells(scenario))?;
+        let runs =
+            pool.install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &bar))?;
+        all_runs.push((runs, began.elapsed().as_secs_f64()));
+    }
+    bar.finish_and_clear();
+    eprintln!("{}", runner.summary(&cells));
+    let mut all_tables = Vec::new();
+    for ((scenario, resolved), (runs, seconds)) in scenarios.iter().zip(&resolved).zip(&all_runs) {
         let tables: Vec<SettingTable> = runs
             .iter()
             .map(|r| {
@@ -209,10 +246,14 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
             .collect();
         let info = RunInfo {
             command: std::env::args().collect::<Vec<_>>().join(" "),
-            seconds: began.elapsed().as_secs_f64(),
+            seconds: *seconds,
             threads,
+            cells: &runner.log,
         };
-        pool.install(|| write_scenario(scenario, &runs, &tables, &info, resolved, args.quick))?;
+        let out = staged.dir().join(&scenario.sub);
+        pool.install(|| {
+            write_scenario(scenario, &out, runs, &tables, &info, resolved, args.quick)
+        })?;
         all_tables.push(tables);
     }
     let seconds = start.elapsed().as_secs_f64();
@@ -227,10 +268,10 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     let targets = report::targets(&named, seconds, BUDGET_S);
     let summary = report::summary_markdown(&named, &targets, args.quick);
     if args.config.is_none() {
-        ensure_dir(&args.out)?;
-        write_atomic(&args.out.join("summary.md"), summary.as_bytes())?;
-        write_json(&args.out.join("summary.json"), &targets)?;
+        write_atomic(&staged.dir().join("summary.md"), summary.as_bytes())?;
+        write_json(&staged.dir().join("summary.json"), &targets)?;
     }
+    staged.commit()?;
     print!("{summary}");
     println!(
         "wrote {} in {seconds:.1} s on {threads} thread(s)",
@@ -243,13 +284,13 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
 /// figures, and the resolved config last.
 fn write_scenario(
     scenario: &Scenario,
+    out: &Path,
     runs: &[SettingRuns],
     tables: &[SettingTable],
-    info: &RunInfo,
+    info: &RunInfo<'_>,
     resolved: &str,
     quick: bool,
 ) -> Result<()> {
-    let out = &scenario.out;
     let report = Report {
         scenario: &scenario.name,
         quick,

@@ -15,7 +15,8 @@ use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::output::{ensure_dir, write_json, write_toml};
+use crate::folder::Staged;
+use crate::output::{write_atomic, write_json};
 use crate::plot::{MapData, save_figure};
 
 /// Arguments of `dol simulate`.
@@ -60,6 +61,11 @@ pub fn load_config(
         cfg.road.edges_csv = Some(e.clone());
     }
     if let Some(d) = depot {
+        if cfg.road.nodes_csv.is_none() {
+            bail!(
+                "--depot applies to a user's network (--nodes and --edges, or road.nodes_csv in the config); the synthetic grid's depot is fixed"
+            );
+        }
         cfg.road.depot_id = d;
     }
     cfg.validate()?;
@@ -200,16 +206,27 @@ fn recharge_summary(
 
 /// Runs `dol simulate`.
 pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
-    let cfg = load_config(
+    let mut cfg = load_config(
         args.config.as_ref(),
         args.nodes.as_ref(),
         args.edges.as_ref(),
         args.depot,
     )?;
-    let n_rollouts = args.rollouts.unwrap_or(cfg.recharge.n_rollouts);
-    if n_rollouts == 0 {
-        bail!("--rollouts must be at least 1");
+    if let Some(r) = args.rollouts {
+        let (lo, hi) = dol_sim::config::limits::ROLLOUTS;
+        if !(lo..=hi).contains(&r) {
+            bail!("--rollouts = {r} must be a whole number in [{lo}, {hi}]");
+        }
+        cfg.recharge.n_rollouts = r;
     }
+    let n_rollouts = cfg.recharge.n_rollouts;
+    let config_text = toml::to_string_pretty(&cfg)?;
+    let staged = Staged::begin(
+        &args.out,
+        "simulate",
+        &format!("seed = {}\n{config_text}", args.seed),
+        false,
+    )?;
     let world = World::new(&cfg)?;
     let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
     let rollouts = simulate(&world, &context, n_rollouts, args.seed, 0)?;
@@ -226,7 +243,6 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         recharged: recharge_summary(&table, mode, cfg.recharge.n_ugvs, args.seed)?,
     };
     let r = &summary.recharged;
-    ensure_dir(&args.out)?;
     let title = format!(
         "scenario {}: {} UAVs, {} rollouts; greedy {:?} recharges {:.2} (random {:.2})",
         args.seed,
@@ -243,9 +259,10 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         chosen: &r.greedy_selection,
         title,
     };
-    save_figure(&args.out, "map", &data)?;
-    write_json(&args.out.join("summary.json"), &summary)?;
-    write_toml(&args.out.join("config.toml"), &cfg)?;
+    save_figure(staged.dir(), "map", &data)?;
+    write_json(&staged.dir().join("summary.json"), &summary)?;
+    write_atomic(&staged.dir().join("config.toml"), config_text.as_bytes())?;
+    staged.commit()?;
     let (p, l) = (world.partition(), &summary.landings);
     println!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",
@@ -326,19 +343,17 @@ struct EnergyReport {
 
 /// Runs `dol energy`.
 pub fn run_energy(args: &EnergyArgs) -> Result<()> {
-    let check = |name: &str, v: f64, allow_zero: bool| {
-        if !v.is_finite() || v < 0.0 || (!allow_zero && v == 0.0) {
-            bail!(
-                "--{name} = {v} must be finite and {}",
-                if allow_zero { ">= 0" } else { "> 0" }
-            );
+    use dol_sim::config::limits::{PAYLOAD_KG, SPEED_MPS};
+    let check = |name: &str, v: f64, (lo, hi): (f64, f64)| {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            bail!("--{name} = {v} must lie in [{lo}, {hi}]");
         }
         Ok(())
     };
-    check("speed-mps", args.speed_mps, false)?;
-    check("wind-mps", args.wind_mps, true)?;
-    check("payload-kg", args.payload_kg, true)?;
-    check("mass-kg", args.mass_kg, false)?;
+    check("speed-mps", args.speed_mps, SPEED_MPS)?;
+    check("wind-mps", args.wind_mps, (0.0, 100.0))?;
+    check("payload-kg", args.payload_kg, PAYLOAD_KG)?;
+    check("mass-kg", args.mass_kg, (0.1, 100.0))?;
     if !args.relative_wind_deg.is_finite() {
         bail!("--relative-wind-deg must be finite");
     }
@@ -359,6 +374,12 @@ pub fn run_energy(args: &EnergyArgs) -> Result<()> {
     };
     let power_w = model.power_w(args.speed_mps, args.wind_mps, theta);
     let per_m = model.energy_per_m_j(args.speed_mps, args.wind_mps, theta);
+    if !(power_w.is_finite() && per_m.is_finite() && per_m > 0.0) {
+        bail!(
+            "the {:?} model gives no finite positive power at this operating point ({power_w} W): the rotors cannot hold it in the air",
+            args.model
+        );
+    }
     let report = EnergyReport {
         model: args.model,
         speed_mps: args.speed_mps,

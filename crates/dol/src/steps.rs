@@ -11,7 +11,9 @@
 //! `{split}_landing_time_s.npy`; for `test` also `test_eval_landing_*` from fresh rollouts;
 //! `counts.npy` (tours × parts); after `fit`, `{split}_w.npy` and `{split}_r2.npy`; after `train`,
 //! `model_{method}.json` and `log_{method}.csv`; after `evaluate`, `evaluation.{md,csv,json}`.
-//! `config.toml` records the config that made the folder; every step checks it is there.
+//! `config.toml` records the config that made the folder, and `manifest.json` the SHA-256 of every
+//! file and the step that wrote it: each step checks every file against it before reading any
+//! ([`DataFolder`]), and `generate` refuses a folder of another config unless `--overwrite`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,7 +27,8 @@ use ndarray_npy::{read_npy, write_npy};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{self, ReproConfig, Setting};
-use crate::output::{ensure_dir, render_atomic, write_atomic, write_csv, write_json, write_toml};
+use crate::folder::DataFolder;
+use crate::output::{render_atomic, write_atomic, write_csv, write_json, write_toml};
 use crate::pipeline::{
     self, Evaluated, Model, Prepared, RawContext, Row, Split, family_of, fit_all,
 };
@@ -65,6 +68,10 @@ pub struct GenerateArgs {
     /// Data folder.
     #[arg(long, default_value = "out/data")]
     data: PathBuf,
+    /// Replace a data folder of another config or setting (its fitted weights, models and
+    /// evaluations are removed with it).
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// Arguments of `dol fit` and `dol evaluate`.
@@ -129,15 +136,28 @@ fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
     Ok((cfg, world))
 }
 
+/// Reads `name` from the data folder. The error names the file once, with its cause once
+/// (`ReadNpyError` repeats its I/O cause as its source).
 fn npy<T: ndarray_npy::ReadNpyExt>(data: &Path, name: &str) -> Result<T> {
     let path = data.join(name);
-    read_npy(&path).with_context(|| format!("reading {}", path.display()))
+    if !path.is_file() {
+        bail!("{} does not exist", path.display());
+    }
+    read_npy(&path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))
 }
 
-fn save<T: ndarray_npy::WriteNpyExt>(data: &Path, name: &str, array: &T) -> Result<()> {
+/// Writes `name` into the folder and notes it for the manifest.
+fn save<T: ndarray_npy::WriteNpyExt>(
+    data: &Path,
+    name: &str,
+    array: &T,
+    written: &mut Vec<String>,
+) -> Result<()> {
     render_atomic(&data.join(name), |tmp| {
         write_npy(tmp, array).with_context(|| format!("writing {}", tmp.display()))
-    })
+    })?;
+    written.push(name.into());
+    Ok(())
 }
 
 /// Rebuilds a context's rollouts from the saved landing vertices and times (all a recharge table
@@ -192,34 +212,40 @@ fn landing_arrays(rollouts: &[&Rollouts]) -> (Array3<i64>, Array3<f64>) {
 }
 
 /// Writes one split's raw arrays.
-fn save_split(data: &Path, split: Split, contexts: &[RawContext], n_g: usize) -> Result<()> {
+fn save_split(
+    data: &Path,
+    split: Split,
+    contexts: &[RawContext],
+    n_g: usize,
+    written: &mut Vec<String>,
+) -> Result<()> {
     let name = split.name();
     let dz = contexts.first().map_or(0, |c| c.z.len());
     let z = Array2::from_shape_fn((contexts.len(), dz), |(i, j)| contexts[i].z[j]);
-    save(data, &format!("{name}_z.npy"), &z)?;
+    save(data, &format!("{name}_z.npy"), &z, written)?;
     let f = contexts.first().map_or(0, |c| c.evaluated.selections.len());
     let sel = Array3::from_shape_fn((contexts.len(), f, n_g), |(i, k, j)| {
         contexts[i].evaluated.selections[k]
             .get(j)
             .map_or(-1, |&x| x as i64)
     });
-    save(data, &format!("{name}_selections.npy"), &sel)?;
+    save(data, &format!("{name}_selections.npy"), &sel, written)?;
     let vals = Array2::from_shape_fn((contexts.len(), f), |(i, k)| {
         contexts[i].evaluated.values[k]
     });
-    save(data, &format!("{name}_values.npy"), &vals)?;
+    save(data, &format!("{name}_values.npy"), &vals, written)?;
     let fit: Vec<&Rollouts> = contexts.iter().map(|c| &c.fit_rollouts).collect();
     let (v, t) = landing_arrays(&fit);
-    save(data, &format!("{name}_landing_vertex.npy"), &v)?;
-    save(data, &format!("{name}_landing_time_s.npy"), &t)?;
+    save(data, &format!("{name}_landing_vertex.npy"), &v, written)?;
+    save(data, &format!("{name}_landing_time_s.npy"), &t, written)?;
     if split == Split::Test {
         let eval: Vec<&Rollouts> = contexts
             .iter()
             .filter_map(|c| c.eval.as_ref().map(|e| &e.0))
             .collect();
         let (v, t) = landing_arrays(&eval);
-        save(data, "test_eval_landing_vertex.npy", &v)?;
-        save(data, "test_eval_landing_time_s.npy", &t)?;
+        save(data, "test_eval_landing_vertex.npy", &v, written)?;
+        save(data, "test_eval_landing_time_s.npy", &t, written)?;
     }
     Ok(())
 }
@@ -231,22 +257,31 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
     let setting = args.setting;
     config.check_setting(setting)?;
     let world = setting.world(&config)?;
-    let raw = pipeline::generate(&world, &config.experiment, setting.n_g, args.seed)?;
-    ensure_dir(&args.data)?;
-    let counts = world.count_vectors();
-    let parts = counts.first().map_or(0, Vec::len);
-    let counts_arr = Array2::from_shape_fn((counts.len(), parts), |(t, p)| i64::from(counts[t][p]));
-    save(&args.data, "counts.npy", &counts_arr)?;
-    for split in Split::ALL {
-        save_split(&args.data, split, raw.split(split), setting.n_g)?;
-    }
     let dc = DataConfig {
         n_a: setting.n_a,
         n_g: setting.n_g,
         seed: args.seed,
         config,
     };
+    let folder = DataFolder::create(&args.data, &toml::to_string_pretty(&dc)?, args.overwrite)?;
+    let raw = pipeline::generate(&world, &dc.config.experiment, setting.n_g, args.seed)?;
+    let mut written = Vec::new();
+    let counts = world.count_vectors();
+    let parts = counts.first().map_or(0, Vec::len);
+    let counts_arr = Array2::from_shape_fn((counts.len(), parts), |(t, p)| i64::from(counts[t][p]));
+    save(&args.data, "counts.npy", &counts_arr, &mut written)?;
+    for split in Split::ALL {
+        save_split(
+            &args.data,
+            split,
+            raw.split(split),
+            setting.n_g,
+            &mut written,
+        )?;
+    }
     write_toml(&args.data.join("config.toml"), &dc)?;
+    written.push("config.toml".into());
+    folder.finish(&written)?;
     let e = &dc.config.experiment;
     println!(
         "generated {} / {} / {} contexts for {setting}, seed {} in {}",
@@ -297,7 +332,9 @@ fn read_evaluated(data: &Path, split: Split, n_tours: usize) -> Result<Vec<Evalu
 
 /// Runs `dol fit`: [`fit_all`] on every split's saved selections and values.
 pub fn fit(args: &DataArgs) -> Result<()> {
+    let folder = DataFolder::open(&args.data, "fit")?;
     let (cfg, world) = read_data_config(&args.data)?;
+    let mut written = Vec::new();
     let family = family_of(&world)?;
     let mut summary = String::new();
     for split in Split::ALL {
@@ -311,11 +348,12 @@ pub fn fit(args: &DataArgs) -> Result<()> {
         let (n, d) = (fits.len(), family.n_params());
         let w = Array2::from_shape_fn((n, d), |(i, j)| fits[i].w[j]);
         let r2 = Array1::from_iter(fits.iter().map(|x| x.r2));
-        save(&args.data, &format!("{name}_w.npy"), &w)?;
-        save(&args.data, &format!("{name}_r2.npy"), &r2)?;
+        save(&args.data, &format!("{name}_w.npy"), &w, &mut written)?;
+        save(&args.data, &format!("{name}_r2.npy"), &r2, &mut written)?;
         let (m, sd) = mean_sd(&r2.to_vec());
         let _ = writeln!(summary, "{name}: {n} fits, R² {m:.3} ± {sd:.3}");
     }
+    folder.finish(&written)?;
     print!("{summary}");
     Ok(())
 }
@@ -339,6 +377,17 @@ fn tables(data: &Path, world: &World, prefix: &str) -> Result<Vec<RechargeTable>
         .collect()
 }
 
+/// Refuses a NaN or infinite entry of `name`, naming the file, the row and the column.
+fn finite(data: &Path, name: &str, a: &Array2<f64>) -> Result<()> {
+    if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        bail!(
+            "{}: entry [{i}, {j}] = {v} is not a finite number",
+            data.join(name).display()
+        );
+    }
+    Ok(())
+}
+
 fn rows(a: &Array2<f64>) -> Vec<Vec<f64>> {
     a.outer_iter().map(|r| r.to_vec()).collect()
 }
@@ -347,9 +396,22 @@ fn rows(a: &Array2<f64>) -> Vec<Vec<f64>> {
 /// and, for the test split, the evaluation rollouts' tables.
 fn read_prepared(data: &Path, world: &World, split: Split) -> Result<Vec<Prepared>> {
     let name = split.name();
-    let z = rows(&npy(data, &format!("{name}_z.npy"))?);
-    let w =
-        rows(&npy::<Array2<f64>>(data, &format!("{name}_w.npy")).context("run `dol fit` first")?);
+    let z_file = format!("{name}_z.npy");
+    let z_arr: Array2<f64> = npy(data, &z_file)?;
+    finite(data, &z_file, &z_arr)?;
+    let w_file = format!("{name}_w.npy");
+    let w_arr: Array2<f64> = npy(data, &w_file).context("run `dol fit` first")?;
+    finite(data, &w_file, &w_arr)?;
+    let params = family_of(world)?.n_params();
+    if w_arr.ncols() != params {
+        bail!(
+            "{} has {} columns, but the world of {} has {params} parameters; rerun `dol fit`",
+            data.join(&w_file).display(),
+            w_arr.ncols(),
+            data.join("config.toml").display()
+        );
+    }
+    let (z, w) = (rows(&z_arr), rows(&w_arr));
     let r2: Array1<f64> = npy(data, &format!("{name}_r2.npy"))?;
     let fit_tables = tables(data, world, name)?;
     let eval_tables: Vec<Option<RechargeTable>> = if split == Split::Test {
@@ -383,6 +445,7 @@ fn read_prepared(data: &Path, world: &World, split: Split) -> Result<Vec<Prepare
 
 /// Runs `dol train`: [`pipeline::train_model`] on the saved training and validation contexts.
 pub fn train_cmd(args: &TrainArgs) -> Result<()> {
+    let folder = DataFolder::open(&args.data, "train")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
     let train = read_prepared(&args.data, &world, Split::Train)?;
@@ -415,6 +478,7 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         serde_json::to_string(&model)?.as_bytes(),
     )?;
     write_csv(&args.data.join(format!("log_{name}.csv")), &log)?;
+    folder.finish(&[format!("model_{name}.json"), format!("log_{name}.csv")])?;
     println!(
         "trained {name}: {} epochs, kept epoch {}",
         log.len(),
@@ -463,11 +527,26 @@ fn read_models(data: &Path) -> Result<Vec<Model>> {
 
 /// Runs `dol evaluate`: [`pipeline::evaluate`] on the saved test contexts and trained models.
 pub fn evaluate(args: &DataArgs) -> Result<()> {
+    let folder = DataFolder::open(&args.data, "evaluate")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
     let test = read_prepared(&args.data, &world, Split::Test)?;
     let train_tables = tables(&args.data, &world, Split::Train.name())?;
     let models = read_models(&args.data)?;
+    let dz = test.first().map_or(0, |p| p.z.len());
+    for m in &models {
+        if m.mlp.inputs() != dz {
+            bail!(
+                "{} takes {} inputs, but the contexts of {} have {dz}; retrain it (`dol train --method {}`)",
+                args.data
+                    .join(format!("model_{}.json", m.method.key()))
+                    .display(),
+                m.mlp.inputs(),
+                args.data.join("test_z.npy").display(),
+                m.method.key()
+            );
+        }
+    }
     let evaluation = pipeline::evaluate(
         &family,
         cfg.n_g,
@@ -500,6 +579,11 @@ pub fn evaluate(args: &DataArgs) -> Result<()> {
     write_atomic(&args.data.join("evaluation.md"), md.as_bytes())?;
     write_csv(&args.data.join("evaluation.csv"), &out_rows)?;
     write_json(&args.data.join("evaluation.json"), &out_rows)?;
+    folder.finish(&[
+        "evaluation.md".into(),
+        "evaluation.csv".into(),
+        "evaluation.json".into(),
+    ])?;
     print!("{md}");
     Ok(())
 }

@@ -10,8 +10,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
+use crate::cells::{CellRunner, CellStore, Shard};
 use crate::config::{self, ReproConfig, Scenario, Setting};
-use crate::output::{ensure_dir, write_atomic, write_csv, write_json, write_toml};
+use crate::folder::{self, Staged, sha256_hex};
+use crate::output::{write_atomic, write_csv, write_json};
 use crate::pipeline::{Row, run_cell};
 use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
 use crate::runtime::{progress, thread_pool};
@@ -26,24 +28,28 @@ pub struct SweepArgs {
     /// An experiment config instead of a bundled scenario.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Training-set sizes.
-    #[arg(long, value_delimiter = ',', default_value = "50,200,1000,5000")]
-    sizes: Vec<usize>,
+    /// Training-set sizes (default 50,200,1000,5000; with --quick 20,40).
+    #[arg(long, value_delimiter = ',')]
+    sizes: Option<Vec<usize>>,
     /// The setting `n_a,n_g`.
     #[arg(long, default_value = "10,3")]
     setting: Setting,
-    /// Seeds per size.
-    #[arg(long, default_value_t = 5)]
-    seeds: usize,
-    /// A small version for CI (sizes 20 and 40, 2 seeds, few epochs and rollouts).
+    /// Seeds per size (default 5; with --quick 2).
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// A small version for CI (few contexts, epochs and rollouts; sizes and seeds as above
+    /// unless given).
     #[arg(long)]
     quick: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Output folder.
+    /// Output folder. Finished cells are kept in its `cells/` for a rerun or the shards.
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
+    /// Compute only the I-th of every N cells and write no tables (see `dol reproduce --shard`).
+    #[arg(long)]
+    shard: Option<Shard>,
 }
 
 /// One row's mean at one training-set size.
@@ -94,17 +100,24 @@ const SHOWN: [Row; 6] = [
 /// The sweep's config, sizes and seeds: `--quick` shrinks all three.
 fn load(args: &SweepArgs) -> Result<(String, ReproConfig, Vec<usize>, usize)> {
     let (name, config) = config::named(args.config.as_deref(), args.scenario, args.quick)?;
-    let (sizes, seeds) = if args.quick {
-        (vec![20, 40], 2)
-    } else {
-        (args.sizes.clone(), args.seeds)
-    };
-    if sizes.is_empty() || sizes.contains(&0) {
-        bail!("--sizes must list positive training-set sizes");
+    let sizes = args.sizes.clone().unwrap_or_else(|| {
+        if args.quick {
+            vec![20, 40]
+        } else {
+            vec![50, 200, 1000, 5000]
+        }
+    });
+    let seeds = args.seeds.unwrap_or(if args.quick { 2 } else { 5 });
+    let (lo, hi) = config::limits::CONTEXTS;
+    if sizes.is_empty() || sizes.iter().any(|s| !(lo..=hi).contains(s)) {
+        bail!("--sizes must list training-set sizes in [{lo}, {hi}]");
     }
-    if seeds == 0 {
-        bail!("--seeds must be at least 1");
+    let (lo, hi) = config::limits::SEEDS;
+    if !(lo..=hi).contains(&seeds) {
+        bail!("--seeds = {seeds} must be a whole number in [{lo}, {hi}]");
     }
+    let mut config = config;
+    config.experiment.seeds = seeds;
     config.validate()?;
     config.check_setting(args.setting)?;
     Ok((name, config, sizes, seeds))
@@ -116,10 +129,12 @@ fn run_sizes(
     config: &ReproConfig,
     setting: Setting,
     sizes: &[usize],
-    seeds: usize,
+    store: &CellStore,
+    runner: &mut CellRunner,
 ) -> Result<(Vec<Point>, Vec<Difference>)> {
     let world = setting.world(config)?;
-    let bar = progress((sizes.len() * seeds) as u64, "runs");
+    let seeds = config.experiment.seeds;
+    let bar = progress((sizes.len() * seeds) as u64, "cells");
     let mut points = Vec::new();
     let mut diffs = Vec::new();
     for &size in sizes {
@@ -127,15 +142,18 @@ fn run_sizes(
         c.experiment.train_contexts = size;
         let mut cells = Vec::new();
         for k in 0..seeds {
-            bar.set_message(format!("{size} training contexts, seed {k}"));
-            cells.push(run_cell(
-                &c,
-                &world,
-                setting,
-                c.experiment.first_seed + k as u64,
-                &METHODS,
-            )?);
+            let seed = c.experiment.first_seed + k as u64;
+            bar.set_message(format!("{size} training contexts, seed {seed}"));
+            let key = format!("{size}/seed-{seed}");
+            if let Some(cell) = runner.cell(store, &key, || {
+                run_cell(&c, &world, setting, seed, &METHODS)
+            })? {
+                cells.push(cell);
+            }
             bar.inc(1);
+        }
+        if cells.len() < seeds {
+            continue;
         }
         let means = |row: Row| -> Vec<f64> {
             cells
@@ -205,7 +223,33 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let (name, config, sizes, seeds) = load(args)?;
     let (pool, _) = thread_pool(args.threads)?;
     let setting = args.setting;
-    let (points, diffs) = pool.install(|| run_sizes(&config, setting, &sizes, seeds))?;
+    let config_text = toml::to_string_pretty(&config)?;
+    // The folder's config: the sizes and the setting as well; a cell's: its own config and setting
+    // (the size is in its key), so that adding a size to a sweep reuses the others.
+    let folder_text = format!("sizes = {sizes:?}\nsetting = \"{setting}\"\n{config_text}");
+    let cell_text = format!("setting = \"{setting}\"\n{config_text}");
+    let store = CellStore::new(args.out.join(folder::CELLS), "", &cell_text);
+    if let Some(shard) = args.shard {
+        let _lock = folder::lock(&args.out, true)?;
+        folder::check_destination(
+            &args.out,
+            "sweep",
+            &sha256_hex(folder_text.as_bytes()),
+            true,
+        )?;
+        let mut runner = CellRunner::new(Some(shard));
+        pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
+        println!("{}", runner.summary(&args.out.join(folder::CELLS)));
+        println!(
+            "run `dol sweep` with the same options and no --shard to assemble the table once every shard has finished"
+        );
+        return Ok(());
+    }
+    let staged = Staged::begin(&args.out, "sweep", &folder_text, true)?;
+    let mut runner = CellRunner::new(None);
+    let (points, diffs) =
+        pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
+    eprintln!("{}", runner.summary(&args.out.join(folder::CELLS)));
     let report = SweepReport {
         scenario: name,
         n_a: setting.n_a,
@@ -215,19 +259,20 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         dol_minus_two_stage: diffs,
     };
     let md = markdown(&report, &sizes);
-    ensure_dir(&args.out)?;
-    write_atomic(&args.out.join("sweep.md"), md.as_bytes())?;
-    write_csv(&args.out.join("sweep.csv"), &report.points)?;
-    write_json(&args.out.join("sweep.json"), &report)?;
+    let out = staged.dir();
+    write_atomic(&out.join("sweep.md"), md.as_bytes())?;
+    write_csv(&out.join("sweep.csv"), &report.points)?;
+    write_json(&out.join("sweep.json"), &report)?;
     save_figure(
-        &args.out,
+        out,
         "sweep",
         &Plot {
             report: &report,
             sizes: &sizes,
         },
     )?;
-    write_toml(&args.out.join("config.toml"), &config)?;
+    write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
+    staged.commit()?;
     print!("{md}");
     println!(
         "wrote {}/{{sweep.md, sweep.csv, sweep.json, sweep.svg, sweep.png, config.toml}}",

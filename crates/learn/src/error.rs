@@ -9,12 +9,24 @@ pub enum LearnError {
     #[error("invalid data: {0}")]
     Data(String),
     /// A training option out of range.
-    #[error("training option `{field}`: {reason}")]
+    #[error("config field `train.{field}`: {reason}")]
     Option {
         /// The option.
         field: &'static str,
         /// What is wrong.
         reason: String,
+    },
+    /// The network's parameters became NaN or infinite.
+    #[error(
+        "training diverged at epoch {epoch}, batch {batch}: the network's parameters are no longer finite; lower `train.lr` (now {lr})"
+    )]
+    Diverged {
+        /// Epoch (1-based).
+        epoch: usize,
+        /// Batch within the epoch (0-based).
+        batch: usize,
+        /// The learning rate.
+        lr: f64,
     },
     /// An error of the decision layer.
     #[error(transparent)]

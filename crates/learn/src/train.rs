@@ -209,24 +209,35 @@ impl TrainConfig {
                 reason: reason.into(),
             })
         };
-        if self.epochs == 0 {
-            return bad("epochs", "must be at least 1");
-        }
-        if self.batch == 0 {
-            return bad("batch", "must be at least 1");
-        }
-        if !(self.lr > 0.0 && self.lr.is_finite()) {
-            return bad("lr", "must be finite and > 0");
-        }
-        if self.samples < 2 {
-            return bad("samples", "must be at least 2 (leave-one-out baseline)");
-        }
-        if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
-            return bad("epsilon", "must be finite and > 0");
-        }
-        if self.hidden == 0 {
-            return bad("hidden", "must be at least 1");
-        }
+        let count = |field, v: usize, (lo, hi): (usize, usize)| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                bad(
+                    field,
+                    &format!("{v} must be a whole number in [{lo}, {hi}]"),
+                )
+            }
+        };
+        let within = |field, v: f64, (lo, hi): (f64, f64)| {
+            if v.is_finite() && v > lo && v <= hi {
+                Ok(())
+            } else {
+                bad(field, &format!("{v} must lie in ({lo}, {hi}]"))
+            }
+        };
+        count("epochs", self.epochs, (1, 100_000))?;
+        count("batch", self.batch, (1, 100_000))?;
+        within("lr", self.lr, (0.0, 10.0))?;
+        count("samples", self.samples, (2, 10_000))?;
+        within("epsilon", self.epsilon, (0.0, 1e6))?;
+        // 4096 hidden units on 10⁵ inputs is 3 GB of parameters and Adam moments.
+        count("hidden", self.hidden, (1, 4096))?;
+        count(
+            "exact_max_outcomes",
+            self.exact_max_outcomes,
+            (1, 10_000_000),
+        )?;
         if !(self.mse_weight >= 0.0 && self.mse_weight.is_finite()) {
             return bad("mse_weight", "must be finite and ≥ 0");
         }
@@ -435,6 +446,13 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
             }
         }
         adam.step(model.params_mut(), &total);
+        if model.params().iter().any(|p| !p.is_finite()) {
+            return Err(LearnError::Diverged {
+                epoch,
+                batch: b,
+                lr: config.lr,
+            });
+        }
     }
     Ok(())
 }

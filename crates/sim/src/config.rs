@@ -6,6 +6,52 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError, config_err};
 
+/// The range of every size and physical quantity a config may give, checked by
+/// [`WorldConfig::validate`] before any work. Sizes are bounded so that a world fits in memory and
+/// builds in seconds; lengths, speeds and masses so that the physics stays meaningful in `f64`
+/// (a circle of 1 mm at 10²⁰ m from the origin has legs of length 0 and would never drain the
+/// battery).
+pub mod limits {
+    /// `road.grid_size`: nodes per side of the synthetic grid (10⁶ nodes at most).
+    pub const GRID_SIZE: (usize, usize) = (2, 1000);
+    /// `road.spacing_m`: grid spacing (m).
+    pub const SPACING_M: (f64, f64) = (1.0, 1e5);
+    /// Road vertices of a user's network (rows of the nodes CSV).
+    pub const VERTICES: usize = 1_000_000;
+    /// Road edges of a user's network (rows of the edges CSV).
+    pub const EDGES: usize = 10_000_000;
+    /// `|x_m|`, `|y_m|` of a road vertex and of `uav.area_m` (m).
+    pub const COORDINATE_M: f64 = 1e8;
+    /// `length_m` of a road edge (m).
+    pub const EDGE_LENGTH_M: (f64, f64) = (1e-3, 1e9);
+    /// `partition.n_parts`.
+    pub const PARTS: (usize, usize) = (1, 100_000);
+    /// `tours.n_candidates`.
+    pub const CANDIDATES: (usize, usize) = (1, 10_000);
+    /// `tours.max_stops`.
+    pub const STOPS: (usize, usize) = (1, 1000);
+    /// `tours.ugv_speed_mps` and `uav.speed_mps` (m/s).
+    pub const SPEED_MPS: (f64, f64) = (0.1, 100.0);
+    /// `uav.n_uavs` (and `n_a` of an experiment's settings).
+    pub const UAVS: (usize, usize) = (1, 10_000);
+    /// `uav.task_points`.
+    pub const TASK_POINTS: (usize, usize) = (2, 1000);
+    /// `uav.radius_min_m`, `uav.radius_max_m` (m).
+    pub const RADIUS_M: (f64, f64) = (10.0, 1e5);
+    /// `uav.mission_radius_m` (m).
+    pub const MISSION_RADIUS_M: (f64, f64) = (10.0, 1e7);
+    /// `wind.shape_min`, `wind.shape_max` (Weibull shape).
+    pub const WIND_SHAPE: (f64, f64) = (0.5, 20.0);
+    /// `wind.scale_min_mps`, `wind.scale_max_mps` (m/s).
+    pub const WIND_SCALE_MPS: (f64, f64) = (1e-3, 50.0);
+    /// `energy.payload_kg` (kg).
+    pub const PAYLOAD_KG: (f64, f64) = (0.0, 100.0);
+    /// `recharge.max_wait_s` (s).
+    pub const WAIT_S: (f64, f64) = (1.0, 1e7);
+    /// `recharge.n_rollouts`.
+    pub const ROLLOUTS: (usize, usize) = (1, 100_000);
+}
+
 /// Everything that defines a mobile-charging world and how contexts are drawn. Every field has a
 /// default (the paper's setting where it gives one, the authors' code otherwise); unknown fields in
 /// a file are errors.
@@ -267,11 +313,22 @@ impl WorldConfig {
     /// # Errors
     /// [`SimError::Config`] naming the first invalid field.
     pub fn validate(&self) -> Result<()> {
-        let positive = |field: &str, v: f64| {
-            if v > 0.0 && v.is_finite() {
+        use limits::*;
+        let within = |field: &str, v: f64, (lo, hi): (f64, f64)| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(config_err(field, format!("{v} must be finite and > 0")))
+                Err(config_err(field, format!("{v} must lie in [{lo}, {hi}]")))
+            }
+        };
+        let count = |field: &str, v: usize, (lo, hi): (usize, usize)| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(config_err(
+                    field,
+                    format!("{v} must be a whole number in [{lo}, {hi}]"),
+                ))
             }
         };
         if self.road.nodes_csv.is_some() != self.road.edges_csv.is_some() {
@@ -280,14 +337,13 @@ impl WorldConfig {
                 "nodes_csv and edges_csv must be given together",
             ));
         }
-        positive("road.spacing_m", self.road.spacing_m)?;
-        if self.partition.n_parts == 0 {
-            return Err(config_err("partition.n_parts", "must be at least 1"));
-        }
+        let road = &self.road;
+        count("road.grid_size", road.grid_size, GRID_SIZE)?;
+        within("road.spacing_m", road.spacing_m, SPACING_M)?;
+        count("partition.n_parts", self.partition.n_parts, PARTS)?;
         let t = &self.tours;
-        if t.n_candidates == 0 {
-            return Err(config_err("tours.n_candidates", "must be at least 1"));
-        }
+        count("tours.n_candidates", t.n_candidates, CANDIDATES)?;
+        count("tours.max_stops", t.max_stops, STOPS)?;
         if t.min_stops == 0 || t.min_stops > t.max_stops {
             return Err(config_err(
                 "tours.min_stops",
@@ -297,16 +353,12 @@ impl WorldConfig {
                 ),
             ));
         }
-        positive("tours.ugv_speed_mps", t.ugv_speed_mps)?;
+        within("tours.ugv_speed_mps", t.ugv_speed_mps, SPEED_MPS)?;
         let u = &self.uav;
-        if u.n_uavs == 0 {
-            return Err(config_err("uav.n_uavs", "must be at least 1"));
-        }
-        if u.task_points < 2 {
-            return Err(config_err("uav.task_points", "must be at least 2"));
-        }
-        positive("uav.radius_min_m", u.radius_min_m)?;
-        positive("uav.radius_max_m", u.radius_max_m)?;
+        count("uav.n_uavs", u.n_uavs, UAVS)?;
+        count("uav.task_points", u.task_points, TASK_POINTS)?;
+        within("uav.radius_min_m", u.radius_min_m, RADIUS_M)?;
+        within("uav.radius_max_m", u.radius_max_m, RADIUS_M)?;
         if u.radius_min_m > u.radius_max_m {
             return Err(config_err(
                 "uav.radius_min_m",
@@ -314,48 +366,47 @@ impl WorldConfig {
             ));
         }
         if let Some(r) = u.mission_radius_m {
-            positive("uav.mission_radius_m", r)?;
+            within("uav.mission_radius_m", r, MISSION_RADIUS_M)?;
         }
-        positive("uav.speed_mps", u.speed_mps)?;
+        within("uav.speed_mps", u.speed_mps, SPEED_MPS)?;
         if !(u.soc_trigger > 0.0 && u.soc_trigger < 1.0) {
             return Err(config_err(
                 "uav.soc_trigger",
                 format!("{} must lie in (0, 1)", u.soc_trigger),
             ));
         }
-        if let Some(a) = u.area_m
-            && (a.iter().any(|v| !v.is_finite()) || a[0] >= a[2] || a[1] >= a[3])
-        {
-            return Err(config_err(
-                "uav.area_m",
-                "must be [x_min, y_min, x_max, y_max] with min < max",
-            ));
+        if let Some(a) = u.area_m {
+            for v in a {
+                within("uav.area_m", v, (-COORDINATE_M, COORDINATE_M))?;
+            }
+            if a[0] >= a[2] || a[1] >= a[3] {
+                return Err(config_err(
+                    "uav.area_m",
+                    "must be [x_min, y_min, x_max, y_max] with min < max",
+                ));
+            }
         }
         let w = &self.wind;
-        positive("wind.shape_min", w.shape_min)?;
-        positive("wind.shape_max", w.shape_max)?;
+        within("wind.shape_min", w.shape_min, WIND_SHAPE)?;
+        within("wind.shape_max", w.shape_max, WIND_SHAPE)?;
         if w.shape_min > w.shape_max {
             return Err(config_err(
                 "wind.shape_min",
                 "must not exceed wind.shape_max",
             ));
         }
-        positive("wind.scale_min_mps", w.scale_min_mps)?;
-        positive("wind.scale_max_mps", w.scale_max_mps)?;
+        within("wind.scale_min_mps", w.scale_min_mps, WIND_SCALE_MPS)?;
+        within("wind.scale_max_mps", w.scale_max_mps, WIND_SCALE_MPS)?;
         if w.scale_min_mps > w.scale_max_mps {
             return Err(config_err(
                 "wind.scale_min_mps",
                 "must not exceed wind.scale_max_mps",
             ));
         }
-        if !(self.energy.payload_kg >= 0.0 && self.energy.payload_kg.is_finite()) {
-            return Err(config_err("energy.payload_kg", "must be finite and ≥ 0"));
-        }
+        within("energy.payload_kg", self.energy.payload_kg, PAYLOAD_KG)?;
         let r = &self.recharge;
-        positive("recharge.max_wait_s", r.max_wait_s)?;
-        if r.n_rollouts == 0 {
-            return Err(config_err("recharge.n_rollouts", "must be at least 1"));
-        }
+        within("recharge.max_wait_s", r.max_wait_s, WAIT_S)?;
+        count("recharge.n_rollouts", r.n_rollouts, ROLLOUTS)?;
         if r.n_ugvs == 0 {
             return Err(config_err("recharge.n_ugvs", "must be at least 1"));
         }

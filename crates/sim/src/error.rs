@@ -9,7 +9,7 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum SimError {
     /// A file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -87,6 +87,36 @@ pub enum SimError {
         line: u64,
         /// The id.
         node: i64,
+    },
+    /// A coordinate or length outside its range (see [`limits`](crate::config::limits)).
+    #[error("{path}, line {line}: `{field}` = {value} must lie in [{lo}, {hi}]")]
+    OutOfRange {
+        /// The file.
+        path: PathBuf,
+        /// Line of the record.
+        line: u64,
+        /// The field.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// Smallest allowed.
+        lo: f64,
+        /// Largest allowed.
+        hi: f64,
+    },
+    /// A CSV file with a header but no records.
+    #[error("{path}: no rows after the header")]
+    NoRows {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A CSV file with more records than a network may have.
+    #[error("{path}: more than {max} rows")]
+    TooManyRows {
+        /// The file.
+        path: PathBuf,
+        /// The most allowed.
+        max: usize,
     },
     /// An edge length that is not positive.
     #[error("{path}, line {line}: edge length {length_m} m must be > 0")]

@@ -266,7 +266,13 @@ pub(crate) fn fly<R: Rng + ?Sized>(
     let mut left = battery;
     let mut time = 0.0;
     let m = points.len();
-    for leg in 0..MAX_LEGS {
+    let lap_m: f64 = (0..m)
+        .map(|i| distance(points[i], points[(i + 1) % m]))
+        .sum();
+    // A lap of zero length (every task point the same `f64`) never drains the battery: no flight
+    // to simulate. The config's limits keep this from happening; a library caller may still ask.
+    let legs = if lap_m > 0.0 { MAX_LEGS } else { 0 };
+    for leg in 0..legs {
         let (p, q) = (points[leg % m], points[(leg + 1) % m]);
         let length = distance(p, q);
         let w = speeds.as_ref().map_or(0.0, |d| d.sample(rng));
@@ -325,6 +331,6 @@ pub(crate) fn fly<R: Rng + ?Sized>(
         vertex: None,
         soc: left / battery,
         energy_used_j: battery - left,
-        legs: MAX_LEGS,
+        legs,
     }
 }

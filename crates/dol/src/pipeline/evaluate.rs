@@ -7,11 +7,12 @@ use dol_submod::{Cardinality, DecayFamily, WeightedCoverage, lazy_greedy};
 use rand::SeedableRng;
 use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::{Model, Prepared};
 
 /// A row of the results table: a trained method or a baseline. Each has one name, here.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub enum Row {
     /// A network trained by this method; greedy on its `ŵ`.
     Trained(Method),
@@ -40,7 +41,7 @@ impl Row {
 }
 
 /// Each row's expected number of UAVs recharged on each test context.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Evaluation {
     rows: Vec<(Row, Vec<f64>)>,
 }

@@ -148,8 +148,10 @@ pub fn train_model(
     ))
 }
 
-/// The result of one (setting, seed) cell.
-#[derive(Debug, Clone)]
+/// The result of one (setting, seed) cell. It is stored as JSON by the resumable runs (a NaN R²
+/// as `null`) and reads back bit for bit.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CellResult {
     /// The setting.
     pub setting: Setting,
@@ -158,6 +160,7 @@ pub struct CellResult {
     /// Every row's expected number recharged on each test context.
     pub evaluation: Evaluation,
     /// The fits' R² of every context (`NaN` where the values had no variance).
+    #[serde(with = "nan_as_null")]
     pub r2: Vec<f64>,
     /// Each trained method's per-epoch log and kept epoch.
     pub training: Vec<TrainingRecord>,
@@ -166,7 +169,8 @@ pub struct CellResult {
 }
 
 /// One trainer's history in a cell.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TrainingRecord {
     /// The method.
     pub method: Method,
@@ -386,5 +390,20 @@ mod tests {
         )
         .expect("trains");
         assert_ne!(cold.mlp.params(), ts.mlp.params());
+    }
+}
+
+/// A list of numbers in JSON, with `NaN` (which JSON lacks) as `null`.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        let opt: Vec<Option<f64>> = v.iter().map(|x| (!x.is_nan()).then_some(*x)).collect();
+        opt.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let opt = Vec::<Option<f64>>::deserialize(d)?;
+        Ok(opt.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
     }
 }

@@ -15,7 +15,7 @@ impl RoadNetwork {
     /// `row * size + column` of the full grid.
     ///
     /// # Errors
-    /// [`SimError::Config`] if `size < 2`, `spacing_m` is not positive, or `removed` nodes cannot
+    /// [`SimError::Config`] if `size` or `spacing_m` lies outside its [`limits`](crate::config::limits), or `removed` nodes cannot
     /// be removed while keeping the grid connected.
     pub fn grid<R: Rng + ?Sized>(
         size: usize,
@@ -23,16 +23,18 @@ impl RoadNetwork {
         removed: usize,
         rng: &mut R,
     ) -> Result<Self> {
-        if size < 2 {
+        let (lo, hi) = crate::config::limits::GRID_SIZE;
+        if !(lo..=hi).contains(&size) {
             return Err(crate::error::config_err(
                 "road.grid_size",
-                "must be at least 2",
+                format!("{size} must be a whole number in [{lo}, {hi}]"),
             ));
         }
-        if !(spacing_m > 0.0 && spacing_m.is_finite()) {
+        let (lo, hi) = crate::config::limits::SPACING_M;
+        if !(lo..=hi).contains(&spacing_m) {
             return Err(crate::error::config_err(
                 "road.spacing_m",
-                "must be finite and > 0",
+                format!("{spacing_m} must lie in [{lo}, {hi}]"),
             ));
         }
         let total = size * size;

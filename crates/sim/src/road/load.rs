@@ -4,6 +4,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use super::{RoadNetwork, distance};
+use crate::config::limits::{COORDINATE_M, EDGE_LENGTH_M, EDGES, VERTICES};
 use crate::error::{Result, SimError};
 
 impl RoadNetwork {
@@ -14,7 +15,8 @@ impl RoadNetwork {
     /// # Errors
     /// A distinct [`SimError`] for each fault, naming the file and line: missing column,
     /// unparsable or non-finite value, duplicate node, unknown node in an edge, self-loop,
-    /// duplicate edge, non-positive length, missing depot, disconnected network.
+    /// duplicate edge, non-positive length, a coordinate or length out of its
+    /// [`limits`](crate::config::limits), no rows, missing depot, disconnected network.
     pub fn from_csv(nodes: &Path, edges: &Path, depot_id: i64) -> Result<Self> {
         let mut reader = open_csv(nodes)?;
         let header = headers(&mut reader, nodes)?;
@@ -46,6 +48,22 @@ impl RoadNetwork {
                         field,
                     });
                 }
+                if v.abs() > COORDINATE_M {
+                    return Err(SimError::OutOfRange {
+                        path: nodes.to_path_buf(),
+                        line,
+                        field,
+                        value: v,
+                        lo: -COORDINATE_M,
+                        hi: COORDINATE_M,
+                    });
+                }
+            }
+            if ids.len() == VERTICES {
+                return Err(SimError::TooManyRows {
+                    path: nodes.to_path_buf(),
+                    max: VERTICES,
+                });
             }
             if index.insert(id, ids.len()).is_some() {
                 return Err(SimError::DuplicateNode {
@@ -56,6 +74,11 @@ impl RoadNetwork {
             }
             ids.push(id);
             xy.push([x, y]);
+        }
+        if ids.is_empty() {
+            return Err(SimError::NoRows {
+                path: nodes.to_path_buf(),
+            });
         }
         let mut reader = open_csv(edges)?;
         let header = headers(&mut reader, edges)?;
@@ -120,7 +143,29 @@ impl RoadNetwork {
                     length_m,
                 });
             }
+            let (lo, hi) = EDGE_LENGTH_M;
+            if !(lo..=hi).contains(&length_m) {
+                return Err(SimError::OutOfRange {
+                    path: edges.to_path_buf(),
+                    line,
+                    field: "length_m",
+                    value: length_m,
+                    lo,
+                    hi,
+                });
+            }
+            if list.len() == EDGES {
+                return Err(SimError::TooManyRows {
+                    path: edges.to_path_buf(),
+                    max: EDGES,
+                });
+            }
             list.push((a, b, length_m));
+        }
+        if list.is_empty() {
+            return Err(SimError::NoRows {
+                path: edges.to_path_buf(),
+            });
         }
         let depot = *index
             .get(&depot_id)
