@@ -4,67 +4,11 @@
     reason = "a test fails loudly on an unexpected error"
 )]
 
+mod common;
+
 use std::process::Command;
 
-fn dol(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_dol"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// Asserts that `name` is byte-identical in the folders `a` and `b`.
-fn assert_same_file(a: &std::path::Path, b: &std::path::Path, name: &str, why: &str) {
-    assert_eq!(
-        std::fs::read(a.join(name)).unwrap(),
-        std::fs::read(b.join(name)).unwrap(),
-        "{name}: {why}"
-    );
-}
-
-/// Every row of the results tables, in order.
-const ALL_ROWS: [&str; 9] = [
-    "DOL",
-    "model-free DOL",
-    "two-stage",
-    "PFYL",
-    "SPO+",
-    "random",
-    "context-free",
-    "oracle: greedy on fitted w",
-    "oracle: greedy on simulator",
-];
-
-/// Reads a JSON file.
-fn read_json(path: impl AsRef<std::path::Path>) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
-}
-
-/// Asserts that every file of `names` is in `dir`.
-fn assert_files(dir: &std::path::Path, names: &[&str]) {
-    for name in names {
-        assert!(
-            dir.join(name).is_file(),
-            "{} missing",
-            dir.join(name).display()
-        );
-    }
-}
-
-/// Runs `dol` and asserts that it succeeded, showing its stderr otherwise.
-fn dol_ok(args: &[&str]) -> std::process::Output {
-    let out = dol(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    serde_json::from_slice(&dol_ok(args).stdout).unwrap()
-}
+use common::*;
 
 #[test]
 fn smoothed_greedy_bench_reports_timings_and_is_thread_independent() {
@@ -123,19 +67,6 @@ fn bad_arguments_fail_with_a_message() {
             "{args:?}: {err}"
         );
     }
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("dol-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn fixture(name: &str) -> String {
-    format!(
-        "{}/../sim/tests/fixtures/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    )
 }
 
 #[test]
