@@ -242,6 +242,9 @@ fn sweep_keeps_the_users_seeds_and_sizes_with_quick_and_finishes_with_one_seed()
     assert!(out.join("sweep.png").is_file());
 }
 
+/// A way to spoil a file of a data folder.
+type Damage = Box<dyn Fn(&Path)>;
+
 /// Overwrites the last `f64` of a `.npy` file with `v` (little-endian, as `dol` writes them).
 fn poke_last(path: &Path, v: f64) {
     let mut bytes = std::fs::read(path).unwrap();
@@ -308,7 +311,7 @@ fn data_steps_check_where_their_files_came_from() {
 
     // Edited, deleted, zeroed and poisoned files are refused, naming the file.
     let manifest = std::fs::read(data.join("manifest.json")).unwrap();
-    let cases: [(&str, Box<dyn Fn(&Path)>); 5] = [
+    let cases: [(&str, Damage); 5] = [
         (
             "config.toml",
             Box::new(|p: &Path| {
