@@ -216,7 +216,7 @@ pub fn build_tour(
     let mut t = 0.0;
     for w in path.windows(2) {
         times_s.push(t);
-        t += paths.dist(w[0], w[1]) / speed_mps;
+        t += paths.step(w[0], w[1]) / speed_mps;
     }
     let mut vertices = path.clone();
     vertices.sort_unstable();
@@ -225,7 +225,7 @@ pub fn build_tour(
     for &v in &vertices {
         counts[partition.part[v]] += 1;
     }
-    let length_m = path.windows(2).map(|w| paths.dist(w[0], w[1])).sum();
+    let length_m = path.windows(2).map(|w| paths.step(w[0], w[1])).sum();
     Tour {
         stops: ordered,
         path,

@@ -79,6 +79,31 @@ impl RoadNetwork {
             }
             count == alive.iter().filter(|&&a| a).count()
         };
+        // Removing `v` keeps the grid connected if its remaining neighbours still reach each other
+        // within a small window around it (a sufficient condition, checked in O(1)); only when
+        // they do not is the whole grid searched. The decisions are the same as with the whole
+        // search alone, and the removal of n nodes costs O(n) instead of O(n · size²).
+        const WINDOW: usize = 2;
+        let locally_connected = |alive: &[bool], v: usize| {
+            let near: Vec<usize> = neighbours(v).into_iter().filter(|&w| alive[w]).collect();
+            let Some(&first) = near.first() else {
+                return false;
+            };
+            let (r0, c0) = (v / size, v % size);
+            let inside =
+                |w: usize| (w / size).abs_diff(r0) <= WINDOW && (w % size).abs_diff(c0) <= WINDOW;
+            let mut seen = vec![first];
+            let mut stack = vec![first];
+            while let Some(u) = stack.pop() {
+                for w in neighbours(u) {
+                    if alive[w] && inside(w) && !seen.contains(&w) {
+                        seen.push(w);
+                        stack.push(w);
+                    }
+                }
+            }
+            near.iter().all(|w| seen.contains(w))
+        };
         let mut order: Vec<usize> = (1..total).collect();
         order.shuffle(rng);
         let mut done = 0;
@@ -95,7 +120,7 @@ impl RoadNetwork {
                     continue;
                 }
                 alive[v] = false;
-                if connected(&alive) {
+                if locally_connected(&alive, v) || connected(&alive) {
                     done += 1;
                     progress = true;
                 } else {

@@ -63,6 +63,20 @@ impl ShortestPaths {
         }
     }
 
+    /// The length of the road between neighbours `a` and `b` (the shortest of their edges, which
+    /// is their shortest path), looked up in `a`'s adjacency list; for non-neighbours,
+    /// [`ShortestPaths::dist`]. Walking a path edge by edge costs a few comparisons per edge, not
+    /// a shortest-path search.
+    #[must_use]
+    pub fn step(&self, a: usize, b: usize) -> f64 {
+        self.adjacency[a]
+            .iter()
+            .filter(|&&(w, _)| w == b)
+            .map(|&(_, len)| len)
+            .reduce(f64::min)
+            .unwrap_or_else(|| self.dist(a, b))
+    }
+
     /// The vertices of a shortest path from `a` to `b`, both included.
     #[must_use]
     pub fn path(&self, a: usize, b: usize) -> Vec<usize> {
