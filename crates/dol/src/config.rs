@@ -357,3 +357,114 @@ impl fmt::Display for Setting {
         write!(f, "n_a = {}, n_g = {}", self.n_a, self.n_g)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! Fuzzing experiment configs: TOML with every experiment and training field in and out of
+    //! its range, and world fields beside them.
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// Every numeric field of an experiment config, with its table.
+    const FIELDS: [(&str, &str); 22] = [
+        ("experiment", "seeds"),
+        ("experiment", "first_seed"),
+        ("experiment", "train_contexts"),
+        ("experiment", "val_contexts"),
+        ("experiment", "test_contexts"),
+        ("experiment", "fit_rollouts"),
+        ("experiment", "eval_rollouts"),
+        ("experiment", "fit_selections"),
+        ("experiment", "ridge"),
+        ("experiment", "random_selections"),
+        ("train", "epochs"),
+        ("train", "batch"),
+        ("train", "lr"),
+        ("train", "samples"),
+        ("train", "epsilon"),
+        ("train", "hidden"),
+        ("train", "mse_weight"),
+        ("train", "exact_max_outcomes"),
+        ("train", "pfyl_sigma"),
+        ("world.uav", "radius_min_m"),
+        ("world.road", "grid_size"),
+        ("world.tours", "n_candidates"),
+    ];
+
+    fn value() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("0".to_string()),
+            Just("1".to_string()),
+            Just("-1".to_string()),
+            Just("2.5".to_string()),
+            Just("1e300".to_string()),
+            Just("nan".to_string()),
+            Just("inf".to_string()),
+            Just("18446744073709551615".to_string()),
+            Just("100000000".to_string()),
+            Just("\"text\"".to_string()),
+            Just("[1, 2]".to_string()),
+            (1u64..500).prop_map(|v| v.to_string()),
+        ]
+    }
+
+    fn settings() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("[[6, 3]]".to_string()),
+            Just("[[6, 3, 1]]".to_string()),
+            Just("[[0, 3]]".to_string()),
+            Just("[[10000000, 3]]".to_string()),
+            Just("[[6, 100]]".to_string()),
+            Just("[]".to_string()),
+            Just("[6, 3]".to_string()),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(500)
+        ))]
+
+        #[test]
+        fn experiment_configs_are_accepted_or_refused_naming_a_field(
+            picks in proptest::collection::vec((0..FIELDS.len(), value()), 0..6),
+            setting in proptest::option::of(settings()),
+        ) {
+            let mut tables: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
+            for (i, v) in &picks {
+                let (table, key) = FIELDS[*i];
+                let lines = tables.entry(table).or_default();
+                if !lines.iter().any(|l| l.starts_with(&format!("{key} ="))) {
+                    lines.push(format!("{key} = {v}"));
+                }
+            }
+            if let Some(s) = &setting {
+                tables.entry("experiment").or_default().push(format!("settings = {s}"));
+            }
+            let text: String = tables
+                .iter()
+                .map(|(t, lines)| format!("[{t}]\n{}\n", lines.join("\n")))
+                .collect();
+            match toml::from_str::<ReproConfig>(&text) {
+                Err(e) => {
+                    let m = e.to_string();
+                    prop_assert!(m.contains("TOML parse error at line"), "{text}\n{m}");
+                }
+                Ok(config) => {
+                    if let Err(e) = config.validate() {
+                        let m = format!("{e:#}");
+                        prop_assert!(m.contains("config field `"), "{text}\n{m}");
+                    } else {
+                        // Accepted: every size within its limits, so a cell fits in memory.
+                        let e = &config.experiment;
+                        prop_assert!(e.seeds <= limits::SEEDS.1);
+                        prop_assert!(config.train.hidden <= 4096);
+                        prop_assert!(e.first_seed.checked_add(e.seeds as u64 - 1).is_some());
+                    }
+                }
+            }
+        }
+    }
+}

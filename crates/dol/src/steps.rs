@@ -587,3 +587,92 @@ pub fn evaluate(args: &DataArgs) -> Result<()> {
     print!("{md}");
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    //! Fuzzing the `.npy` reader with damaged files: headers, shapes, dtypes and truncations.
+    #![expect(
+        clippy::unwrap_used,
+        reason = "a test fails loudly on an unexpected error"
+    )]
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// A valid 2-D `f64` file, and a valid 3-D `i64` one, as bytes.
+    fn valid() -> (Vec<u8>, Vec<u8>) {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.npy"), dir.path().join("b.npy"));
+        write_npy(
+            &a,
+            &Array2::from_shape_fn((4, 3), |(i, j)| (i * 3 + j) as f64),
+        )
+        .unwrap();
+        write_npy(
+            &b,
+            &Array3::from_shape_fn((2, 3, 2), |(i, j, k)| (i + j + k) as i64),
+        )
+        .unwrap();
+        (std::fs::read(a).unwrap(), std::fs::read(b).unwrap())
+    }
+
+    /// A damaged copy of `bytes`: bytes overwritten, the file cut, or a header field replaced.
+    fn damage() -> impl Strategy<Value = (usize, Vec<(usize, u8)>, Option<usize>, usize)> {
+        (
+            0usize..2,
+            proptest::collection::vec((0usize..160, any::<u8>()), 0..6),
+            proptest::option::of(0usize..160),
+            0usize..HEADER_EDITS.len(),
+        )
+    }
+
+    /// Header edits: huge or negative shapes, other dtypes, Fortran order, junk.
+    const HEADER_EDITS: [(&str, &str); 8] = [
+        ("", ""),
+        ("(4, 3)", "(4000000000000, 3000000000000)"),
+        ("(4, 3)", "(18446744073709551615, 2)"),
+        ("(4, 3)", "(-4, 3)"),
+        ("<f8", "<f4"),
+        ("<f8", "|O"),
+        ("False", "True"),
+        ("'shape'", "'shap'"),
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300)
+        ))]
+
+        #[test]
+        fn damaged_npy_files_are_errors_naming_the_file((which, edits, cut, header) in damage()) {
+            let (f2, i3) = valid();
+            let mut bytes = if which == 0 { f2 } else { i3 };
+            let (from, to) = HEADER_EDITS[header];
+            if !from.is_empty() {
+                let text = String::from_utf8_lossy(&bytes).into_owned();
+                if let Some(pos) = text.find(from) {
+                    let mut b = bytes[..pos].to_vec();
+                    b.extend_from_slice(to.as_bytes());
+                    b.extend_from_slice(&bytes[pos + from.len()..]);
+                    bytes = b;
+                }
+            }
+            for (i, v) in edits {
+                if i < bytes.len() {
+                    bytes[i] = v;
+                }
+            }
+            if let Some(n) = cut {
+                bytes.truncate(n);
+            }
+            let dir = tempfile::tempdir().unwrap();
+            std::fs::write(dir.path().join("under_test.npy"), &bytes).unwrap();
+            let a: Result<Array2<f64>> = npy(dir.path(), "under_test.npy");
+            let b: Result<Array3<i64>> = npy(dir.path(), "under_test.npy");
+            for e in [a.err(), b.err()].into_iter().flatten() {
+                prop_assert!(format!("{e:#}").contains("under_test.npy"), "{e:#}");
+            }
+        }
+    }
+}

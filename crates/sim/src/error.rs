@@ -139,7 +139,7 @@ pub enum SimError {
         example: i64,
     },
     /// The depot node is not in the network.
-    #[error("depot node {depot} is not in the road network")]
+    #[error("depot node {depot} (road.depot_id, or --depot) is not in the road network")]
     MissingDepot {
         /// The depot id asked for.
         depot: i64,
