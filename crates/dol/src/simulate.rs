@@ -317,12 +317,12 @@ pub struct EnergyArgs {
     /// Angle between heading and the direction the wind blows toward (degrees; 0 = tailwind).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     relative_wind_deg: f64,
-    /// Payload (kg; Sorbelli model).
-    #[arg(long, default_value_t = 0.0)]
-    payload_kg: f64,
-    /// UAV mass (kg; polynomial model).
-    #[arg(long, default_value_t = Polynomial::MASS_MEAN_KG)]
-    mass_kg: f64,
+    /// Payload (kg; Sorbelli model only; default 0).
+    #[arg(long)]
+    payload_kg: Option<f64>,
+    /// UAV mass (kg; polynomial model only; default 2.3).
+    #[arg(long)]
+    mass_kg: Option<f64>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -352,8 +352,23 @@ pub fn run_energy(args: &EnergyArgs) -> Result<()> {
     };
     check("speed-mps", args.speed_mps, SPEED_MPS)?;
     check("wind-mps", args.wind_mps, (0.0, 100.0))?;
-    check("payload-kg", args.payload_kg, PAYLOAD_KG)?;
-    check("mass-kg", args.mass_kg, (0.1, 100.0))?;
+    match (args.model, args.payload_kg, args.mass_kg) {
+        (ModelArg::Sorbelli, _, Some(_)) => {
+            bail!(
+                "--mass-kg applies to the polynomial model (--model polynomial); the Sorbelli model takes --payload-kg"
+            )
+        }
+        (ModelArg::Polynomial, Some(_), _) => {
+            bail!(
+                "--payload-kg applies to the Sorbelli model; the polynomial model takes --mass-kg"
+            )
+        }
+        _ => {}
+    }
+    let payload_kg = args.payload_kg.unwrap_or(0.0);
+    let mass_kg = args.mass_kg.unwrap_or(Polynomial::MASS_MEAN_KG);
+    check("payload-kg", payload_kg, PAYLOAD_KG)?;
+    check("mass-kg", mass_kg, (0.1, 100.0))?;
     if !args.relative_wind_deg.is_finite() {
         bail!("--relative-wind-deg must be finite");
     }
@@ -361,16 +376,13 @@ pub fn run_energy(args: &EnergyArgs) -> Result<()> {
     let (model, hover): (Box<dyn EnergyModel>, Option<f64>) = match args.model {
         ModelArg::Sorbelli => {
             let m = Sorbelli {
-                payload_kg: args.payload_kg,
+                payload_kg,
                 ..Sorbelli::default()
             };
             let hover = m.hover_power_w();
             (Box::new(m), Some(hover))
         }
-        ModelArg::Polynomial => (
-            Box::new(Polynomial::default().with_mass(args.mass_kg)),
-            None,
-        ),
+        ModelArg::Polynomial => (Box::new(Polynomial::default().with_mass(mass_kg)), None),
     };
     let power_w = model.power_w(args.speed_mps, args.wind_mps, theta);
     let per_m = model.energy_per_m_j(args.speed_mps, args.wind_mps, theta);

@@ -23,7 +23,7 @@ use crate::stats::{Interval, mean_sd};
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     /// A bundled scenario.
-    #[arg(long, value_enum, default_value_t = Scenario::Paper)]
+    #[arg(long, value_enum, default_value_t = Scenario::Paper, conflicts_with = "config")]
     scenario: Scenario,
     /// An experiment config instead of a bundled scenario.
     #[arg(long)]

@@ -109,8 +109,32 @@ fn world_values_that_hung_or_overflowed_are_refused_naming_the_field() {
         &["--depot"],
     );
     assert!(!out.exists());
-    for flag in ["--payload-kg", "--speed-mps", "--wind-mps", "--mass-kg"] {
+    for flag in ["--payload-kg", "--speed-mps", "--wind-mps"] {
         refused(&["energy", flag, "1e300"], &[flag]);
+    }
+    refused(
+        &["energy", "--model", "polynomial", "--mass-kg", "1e300"],
+        &["--mass-kg"],
+    );
+    // A flag that has no effect in a mode is an error, not ignored.
+    refused(&["energy", "--mass-kg", "3"], &["--mass-kg", "polynomial"]);
+    refused(
+        &["energy", "--model", "polynomial", "--payload-kg", "1"],
+        &["--payload-kg"],
+    );
+    for cmd in ["sweep", "ablation"] {
+        refused(
+            &[
+                cmd,
+                "--scenario",
+                "clustered",
+                "--config",
+                "x.toml",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &["--scenario", "--config"],
+        );
     }
 }
 

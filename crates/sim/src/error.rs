@@ -150,6 +150,9 @@ pub enum SimError {
         /// What is missing.
         reason: String,
     },
+    /// The physics gave a non-finite or non-positive quantity.
+    #[error("simulation: {0}")]
+    Physics(String),
     /// A config field has an invalid value.
     #[error("config field `{field}`: {reason}")]
     Config {

@@ -64,9 +64,9 @@ pub fn simulate(
                         &mut rng,
                     )
                 })
-                .collect()
+                .collect::<Result<Vec<Landing>>>()
         })
-        .collect();
+        .collect::<Result<_>>()?;
     Ok(Rollouts {
         n_rollouts,
         n_uavs: context.circles.len(),

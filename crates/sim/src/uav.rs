@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{EnergyModelKind, UavConfig};
 use crate::energy::{EnergyModel, Polynomial, Sorbelli};
+use crate::error::SimError;
 use crate::road::{RoadNetwork, distance};
 use crate::world::World;
 
@@ -228,7 +229,7 @@ pub(crate) fn fly<R: Rng + ?Sized>(
     model: &Model,
     road: &RoadNetwork,
     rng: &mut R,
-) -> Landing {
+) -> crate::error::Result<Landing> {
     let mut angles: Vec<f64> = if uav.random_angles {
         (0..uav.task_points)
             .map(|_| rng.random_range(0.0..TAU))
@@ -278,8 +279,10 @@ pub(crate) fn fly<R: Rng + ?Sized>(
         let w = speeds.as_ref().map_or(0.0, |d| d.sample(rng));
         let heading = (q[1] - p[1]).atan2(q[0] - p[0]);
         let per_m = energy.energy_per_m_j(v, w, heading - wind.direction_rad);
-        if per_m.is_nan() || per_m <= 0.0 {
-            break;
+        if !(per_m.is_finite() && per_m > 0.0) {
+            return Err(SimError::Physics(format!(
+                "the energy model gives {per_m} J/m at {v} m/s in a {w:.3} m/s wind; check uav.speed_mps, energy.payload_kg and the wind ranges"
+            )));
         }
         let need = per_m * length;
         if left - need > trigger {
@@ -302,7 +305,7 @@ pub(crate) fn fly<R: Rng + ?Sized>(
             0.0
         };
         if cost > left {
-            return Landing {
+            return Ok(Landing {
                 fate: Fate::Stranded,
                 time_s: time,
                 trigger_m: at,
@@ -310,11 +313,11 @@ pub(crate) fn fly<R: Rng + ?Sized>(
                 soc: left / battery,
                 energy_used_j: battery - left,
                 legs: leg + 1,
-            };
+            });
         }
         left -= cost;
         time += to_vertex / v;
-        return Landing {
+        return Ok(Landing {
             fate: Fate::Landed,
             time_s: time,
             trigger_m: at,
@@ -322,9 +325,9 @@ pub(crate) fn fly<R: Rng + ?Sized>(
             soc: left / battery,
             energy_used_j: battery - left,
             legs: leg + 1,
-        };
+        });
     }
-    Landing {
+    Ok(Landing {
         fate: Fate::NeverTriggered,
         time_s: time,
         trigger_m: points[0],
@@ -332,5 +335,5 @@ pub(crate) fn fly<R: Rng + ?Sized>(
         soc: left / battery,
         energy_used_j: battery - left,
         legs,
-    }
+    })
 }
