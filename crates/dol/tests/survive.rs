@@ -718,3 +718,39 @@ fn a_kill_at_any_moment_leaves_the_old_folder_or_the_whole_new_one() {
     ]);
     assert_manifest_matches(&out);
 }
+
+#[test]
+fn sweep_shards_and_resumes_like_reproduce() {
+    let dir = temp_dir("sweep-shards");
+    let (whole, shared) = (dir.join("whole"), dir.join("shared"));
+    let base = ["sweep", "--quick", "--sizes", "20,30", "--seeds", "2"];
+    dol_ok(&[&base[..], &["--out", whole.to_str().unwrap()]].concat());
+    for shard in ["1/2", "2/2"] {
+        dol_ok(
+            &[
+                &base[..],
+                &["--shard", shard, "--out", shared.to_str().unwrap()],
+            ]
+            .concat(),
+        );
+    }
+    assert!(
+        !shared.join("sweep.json").exists(),
+        "a shard wrote the table"
+    );
+    assert_eq!(cells(&shared).len(), 4);
+    dol_ok(&[&base[..], &["--out", shared.to_str().unwrap()]].concat());
+    assert_same_file(&whole, &shared, "sweep.json", "shards differ from one run");
+    // Another sweep into the folder is another config: refused.
+    refused(
+        &[
+            "sweep",
+            "--quick",
+            "--sizes",
+            "20",
+            "--out",
+            shared.to_str().unwrap(),
+        ],
+        &["another config"],
+    );
+}
