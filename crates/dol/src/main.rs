@@ -4,11 +4,9 @@
 mod ablation;
 mod bench;
 mod cells;
-mod config;
 mod example;
 mod folder;
 mod output;
-mod pipeline;
 mod plot;
 mod report;
 mod reproduce;
@@ -19,6 +17,7 @@ mod steps;
 mod sweep;
 
 use clap::{Parser, Subcommand};
+use dol::{config, pipeline};
 
 /// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
 #[derive(Debug, Parser)]
