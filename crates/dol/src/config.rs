@@ -298,8 +298,10 @@ pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str::<ReproConfig>(&text)
-                .with_context(|| format!("config {}", p.display()))?
+            let mut c = toml::from_str::<ReproConfig>(&text)
+                .with_context(|| format!("config {}", p.display()))?;
+            c.world.resolve_paths(p, "world.")?;
+            c
         }
         None => ReproConfig::default(),
     };

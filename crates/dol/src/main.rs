@@ -39,7 +39,7 @@ enum Command {
     /// Step 3: train one predictor (DOL, model-free DOL or two-stage).
     Train(steps::TrainArgs),
     /// Step 4: evaluate the trained predictors and the baselines on the test contexts.
-    Evaluate(steps::DataArgs),
+    Evaluate(steps::EvaluateArgs),
     /// DOL against two-stage as the training set grows (one setting; table and plot).
     Sweep(sweep::SweepArgs),
     /// The paper's illustrative examples.

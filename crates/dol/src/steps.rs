@@ -72,14 +72,40 @@ pub struct GenerateArgs {
     /// evaluations are removed with it).
     #[arg(long)]
     overwrite: bool,
+    /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
+    #[arg(long, requires = "edges")]
+    nodes: Option<PathBuf>,
+    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
+    #[arg(long, requires = "nodes")]
+    edges: Option<PathBuf>,
+    /// Depot node id of the network (`--nodes`, or `world.road.nodes_csv` of the config).
+    #[arg(long)]
+    depot: Option<i64>,
 }
 
-/// Arguments of `dol fit` and `dol evaluate`.
+/// Arguments of `dol fit`.
 #[derive(Debug, Args)]
 pub struct DataArgs {
     /// Data folder (from `dol generate`).
     #[arg(long, default_value = "out/data")]
     data: PathBuf,
+}
+
+/// Arguments of `dol evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Data folder (from `dol generate`, `dol fit` and `dol train`).
+    #[arg(long, default_value = "out/data")]
+    data: PathBuf,
+    /// Any predictor's weights: a `.npy` of shape (test contexts × params), part-major as
+    /// `layout.json` describes; scored as an extra row (greedy on each row's weights, then the
+    /// same fresh rollouts as every other row).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Any decisions: a `.npy` of shape (test contexts × n_g) of tour indices; scored as an
+    /// extra row through the same fresh rollouts.
+    #[arg(long)]
+    selections: Option<PathBuf>,
 }
 
 /// The trainers, for the command line.
@@ -252,7 +278,20 @@ fn save_split(
 
 /// Runs `dol generate`: [`pipeline::generate`], then its arrays.
 pub fn generate(args: &GenerateArgs) -> Result<()> {
-    let config = config::load(args.config.as_deref(), false)?;
+    let mut config = config::load(args.config.as_deref(), false)?;
+    let road = &mut config.world.road;
+    if let (Some(n), Some(e)) = (&args.nodes, &args.edges) {
+        road.nodes_csv = Some(std::path::absolute(n)?);
+        road.edges_csv = Some(std::path::absolute(e)?);
+    }
+    if let Some(d) = args.depot {
+        if road.nodes_csv.is_none() {
+            bail!(
+                "--depot applies to a user's network (--nodes and --edges, or world.road.nodes_csv in the config)"
+            );
+        }
+        road.depot_id = d;
+    }
     config.validate()?;
     let setting = args.setting;
     config.check_setting(setting)?;
@@ -281,6 +320,7 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
     }
     write_toml(&args.data.join("config.toml"), &dc)?;
     written.push("config.toml".into());
+    written.extend(export_world(&args.data, &world, &dc)?);
     folder.finish(&written)?;
     let e = &dc.config.experiment;
     println!(
@@ -292,6 +332,104 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         args.data.display()
     );
     Ok(())
+}
+
+/// One tour of `tours.json`.
+#[derive(Serialize)]
+struct TourRecord<'a> {
+    /// Road vertex indices (rows of `vertices.csv`) visited, sorted and distinct.
+    vertices: &'a [usize],
+    /// The stops, depot first, in tour order.
+    stops: &'a [usize],
+    /// The closed path along road edges, vertex by vertex.
+    path: &'a [usize],
+    length_m: f64,
+    counts: &'a [u32],
+}
+
+/// One row of `vertices.csv`.
+#[derive(Serialize)]
+struct VertexRecord {
+    index: usize,
+    id: i64,
+    x_m: f64,
+    y_m: f64,
+    part: usize,
+}
+
+/// Writes what a Python user needs to score decisions without `dol`: the tours' vertex lists
+/// (`tours.json`), the vertices with coordinates and parts (`vertices.csv`), and the layouts of
+/// `z`, `w`, the selections and the model file (`layout.json`).
+fn export_world(data: &Path, world: &World, dc: &DataConfig) -> Result<Vec<String>> {
+    let tours: Vec<TourRecord<'_>> = world
+        .tours()
+        .iter()
+        .map(|t| TourRecord {
+            vertices: &t.vertices,
+            stops: &t.stops,
+            path: &t.path,
+            length_m: t.length_m,
+            counts: &t.counts,
+        })
+        .collect();
+    write_json(&data.join("tours.json"), &tours)?;
+    let road = world.road();
+    let part = &world.partition().part;
+    write_csv(
+        &data.join("vertices.csv"),
+        (0..road.n_vertices()).map(|v| VertexRecord {
+            index: v,
+            id: road.ids()[v],
+            x_m: road.xy()[v][0],
+            y_m: road.xy()[v][1],
+            part: part[v],
+        }),
+    )?;
+    let mut z: Vec<String> = (0..dc.n_a)
+        .flat_map(|u| {
+            [
+                format!("uav{u}.centre_x_m"),
+                format!("uav{u}.centre_y_m"),
+                format!("uav{u}.radius_m"),
+            ]
+        })
+        .collect();
+    z.extend([
+        "wind.shape".into(),
+        "wind.scale_mps".into(),
+        "wind.direction_rad".into(),
+    ]);
+    let family = family_of(world)?;
+    let layout = serde_json::json!({
+        "z": {
+            "columns": z,
+            "about": "{split}_z.npy: one row per context, these columns (raw, not standardised)",
+        },
+        "w": {
+            "n_parts": family.n_parts(),
+            "gammas": family.gammas(),
+            "n_params": family.n_params(),
+            "order": "part-major: column part * len(gammas) + j weighs gamma_j ** (vertices of the part covered)",
+            "objective": "f(S, w) = sum_i sum_j w[i * len(gammas) + j] * (1 - gamma_j ** psi_i(S)) / (1 - gamma_j) (psi_i(S) for gamma_j = 1), psi_i(S) = the sum over the tours of S of their counts[i] (tours.json)",
+        },
+        "selections": {
+            "about": "{split}_selections.npy: contexts x F x n_g tour indices (rows of tours.json), -1 padding for single tours; {split}_values.npy: their expected number recharged",
+            "n_g": dc.n_g,
+        },
+        "landings": {
+            "about": "{split}_landing_vertex.npy: contexts x rollouts x UAVs, the landing vertex (row of vertices.csv) or -1 if stranded; a tour recharges a UAV when its vertex list holds the landing vertex (recharge mode coverage)",
+            "recharge_mode": world.config().recharge.mode,
+        },
+        "model": {
+            "about": "model_{method}.json: standardizer (mean, sd over z's columns), mlp (one hidden ReLU layer; w_hat = softplus(W2 relu(W1 z_std + b1) + b2)), best_epoch, val_value",
+        },
+    });
+    write_json(&data.join("layout.json"), &layout)?;
+    Ok(vec![
+        "tours.json".into(),
+        "vertices.csv".into(),
+        "layout.json".into(),
+    ])
 }
 
 /// A split's evaluated selections and values, read back.
@@ -490,7 +628,7 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
 /// One row of `evaluation.{md,csv,json}`.
 #[derive(Serialize)]
 struct EvalRow {
-    row: &'static str,
+    row: String,
     mean: f64,
     sd: f64,
 }
@@ -516,23 +654,85 @@ fn read_models(data: &Path) -> Result<Vec<Model>> {
             models.push(read_model(data, method)?);
         }
     }
-    if models.is_empty() {
-        bail!(
-            "no model_*.json in {}: run `dol train --method …` first",
-            data.display()
-        );
-    }
     Ok(models)
 }
 
+/// The values, on each test context's fresh rollouts, of a user's weights (greedy on each row)
+/// or a user's selections.
+fn user_row(
+    path: &Path,
+    family: &dol_submod::DecayFamily,
+    n_g: usize,
+    test: &[Prepared],
+    weights: bool,
+) -> Result<Vec<f64>> {
+    let what = if weights { "weights" } else { "selections" };
+    let a: Array2<f64> = if weights {
+        read_npy(path).map_err(|e| anyhow::anyhow!("reading --weights {}: {e}", path.display()))?
+    } else {
+        let raw: Array2<i64> = read_npy(path).map_err(|e| {
+            anyhow::anyhow!(
+                "reading --selections {} (int64 expected): {e}",
+                path.display()
+            )
+        })?;
+        raw.mapv(|v| v as f64)
+    };
+    let cols = if weights { family.n_params() } else { n_g };
+    if a.dim() != (test.len(), cols) {
+        bail!(
+            "--{what} {} has shape {:?}; expected ({} test contexts, {cols})",
+            path.display(),
+            a.dim(),
+            test.len()
+        );
+    }
+    if let Some(((i, j), v)) = a
+        .indexed_iter()
+        .find(|(_, v)| !v.is_finite() || (weights && **v < 0.0))
+    {
+        bail!(
+            "--{what} {}: entry [{i}, {j}] = {v} is not a finite{} number",
+            path.display(),
+            if weights { " non-negative" } else { "" }
+        );
+    }
+    test.iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let table = c.eval_table.as_ref().context("a test context has no evaluation rollouts")?;
+            let row = a.row(i).to_vec();
+            let selection = if weights {
+                dol_learn::decide(family, n_g, &row)?
+            } else {
+                let mut s = Vec::with_capacity(n_g);
+                for &v in &row {
+                    if v < 0.0 || v.fract() != 0.0 || v >= family.n_items() as f64 || s.contains(&(v as usize)) {
+                        bail!("--selections {}: row {i} holds {v}, not a distinct tour index in 0..{}", path.display(), family.n_items());
+                    }
+                    s.push(v as usize);
+                }
+                s
+            };
+            Ok(table.expected(&selection))
+        })
+        .collect()
+}
+
 /// Runs `dol evaluate`: [`pipeline::evaluate`] on the saved test contexts and trained models.
-pub fn evaluate(args: &DataArgs) -> Result<()> {
+pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "evaluate")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
     let test = read_prepared(&args.data, &world, Split::Test)?;
     let train_tables = tables(&args.data, &world, Split::Train.name())?;
     let models = read_models(&args.data)?;
+    if models.is_empty() && args.weights.is_none() && args.selections.is_none() {
+        bail!(
+            "no model_*.json in {}: run `dol train --method …` first, or score your own with --weights or --selections",
+            args.data.display()
+        );
+    }
     let dz = test.first().map_or(0, |p| p.z.len());
     for m in &models {
         if m.mlp.inputs() != dz {
@@ -556,17 +756,37 @@ pub fn evaluate(args: &DataArgs) -> Result<()> {
         cfg.config.experiment.random_selections,
         cfg.seed,
     )?;
-    let out_rows: Vec<EvalRow> = evaluation
+    let mut out_rows: Vec<EvalRow> = evaluation
         .rows()
         .map(|row: Row| {
             let (mean, sd) = mean_sd(evaluation.values(row));
             EvalRow {
-                row: row.label(),
+                row: row.label().into(),
                 mean,
                 sd,
             }
         })
         .collect();
+    for (path, weights) in [(&args.weights, true), (&args.selections, false)] {
+        if let Some(p) = path {
+            let values = user_row(p, &family, cfg.n_g, &test, weights)?;
+            let (mean, sd) = mean_sd(&values);
+            out_rows.push(EvalRow {
+                row: format!(
+                    "{}: {}",
+                    if weights {
+                        "your weights"
+                    } else {
+                        "your selections"
+                    },
+                    p.file_name()
+                        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+                ),
+                mean,
+                sd,
+            });
+        }
+    }
     let mut md = format!(
         "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}.\n\n| method | recharged |\n|---|---|\n",
         test.len(),

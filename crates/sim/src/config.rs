@@ -304,7 +304,45 @@ impl WorldConfig {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml(&text, path)
+        let mut config = Self::from_toml(&text, path)?;
+        config.resolve_paths(path, "")?;
+        Ok(config)
+    }
+
+    /// Resolves relative road-file paths against the folder of the config file `file` (so a
+    /// config and its network travel together), and checks that they exist. `prefix` is the
+    /// table the world sits under in the file (`"world."` in an experiment config).
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the field and the config file, for a file that is not there.
+    pub fn resolve_paths(&mut self, file: &Path, prefix: &str) -> Result<()> {
+        let base = file.parent().unwrap_or_else(|| Path::new(""));
+        for (field, slot) in [
+            ("road.nodes_csv", &mut self.road.nodes_csv),
+            ("road.edges_csv", &mut self.road.edges_csv),
+        ] {
+            if let Some(p) = slot.as_mut() {
+                if p.is_relative() {
+                    *p = base.join(&*p);
+                }
+                // Absolute, so that the resolved config (a data folder's config.toml) works from
+                // any folder.
+                if let Ok(abs) = std::path::absolute(&*p) {
+                    *p = abs;
+                }
+                if !p.is_file() {
+                    return Err(config_err(
+                        &format!("{prefix}{field}"),
+                        format!(
+                            "{} (in {}, relative paths are resolved against its folder) is not a file",
+                            p.display(),
+                            file.display()
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Checks every field that does not depend on the road network (see also

@@ -37,8 +37,10 @@ impl Split {
     }
 
     /// Index of the split's first context in the rollout and selection streams: splits are 2²⁰
-    /// contexts apart, so no two contexts of a cell share a stream.
-    fn first_index(self) -> u64 {
+    /// contexts apart, so no two contexts of a cell share a stream (context `i` of a split uses
+    /// `2 (first_index + i)` for its fit rollouts and `2 (first_index + i) + 1` for its evaluation).
+    #[must_use]
+    pub fn first_index(self) -> u64 {
         (self as u64) << 20
     }
 

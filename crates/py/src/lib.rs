@@ -1,0 +1,967 @@
+//! `dol._core`: the Python bindings of `dol` (`import dol`). numpy in, numpy out; every bad
+//! argument is a `ValueError` naming it. The heavy calls (`SmoothedGreedy.dol_step`,
+//! `World.simulate`) release the GIL and run on Rust threads.
+
+use std::fmt::Display;
+
+use dol_sim::{Context, RechargeTable, Rollouts};
+use dol_submod::{
+    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, LinearObjective,
+    Objective, PartitionMatroid, Regularizer, Scratch, WeightedCoverage, lazy_greedy,
+    score_function, stochastic_greedy,
+};
+use ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// A `ValueError` naming the argument.
+fn bad(arg: &str, reason: impl Display) -> PyErr {
+    PyValueError::new_err(format!("{arg}: {reason}"))
+}
+
+/// A library error as a `ValueError`, with the argument it concerns.
+fn lib<E: Display>(arg: &'static str) -> impl Fn(E) -> PyErr {
+    move |e| bad(arg, e)
+}
+
+/// `x` as a float64 array of `ndim` dimensions, every entry finite.
+fn floats(x: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let np = x.py().import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (x, "float64"))
+        .map_err(|e| bad(name, format!("cannot be read as numbers ({e})")))?;
+    let arr: PyReadonlyArrayDyn<'_, f64> = arr
+        .extract()
+        .map_err(|e| bad(name, format!("cannot be read as a float64 array ({e})")))?;
+    let view = arr.as_array();
+    if view.ndim() != ndim {
+        return Err(bad(
+            name,
+            format!(
+                "must have {ndim} dimension(s), got shape {:?}",
+                view.shape()
+            ),
+        ));
+    }
+    if let Some((i, v)) = view.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(bad(
+            name,
+            format!("entry {i} (flat) is {v}, not a finite number"),
+        ));
+    }
+    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+}
+
+fn vector(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    Ok(floats(x, name, 1)?.1)
+}
+
+fn matrix(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Array2<f64>> {
+    let (shape, data) = floats(x, name, 2)?;
+    Array2::from_shape_vec((shape[0], shape[1]), data).map_err(|e| bad(name, e))
+}
+
+/// A matrix of non-negative whole numbers (counts, item indices).
+fn whole_matrix(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Array2<u64>> {
+    let m = matrix(x, name)?;
+    if let Some(v) = m
+        .iter()
+        .find(|v| v.fract() != 0.0 || **v < 0.0 || **v > u32::MAX as f64)
+    {
+        return Err(bad(name, format!("{v} is not a non-negative whole number")));
+    }
+    Ok(m.mapv(|v| v as u64))
+}
+
+/// A selection: distinct item indices below `n`.
+fn selection(x: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<usize>> {
+    let v = vector(x, name)?;
+    let mut items = Vec::with_capacity(v.len());
+    for (i, &x) in v.iter().enumerate() {
+        if x.fract() != 0.0 || x < 0.0 || x >= n as f64 {
+            return Err(bad(
+                name,
+                format!("entry {i} = {x} is not an item in 0..{n}"),
+            ));
+        }
+        let item = x as usize;
+        if items.contains(&item) {
+            return Err(bad(name, format!("item {item} appears twice")));
+        }
+        items.push(item);
+    }
+    Ok(items)
+}
+
+fn weights_of(w: &Bound<'_, PyAny>, name: &str, p: usize) -> PyResult<Vec<f64>> {
+    let w = vector(w, name)?;
+    if w.len() != p {
+        return Err(bad(
+            name,
+            format!("has length {}, the objective has {p} parameters", w.len()),
+        ));
+    }
+    if let Some(v) = w.iter().find(|v| **v < 0.0) {
+        return Err(bad(name, format!("weights must be ≥ 0, got {v}")));
+    }
+    Ok(w)
+}
+
+/// The paper's family `f(S, w) = Σ_i Σ_j w_ij h_γj(ψ_i(S))` over the parts of a partition:
+/// `counts[t, i]` is how many vertices of part `i` item `t` covers; weights are part-major,
+/// `w[i * len(gammas) + j]`.
+#[pyclass(name = "DecayFamily", module = "dol", frozen)]
+struct PyDecayFamily {
+    inner: DecayFamily,
+}
+
+#[pymethods]
+impl PyDecayFamily {
+    #[new]
+    #[pyo3(signature = (counts, gammas = None))]
+    fn new(counts: &Bound<'_, PyAny>, gammas: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let c = whole_matrix(counts, "counts")?;
+        let rows: Vec<Vec<u32>> = c
+            .outer_iter()
+            .map(|r| r.iter().map(|&v| v as u32).collect())
+            .collect();
+        let g = match gammas {
+            Some(g) => vector(g, "gammas")?,
+            None => dol::pipeline::GAMMAS.to_vec(),
+        };
+        Ok(Self {
+            inner: DecayFamily::new(&rows, &g).map_err(lib("counts/gammas"))?,
+        })
+    }
+
+    /// Number of items (tours).
+    #[getter]
+    fn n_items(&self) -> usize {
+        self.inner.n_items()
+    }
+
+    /// Number of parts.
+    #[getter]
+    fn n_parts(&self) -> usize {
+        self.inner.n_parts()
+    }
+
+    /// Number of parameters, `n_parts · len(gammas)`.
+    #[getter]
+    fn n_params(&self) -> usize {
+        self.inner.n_params()
+    }
+
+    /// The decays Γ.
+    #[getter]
+    fn gammas(&self) -> Vec<f64> {
+        self.inner.gammas().to_vec()
+    }
+
+    /// `φ(S)`, so that `f(S, w) = w · φ(S)`.
+    fn features<'py>(
+        &self,
+        py: Python<'py>,
+        selection: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        let ones = vec![1.0; self.inner.n_params()];
+        let f = self.inner.with_weights(&ones).map_err(lib("weights"))?;
+        Ok(f.features(&s).map_err(lib("selection"))?.into_pyarray(py))
+    }
+
+    /// `f(S, w)`.
+    fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        let w = weights_of(w, "w", self.inner.n_params())?;
+        let f = self.inner.with_weights(&w).map_err(lib("w"))?;
+        f.value(&s).map_err(lib("selection"))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "DecayFamily(n_items={}, n_parts={}, gammas={:?})",
+            self.inner.n_items(),
+            self.inner.n_parts(),
+            self.inner.gammas()
+        )
+    }
+}
+
+fn concave_of(name: &str) -> PyResult<Concave> {
+    Ok(match name {
+        "sqrt" => Concave::Sqrt,
+        "log1p" => Concave::Log1p,
+        "linear" => Concave::Linear,
+        other => {
+            if let Some(g) = other.strip_prefix("geometric:") {
+                Concave::Geometric(
+                    g.parse()
+                        .map_err(|_| bad("concave", format!("`{other}`")))?,
+                )
+            } else if let Some(c) = other.strip_prefix("saturate:") {
+                Concave::Saturate(
+                    c.parse()
+                        .map_err(|_| bad("concave", format!("`{other}`")))?,
+                )
+            } else {
+                return Err(bad(
+                    "concave",
+                    format!("`{other}`: expected sqrt, log1p, linear, geometric:γ or saturate:c"),
+                ));
+            }
+        }
+    })
+}
+
+/// A feature-based function `f(S) = Σ_d w_d h(Σ_{t ∈ S} x[t, d])` with a concave `h`
+/// (`"sqrt"`, `"log1p"`, `"linear"`, `"geometric:γ"`, `"saturate:c"`).
+#[pyclass(name = "FeatureBased", module = "dol", frozen)]
+struct PyFeatureBased {
+    inner: FeatureBased,
+}
+
+#[pymethods]
+impl PyFeatureBased {
+    #[new]
+    #[pyo3(signature = (x, concave = "sqrt", weights = None))]
+    fn new(
+        x: &Bound<'_, PyAny>,
+        concave: &str,
+        weights: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let x = matrix(x, "x")?;
+        let d = x.ncols();
+        let mut f = FeatureBased::new(x.iter().copied().collect(), d, concave_of(concave)?)
+            .map_err(lib("x"))?;
+        if let Some(w) = weights {
+            f = f
+                .with_weights(vector(w, "weights")?)
+                .map_err(lib("weights"))?;
+        }
+        Ok(Self { inner: f })
+    }
+
+    /// Number of items.
+    #[getter]
+    fn n_items(&self) -> usize {
+        self.inner.n_items()
+    }
+
+    /// `f(S)`.
+    fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        self.inner.value(&s).map_err(lib("selection"))
+    }
+
+    /// `φ(S)`, so that `f(S) = weights · φ(S)`.
+    fn features<'py>(
+        &self,
+        py: Python<'py>,
+        selection: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        Ok(self
+            .inner
+            .features(&s)
+            .map_err(lib("selection"))?
+            .into_pyarray(py))
+    }
+}
+
+/// Weighted coverage `f(S) = Σ_{e ∈ ∪_{t∈S} covers[t]} weights[e]`.
+#[pyclass(name = "WeightedCoverage", module = "dol", frozen)]
+struct PyCoverage {
+    inner: WeightedCoverage,
+}
+
+#[pymethods]
+impl PyCoverage {
+    #[new]
+    fn new(covers: Vec<Vec<u32>>, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let w = vector(weights, "weights")?;
+        Ok(Self {
+            inner: WeightedCoverage::new(covers, w).map_err(lib("covers/weights"))?,
+        })
+    }
+
+    /// Number of items.
+    #[getter]
+    fn n_items(&self) -> usize {
+        self.inner.n_items()
+    }
+
+    /// `f(S)`.
+    fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        self.inner.value(&s).map_err(lib("selection"))
+    }
+}
+
+/// A cardinality or partition-matroid constraint.
+enum Cons {
+    Card(Cardinality),
+    Part(PartitionMatroid),
+}
+
+fn constraint(
+    n: usize,
+    k: Option<usize>,
+    blocks: Option<Vec<Vec<usize>>>,
+    capacities: Option<Vec<usize>>,
+) -> PyResult<Cons> {
+    match (k, blocks, capacities) {
+        (Some(k), None, None) => {
+            if k > n {
+                return Err(bad("k", format!("{k} exceeds the {n} items")));
+            }
+            Ok(Cons::Card(Cardinality::new(n, k).map_err(lib("k"))?))
+        }
+        (None, Some(b), Some(c)) => Ok(Cons::Part(
+            PartitionMatroid::new(&b, &c).map_err(lib("blocks/capacities"))?,
+        )),
+        _ => Err(bad(
+            "k",
+            "give either k (a cardinality constraint) or blocks and capacities (a partition matroid)",
+        )),
+    }
+}
+
+/// Runs `$body` with `$o` bound to the objective behind `$obj` (with weights `$w` for a
+/// `DecayFamily`) and `$c` to the constraint.
+macro_rules! dispatch {
+    ($obj:expr, $w:expr, $cons:expr, |$o:ident, $c:ident| $body:expr) => {{
+        let cons = $cons;
+        if let Ok(f) = $obj.cast::<PyDecayFamily>() {
+            let f = f.get();
+            let Some(w) = $w else {
+                return Err(bad("w", "a DecayFamily needs its weights w"));
+            };
+            let w = weights_of(w, "w", f.inner.n_params())?;
+            let decay = f.inner.with_weights(&w).map_err(lib("w"))?;
+            let $o = &decay;
+            match &cons {
+                Cons::Card($c) => $body,
+                Cons::Part($c) => $body,
+            }
+        } else if let Ok(f) = $obj.cast::<PyFeatureBased>() {
+            let $o = &f.get().inner;
+            match &cons {
+                Cons::Card($c) => $body,
+                Cons::Part($c) => $body,
+            }
+        } else if let Ok(f) = $obj.cast::<PyCoverage>() {
+            let $o = &f.get().inner;
+            match &cons {
+                Cons::Card($c) => $body,
+                Cons::Part($c) => $body,
+            }
+        } else {
+            return Err(bad(
+                "objective",
+                "must be a DecayFamily, FeatureBased or WeightedCoverage",
+            ));
+        }
+    }};
+}
+
+fn n_items_of(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    if let Ok(f) = obj.cast::<PyDecayFamily>() {
+        Ok(f.get().inner.n_items())
+    } else if let Ok(f) = obj.cast::<PyFeatureBased>() {
+        Ok(f.get().inner.n_items())
+    } else if let Ok(f) = obj.cast::<PyCoverage>() {
+        Ok(f.get().inner.n_items())
+    } else {
+        Err(bad(
+            "objective",
+            "must be a DecayFamily, FeatureBased or WeightedCoverage",
+        ))
+    }
+}
+
+/// Greedy (`lazy = True`: lazy greedy, the same selection) under `k` or a partition matroid.
+/// Returns `(items, value)`.
+#[pyfunction]
+#[pyo3(signature = (objective, k = None, *, w = None, blocks = None, capacities = None, lazy = false))]
+fn greedy(
+    objective: &Bound<'_, PyAny>,
+    k: Option<usize>,
+    w: Option<&Bound<'_, PyAny>>,
+    blocks: Option<Vec<Vec<usize>>>,
+    capacities: Option<Vec<usize>>,
+    lazy: bool,
+) -> PyResult<(Vec<usize>, f64)> {
+    let n = n_items_of(objective)?;
+    dispatch!(
+        objective,
+        w,
+        constraint(n, k, blocks, capacities)?,
+        |o, c| {
+            let s = if lazy {
+                lazy_greedy(o, c)
+            } else {
+                dol_submod::greedy(o, c)
+            }
+            .map_err(lib("objective"))?;
+            Ok((s.items, s.value))
+        }
+    )
+}
+
+/// Stochastic greedy (Mirzasoleiman et al. 2015) with sample error `delta`.
+#[pyfunction]
+#[pyo3(signature = (objective, k, *, w = None, delta = 0.1, seed = 0))]
+fn stochastic(
+    objective: &Bound<'_, PyAny>,
+    k: usize,
+    w: Option<&Bound<'_, PyAny>>,
+    delta: f64,
+    seed: u64,
+) -> PyResult<(Vec<usize>, f64)> {
+    let n = n_items_of(objective)?;
+    if !(delta > 0.0 && delta < 1.0) {
+        return Err(bad("delta", format!("{delta} must lie in (0, 1)")));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    dispatch!(objective, w, constraint(n, Some(k), None, None)?, |o, c| {
+        let s = stochastic_greedy(o, c, delta, &mut rng).map_err(lib("objective"))?;
+        Ok((s.items, s.value))
+    })
+}
+
+/// The smoothed greedy of Sakaue (AISTATS 2021) on a `DecayFamily` under a cardinality
+/// constraint: each step draws an item with probability `softmax(gains / ε)` (entropy) or its
+/// sparse analogue (quadratic), which makes `E[f(S, w_true)]` differentiable in `ŵ`.
+#[pyclass(name = "SmoothedGreedy", module = "dol", frozen)]
+struct PySmoothed {
+    inner: dol_submod::SmoothedGreedy,
+}
+
+/// The per-instance ChaCha8 generator of `dol_step` and `sample`: `seed`, stream `b`.
+fn rng_of(seed: u64, b: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(b);
+    rng
+}
+
+#[pymethods]
+impl PySmoothed {
+    #[new]
+    #[pyo3(signature = (epsilon, regularizer = "entropy"))]
+    fn new(epsilon: f64, regularizer: &str) -> PyResult<Self> {
+        let reg = match regularizer {
+            "entropy" => Regularizer::Entropy,
+            "quadratic" => Regularizer::Quadratic,
+            other => {
+                return Err(bad(
+                    "regularizer",
+                    format!("`{other}`: entropy or quadratic"),
+                ));
+            }
+        };
+        if !(epsilon > 0.0 && epsilon.is_finite()) {
+            return Err(bad("epsilon", format!("{epsilon} must be finite and > 0")));
+        }
+        Ok(Self {
+            inner: dol_submod::SmoothedGreedy::new(reg, epsilon).map_err(lib("epsilon"))?,
+        })
+    }
+
+    /// ε.
+    #[getter]
+    fn epsilon(&self) -> f64 {
+        self.inner.epsilon()
+    }
+
+    /// `n` samples: `(items (n, k) int64, ln_prob (n,), grad_ln_prob (n, P), features (n, P))`.
+    #[pyo3(signature = (family, w, k, n = 10, seed = 0))]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        family: &Bound<'py, PyDecayFamily>,
+        w: &Bound<'py, PyAny>,
+        k: usize,
+        n: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let fam = &family.get().inner;
+        let w = weights_of(w, "w", fam.n_params())?;
+        let cons = card(fam.n_items(), k)?;
+        if n == 0 {
+            return Err(bad("n", "must be at least 1"));
+        }
+        let f = fam.with_weights(&w).map_err(lib("w"))?;
+        let mut samples = vec![GradSample::default(); n];
+        let mut rng = rng_of(seed, 0);
+        self.inner
+            .sample_many_with_gradient(&f, &cons, &mut rng, &mut Scratch::new(), &mut samples)
+            .map_err(lib("w"))?;
+        let p = fam.n_params();
+        let items = Array2::from_shape_fn((n, k), |(i, j)| samples[i].items[j] as i64);
+        let ln = Array1::from_iter(samples.iter().map(|s| s.ln_prob));
+        let g = Array2::from_shape_fn((n, p), |(i, j)| samples[i].grad_ln_prob[j]);
+        let phi = Array2::from_shape_fn((n, p), |(i, j)| samples[i].features[j]);
+        Ok((
+            items.into_pyarray(py),
+            ln.into_pyarray(py),
+            g.into_pyarray(py),
+            phi.into_pyarray(py),
+        )
+            .into_pyobject(py)?
+            .into_any())
+    }
+
+    /// Every sequence of positive probability: `(items (m, k) int64, prob (m,))`. Small instances
+    /// only (at most 10⁶ sequences).
+    fn distribution<'py>(
+        &self,
+        py: Python<'py>,
+        family: &Bound<'py, PyDecayFamily>,
+        w: &Bound<'py, PyAny>,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let fam = &family.get().inner;
+        let w = weights_of(w, "w", fam.n_params())?;
+        let cons = card(fam.n_items(), k)?;
+        check_enumerable(fam.n_items(), k)?;
+        let f = fam.with_weights(&w).map_err(lib("w"))?;
+        let out = self.inner.distribution(&f, &cons).map_err(lib("w"))?;
+        let items = Array2::from_shape_fn((out.len(), k), |(i, j)| {
+            out[i].items.get(j).map_or(-1, |&v| v as i64)
+        });
+        let prob = Array1::from_iter(out.iter().map(|o| o.prob));
+        Ok((items.into_pyarray(py), prob.into_pyarray(py))
+            .into_pyobject(py)?
+            .into_any())
+    }
+
+    /// The exact `E[f(S, w_true)]` for `S` drawn under `w_hat`, and its gradient in `w_hat`
+    /// (by enumeration; small instances only).
+    fn expected_value<'py>(
+        &self,
+        py: Python<'py>,
+        family: &Bound<'py, PyDecayFamily>,
+        w_hat: &Bound<'py, PyAny>,
+        w_true: &Bound<'py, PyAny>,
+        k: usize,
+    ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
+        let fam = &family.get().inner;
+        let wh = weights_of(w_hat, "w_hat", fam.n_params())?;
+        let wt = weights_of(w_true, "w_true", fam.n_params())?;
+        let cons = card(fam.n_items(), k)?;
+        check_enumerable(fam.n_items(), k)?;
+        let f = fam.with_weights(&wh).map_err(lib("w_hat"))?;
+        let truth = fam.with_weights(&wt).map_err(lib("w_true"))?;
+        let (v, g) = dol_submod::exact_gradient(&self.inner, &f, &cons, |s| {
+            truth.value(s).unwrap_or(f64::NAN)
+        })
+        .map_err(lib("w_hat"))?;
+        Ok((v, g.into_pyarray(py)))
+    }
+
+    /// One batched decision-oriented step: for each row `b` of `w_hat` (B, P), `samples`
+    /// smoothed-greedy selections of `k` items, their values `Q` (`w_true[b] · φ(S)`, or
+    /// `value(b, selections)` from a Python callable), and the score-function gradient with the
+    /// leave-one-out baseline. Returns `(loss (B,), grad (B, P))` with `loss = −mean Q` (to
+    /// minimise) and `grad = ∂loss/∂ŵ`. Row `b` draws from ChaCha8 stream `b` of `seed`, so the
+    /// result does not depend on the number of threads. The GIL is released while sampling.
+    #[pyo3(signature = (family, w_hat, k, *, w_true = None, value = None, samples = 10, seed = 0))]
+    #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
+    fn dol_step<'py>(
+        &self,
+        py: Python<'py>,
+        family: &Bound<'py, PyDecayFamily>,
+        w_hat: &Bound<'py, PyAny>,
+        k: usize,
+        w_true: Option<&Bound<'py, PyAny>>,
+        value: Option<&Bound<'py, PyAny>>,
+        samples: usize,
+        seed: u64,
+    ) -> PyResult<LossAndGradient<'py>> {
+        let fam = &family.get().inner;
+        let p = fam.n_params();
+        let wh = matrix(w_hat, "w_hat")?;
+        if wh.ncols() != p {
+            return Err(bad(
+                "w_hat",
+                format!("has {} columns, the family has {p} parameters", wh.ncols()),
+            ));
+        }
+        if let Some(v) = wh.iter().find(|v| **v < 0.0) {
+            return Err(bad("w_hat", format!("weights must be ≥ 0, got {v}")));
+        }
+        if samples < 2 {
+            return Err(bad(
+                "samples",
+                "must be at least 2 (leave-one-out baseline)",
+            ));
+        }
+        let cons = card(fam.n_items(), k)?;
+        let b = wh.nrows();
+        let wt = match (w_true, value) {
+            (Some(t), None) => {
+                let t = matrix(t, "w_true")?;
+                if t.dim() != (b, p) {
+                    return Err(bad(
+                        "w_true",
+                        format!("has shape {:?}, w_hat has ({b}, {p})", t.dim()),
+                    ));
+                }
+                Some(t)
+            }
+            (None, Some(_)) => None,
+            _ => return Err(bad("w_true", "give exactly one of w_true and value")),
+        };
+        let sg = &self.inner;
+        // Sampling without the GIL, on Rust threads.
+        let drawn: Vec<Vec<GradSample>> = py
+            .detach(|| {
+                (0..b)
+                    .into_par_iter()
+                    .map(|i| {
+                        let row = wh.row(i).to_vec();
+                        let f = fam.with_weights(&row)?;
+                        let mut s = vec![GradSample::default(); samples];
+                        sg.sample_many_with_gradient(
+                            &f,
+                            &cons,
+                            &mut rng_of(seed, i as u64),
+                            &mut Scratch::new(),
+                            &mut s,
+                        )?;
+                        Ok(s)
+                    })
+                    .collect::<Result<_, dol_submod::Error>>()
+            })
+            .map_err(lib("w_hat"))?;
+        let q: Vec<Vec<f64>> = match (&wt, value) {
+            (Some(t), _) => drawn
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    s.iter()
+                        .map(|x| x.features.iter().zip(t.row(i)).map(|(a, b)| a * b).sum())
+                        .collect()
+                })
+                .collect(),
+            (None, Some(cb)) => {
+                let mut out = Vec::with_capacity(b);
+                for (i, s) in drawn.iter().enumerate() {
+                    let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
+                    let got = cb.call1((i, sel.into_pyarray(py)))?;
+                    let v = vector(&got, "value(b, selections)")?;
+                    if v.len() != samples {
+                        return Err(bad(
+                            "value(b, selections)",
+                            format!("returned {} values for {samples} selections", v.len()),
+                        ));
+                    }
+                    out.push(v);
+                }
+                out
+            }
+            (None, None) => unreachable_pair()?,
+        };
+        let grads: Vec<(f64, Vec<f64>)> = py
+            .detach(|| {
+                drawn
+                    .par_iter()
+                    .zip(&q)
+                    .map(|(s, q)| {
+                        let scores: Vec<&[f64]> =
+                            s.iter().map(|x| x.grad_ln_prob.as_slice()).collect();
+                        let mut g = vec![0.0; p];
+                        score_function(q, &scores, Baseline::LeaveOneOut, &mut g)?;
+                        let mean = q.iter().sum::<f64>() / q.len() as f64;
+                        Ok((-mean, g.into_iter().map(|v| -v).collect()))
+                    })
+                    .collect::<Result<_, dol_submod::Error>>()
+            })
+            .map_err(lib("value"))?;
+        let loss = Array1::from_iter(grads.iter().map(|g| g.0));
+        let grad = Array2::from_shape_fn((b, p), |(i, j)| grads[i].1[j]);
+        Ok((loss.into_pyarray(py), grad.into_pyarray(py)))
+    }
+}
+
+/// `(loss (B,), grad (B, P))` of [`PySmoothed::dol_step`].
+type LossAndGradient<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
+fn unreachable_pair() -> PyResult<Vec<Vec<f64>>> {
+    Err(bad("w_true", "give exactly one of w_true and value"))
+}
+
+fn card(n: usize, k: usize) -> PyResult<Cardinality> {
+    if k == 0 || k > n {
+        return Err(bad(
+            "k",
+            format!("{k} must lie in 1..={n} (the number of items)"),
+        ));
+    }
+    Cardinality::new(n, k).map_err(lib("k"))
+}
+
+fn check_enumerable(n: usize, k: usize) -> PyResult<()> {
+    let count = (0..k).map(|i| (n - i) as f64).product::<f64>();
+    if count > 1e6 {
+        return Err(bad(
+            "k",
+            format!(
+                "{count:.0} sequences of {k} of {n} items: too many to enumerate (at most 10⁶)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A mobile-charging world: the road network, its partition, the candidate tours; one setting
+/// (UAVs, UGVs) of an experiment config.
+#[pyclass(name = "World", module = "dol", frozen)]
+struct PyWorld {
+    world: dol_sim::World,
+    config: dol::config::ReproConfig,
+    setting: dol::config::Setting,
+}
+
+/// A context: the UAVs' circles and the wind.
+#[pyclass(name = "Context", module = "dol", frozen)]
+#[derive(Clone)]
+struct PyContext {
+    inner: Context,
+}
+
+#[pymethods]
+impl PyContext {
+    /// The context vector `z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω_o]`.
+    fn features<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.features().into_pyarray(py)
+    }
+
+    /// The circles `(n_uavs, 3)`: centre x, centre y, radius (m).
+    fn circles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let c = &self.inner.circles;
+        Array2::from_shape_fn((c.len(), 3), |(i, j)| match j {
+            0 => c[i].centre_m[0],
+            1 => c[i].centre_m[1],
+            _ => c[i].radius_m,
+        })
+        .into_pyarray(py)
+    }
+}
+
+/// Rollouts of one context: where and when each UAV landed.
+#[pyclass(name = "Rollouts", module = "dol", frozen)]
+struct PyRollouts {
+    inner: Rollouts,
+}
+
+#[pymethods]
+impl PyRollouts {
+    /// `(rollouts, uavs)` landing vertex, −1 where a UAV was stranded or never triggered.
+    fn landing_vertex<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let r = &self.inner;
+        Array2::from_shape_fn((r.n_rollouts, r.n_uavs), |(i, u)| {
+            r.landings[i * r.n_uavs + u].vertex.map_or(-1, |v| v as i64)
+        })
+        .into_pyarray(py)
+    }
+
+    /// `(rollouts, uavs)` landing time (s).
+    fn landing_time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let r = &self.inner;
+        Array2::from_shape_fn((r.n_rollouts, r.n_uavs), |(i, u)| {
+            r.landings[i * r.n_uavs + u].time_s
+        })
+        .into_pyarray(py)
+    }
+}
+
+#[pymethods]
+impl PyWorld {
+    /// The world of `setting = (n_a, n_g)` in an experiment config: TOML text, a path to a TOML
+    /// file, or `None` for the bundled paper scenario (as `dol generate --config`).
+    #[new]
+    #[pyo3(signature = (config = None, setting = (10, 3)))]
+    fn new(config: Option<&str>, setting: (usize, usize)) -> PyResult<Self> {
+        let cfg = match config {
+            None => dol::config::ReproConfig::default(),
+            Some(c) if std::path::Path::new(c).is_file() => {
+                dol::config::load(Some(std::path::Path::new(c)), false)
+                    .map_err(|e| bad("config", format!("{e:#}")))?
+            }
+            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
+        };
+        cfg.validate()
+            .map_err(|e| bad("config", format!("{e:#}")))?;
+        let s = dol::config::Setting {
+            n_a: setting.0,
+            n_g: setting.1,
+        };
+        if s.n_a == 0 || s.n_g == 0 {
+            return Err(bad("setting", "n_a and n_g must be at least 1"));
+        }
+        cfg.check_setting(s)
+            .map_err(|e| bad("setting", format!("{e:#}")))?;
+        let world = s.world(&cfg).map_err(|e| bad("config", format!("{e:#}")))?;
+        Ok(Self {
+            world,
+            config: cfg,
+            setting: s,
+        })
+    }
+
+    /// Number of road vertices.
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.world.road().n_vertices()
+    }
+
+    /// Number of candidate tours.
+    #[getter]
+    fn n_tours(&self) -> usize {
+        self.world.tours().len()
+    }
+
+    /// UGVs: tours chosen per context.
+    #[getter]
+    fn n_g(&self) -> usize {
+        self.setting.n_g
+    }
+
+    /// The vertices' coordinates `(V, 2)` (m).
+    fn vertex_xy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let xy = self.world.road().xy();
+        Array2::from_shape_fn((xy.len(), 2), |(i, j)| xy[i][j]).into_pyarray(py)
+    }
+
+    /// The part of each vertex `(V,)`.
+    fn vertex_part<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        Array1::from_iter(self.world.partition().part.iter().map(|&p| p as i64)).into_pyarray(py)
+    }
+
+    /// The road vertices each tour visits (sorted, distinct), one array per tour.
+    fn tour_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let arrays: Vec<Bound<'py, PyArray1<i64>>> = self
+            .world
+            .tours()
+            .iter()
+            .map(|t| Array1::from_iter(t.vertices.iter().map(|&v| v as i64)).into_pyarray(py))
+            .collect();
+        PyList::new(py, arrays)
+    }
+
+    /// The tours' counts per part `(tours, parts)`: what `DecayFamily` is built from.
+    fn counts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let c = self.world.count_vectors();
+        let parts = c.first().map_or(0, Vec::len);
+        Array2::from_shape_fn((c.len(), parts), |(t, p)| i64::from(c[t][p])).into_pyarray(py)
+    }
+
+    /// The objective family of this world (the paper's Γ).
+    fn family(&self) -> PyResult<PyDecayFamily> {
+        Ok(PyDecayFamily {
+            inner: dol::pipeline::family_of(&self.world).map_err(|e| bad("world", e))?,
+        })
+    }
+
+    /// The contexts of a cell with seed `seed`, as `dol generate` draws them:
+    /// `(train, val, test)` lists with the config's sizes.
+    fn contexts(&self, seed: u64) -> (Vec<PyContext>, Vec<PyContext>, Vec<PyContext>) {
+        let [a, b, c] = dol::pipeline::contexts(&self.world, &self.config.experiment, seed);
+        let wrap = |v: Vec<Context>| v.into_iter().map(|inner| PyContext { inner }).collect();
+        (wrap(a), wrap(b), wrap(c))
+    }
+
+    /// Rollouts of `context`: `rollouts` flights of every UAV from the stream `(seed, index)`.
+    /// `dol generate` uses index `2 (first + i)` for the fit rollouts of context `i` of a split and
+    /// `2 (first + i) + 1` for the test contexts' evaluation, with `first` = 0, 2²⁰, 2²¹ for
+    /// train, val, test (`split_offset`).
+    #[pyo3(signature = (context, rollouts, seed = 0, index = 0))]
+    fn simulate(
+        &self,
+        py: Python<'_>,
+        context: &PyContext,
+        rollouts: usize,
+        seed: u64,
+        index: u64,
+    ) -> PyResult<PyRollouts> {
+        let (lo, hi) = dol_sim::config::limits::ROLLOUTS;
+        if !(lo..=hi).contains(&rollouts) {
+            return Err(bad(
+                "rollouts",
+                format!("{rollouts} must lie in [{lo}, {hi}]"),
+            ));
+        }
+        let ctx = context.inner.clone();
+        let r = py
+            .detach(|| dol_sim::simulate(&self.world, &ctx, rollouts, seed, index))
+            .map_err(|e| bad("context", e))?;
+        Ok(PyRollouts { inner: r })
+    }
+
+    /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.
+    fn expected_recharged(
+        &self,
+        rollouts: &PyRollouts,
+        selection: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let r = &self.world.config().recharge;
+        let table = RechargeTable::new(&self.world, &rollouts.inner, r.mode, r.max_wait_s);
+        Ok(table.expected(&s))
+    }
+}
+
+/// The stream offset of a split's first context (`"train"`, `"val"`, `"test"`).
+#[pyfunction]
+fn split_offset(split: &str) -> PyResult<u64> {
+    use dol::pipeline::Split;
+    Ok(match split {
+        "train" => Split::Train,
+        "val" => Split::Val,
+        "test" => Split::Test,
+        other => return Err(bad("split", format!("`{other}`: train, val or test"))),
+    }
+    .first_index())
+}
+
+/// The nonnegative ridge fit `min_{w ≥ 0} ‖Φw − f‖² + ξ‖w‖²` of `dol fit`: `features` (m, P),
+/// `values` (m,). Returns `(w, r2)` (`r2` is NaN when the values do not vary).
+#[pyfunction]
+#[pyo3(signature = (features, values, ridge = 0.01))]
+fn fit_weights<'py>(
+    py: Python<'py>,
+    features: &Bound<'py, PyAny>,
+    values: &Bound<'py, PyAny>,
+    ridge: f64,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+    let phi = matrix(features, "features")?;
+    let f = vector(values, "values")?;
+    let rows: Vec<Vec<f64>> = phi.outer_iter().map(|r| r.to_vec()).collect();
+    let fit = dol_learn::fit_weights(&rows, &f, ridge).map_err(lib("features/values"))?;
+    Ok((fit.w.into_pyarray(py), fit.r2))
+}
+
+/// The Rust core of the `dol` Python package.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDecayFamily>()?;
+    m.add_class::<PyFeatureBased>()?;
+    m.add_class::<PyCoverage>()?;
+    m.add_class::<PySmoothed>()?;
+    m.add_class::<PyWorld>()?;
+    m.add_class::<PyContext>()?;
+    m.add_class::<PyRollouts>()?;
+    m.add_function(wrap_pyfunction!(greedy, m)?)?;
+    m.add_function(wrap_pyfunction!(stochastic, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(split_offset, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
