@@ -619,83 +619,117 @@ impl PySmoothed {
             _ => return Err(bad("w_true", "give exactly one of w_true and value")),
         };
         let sg = &self.inner;
-        // Sampling without the GIL, on Rust threads.
-        let drawn: Vec<Vec<GradSample>> = py
-            .detach(|| {
+        let threads = rayon::current_num_threads();
+        // At most four pieces per thread: a row takes a few µs, and finer splits cost more in
+        // stealing than they gain (as `dol bench smoothed-greedy` measured).
+        let min_len = b.div_ceil(4 * threads).max(1);
+        let grads: Vec<(f64, Vec<f64>)> = if let Some(t) = &wt {
+            // One pass without the GIL: sample, value, score function, per row.
+            py.detach(|| {
                 (0..b)
                     .into_par_iter()
-                    .map(|i| {
-                        let row = wh.row(i).to_vec();
-                        let f = fam.with_weights(&row)?;
-                        let mut s = vec![GradSample::default(); samples];
-                        sg.sample_many_with_gradient(
-                            &f,
-                            &cons,
-                            &mut rng_of(seed, i as u64),
-                            &mut Scratch::new(),
-                            &mut s,
-                        )?;
-                        Ok(s)
-                    })
+                    .with_min_len(min_len)
+                    .map_init(
+                        || {
+                            (
+                                Scratch::new(),
+                                vec![GradSample::default(); samples],
+                                Vec::new(),
+                            )
+                        },
+                        |(scratch, drawn, q), i| {
+                            let row = wh.row(i).to_vec();
+                            let f = fam.with_weights(&row)?;
+                            sg.sample_many_with_gradient(
+                                &f,
+                                &cons,
+                                &mut rng_of(seed, i as u64),
+                                scratch,
+                                drawn,
+                            )?;
+                            q.clear();
+                            q.extend(drawn.iter().map(|x| {
+                                x.features
+                                    .iter()
+                                    .zip(t.row(i))
+                                    .map(|(a, b)| a * b)
+                                    .sum::<f64>()
+                            }));
+                            loss_and_gradient(q, drawn, p)
+                        },
+                    )
                     .collect::<Result<_, dol_submod::Error>>()
             })
-            .map_err(lib("w_hat"))?;
-        let q: Vec<Vec<f64>> = match (&wt, value) {
-            (Some(t), _) => drawn
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    s.iter()
-                        .map(|x| x.features.iter().zip(t.row(i)).map(|(a, b)| a * b).sum())
-                        .collect()
+            .map_err(lib("w_hat"))?
+        } else {
+            let Some(cb) = value else {
+                return Err(bad("w_true", "give exactly one of w_true and value"));
+            };
+            // Sampling without the GIL, the values from Python, then the gradients.
+            let drawn: Vec<Vec<GradSample>> = py
+                .detach(|| {
+                    (0..b)
+                        .into_par_iter()
+                        .with_min_len(min_len)
+                        .map_init(Scratch::new, |scratch, i| {
+                            let row = wh.row(i).to_vec();
+                            let f = fam.with_weights(&row)?;
+                            let mut s = vec![GradSample::default(); samples];
+                            sg.sample_many_with_gradient(
+                                &f,
+                                &cons,
+                                &mut rng_of(seed, i as u64),
+                                scratch,
+                                &mut s,
+                            )?;
+                            Ok(s)
+                        })
+                        .collect::<Result<_, dol_submod::Error>>()
                 })
-                .collect(),
-            (None, Some(cb)) => {
-                let mut out = Vec::with_capacity(b);
-                for (i, s) in drawn.iter().enumerate() {
-                    let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
-                    let got = cb.call1((i, sel.into_pyarray(py)))?;
-                    let v = vector(&got, "value(b, selections)")?;
-                    if v.len() != samples {
-                        return Err(bad(
-                            "value(b, selections)",
-                            format!("returned {} values for {samples} selections", v.len()),
-                        ));
-                    }
-                    out.push(v);
+                .map_err(lib("w_hat"))?;
+            let mut q = Vec::with_capacity(b);
+            for (i, s) in drawn.iter().enumerate() {
+                let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
+                let got = cb.call1((i, sel.into_pyarray(py)))?;
+                let v = vector(&got, "value(b, selections)")?;
+                if v.len() != samples {
+                    return Err(bad(
+                        "value(b, selections)",
+                        format!("returned {} values for {samples} selections", v.len()),
+                    ));
                 }
-                out
+                q.push(v);
             }
-            (None, None) => unreachable_pair()?,
-        };
-        let grads: Vec<(f64, Vec<f64>)> = py
-            .detach(|| {
+            py.detach(|| {
                 drawn
                     .par_iter()
                     .zip(&q)
-                    .map(|(s, q)| {
-                        let scores: Vec<&[f64]> =
-                            s.iter().map(|x| x.grad_ln_prob.as_slice()).collect();
-                        let mut g = vec![0.0; p];
-                        score_function(q, &scores, Baseline::LeaveOneOut, &mut g)?;
-                        let mean = q.iter().sum::<f64>() / q.len() as f64;
-                        Ok((-mean, g.into_iter().map(|v| -v).collect()))
-                    })
+                    .map(|(s, q)| loss_and_gradient(q, s, p))
                     .collect::<Result<_, dol_submod::Error>>()
             })
-            .map_err(lib("value"))?;
+            .map_err(lib("value"))?
+        };
         let loss = Array1::from_iter(grads.iter().map(|g| g.0));
         let grad = Array2::from_shape_fn((b, p), |(i, j)| grads[i].1[j]);
         Ok((loss.into_pyarray(py), grad.into_pyarray(py)))
     }
 }
 
+/// `(−mean Q, −∇ mean Q)` of one row from its samples and their values.
+fn loss_and_gradient(
+    q: &[f64],
+    drawn: &[GradSample],
+    p: usize,
+) -> Result<(f64, Vec<f64>), dol_submod::Error> {
+    let scores: Vec<&[f64]> = drawn.iter().map(|x| x.grad_ln_prob.as_slice()).collect();
+    let mut g = vec![0.0; p];
+    score_function(q, &scores, Baseline::LeaveOneOut, &mut g)?;
+    let mean = q.iter().sum::<f64>() / q.len() as f64;
+    Ok((-mean, g.into_iter().map(|v| -v).collect()))
+}
+
 /// `(loss (B,), grad (B, P))` of [`PySmoothed::dol_step`].
 type LossAndGradient<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
-
-fn unreachable_pair() -> PyResult<Vec<Vec<f64>>> {
-    Err(bad("w_true", "give exactly one of w_true and value"))
-}
 
 fn card(n: usize, k: usize) -> PyResult<Cardinality> {
     if k == 0 || k > n {

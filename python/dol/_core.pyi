@@ -1,0 +1,142 @@
+"""Type stubs of the Rust core (crates/py). Arrays are numpy; every bad argument is a ValueError
+naming it."""
+
+from typing import Callable, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+ArrayLike = npt.ArrayLike
+Floats = npt.NDArray[np.float64]
+Ints = npt.NDArray[np.int64]
+
+__version__: str
+
+class DecayFamily:
+    """The paper's family f(S, w) = Σ_i Σ_j w[i·|Γ|+j] g_γj(ψ_i(S)), ψ_i(S) = Σ_{t∈S} counts[t, i],
+    g_γ(ψ) = (1 − γ^ψ)/(1 − γ) (ψ for γ = 1). Weights are part-major."""
+
+    def __init__(self, counts: ArrayLike, gammas: Optional[Sequence[float]] = None) -> None:
+        """counts: (items, parts) non-negative whole numbers; gammas: default (0.001, 0.5, 1)."""
+    @property
+    def n_items(self) -> int: ...
+    @property
+    def n_parts(self) -> int: ...
+    @property
+    def n_params(self) -> int: ...
+    @property
+    def gammas(self) -> list[float]: ...
+    def features(self, selection: Sequence[int]) -> Floats:
+        """φ(S) of shape (n_params,), so that f(S, w) = w · φ(S)."""
+    def value(self, selection: Sequence[int], w: ArrayLike) -> float:
+        """f(S, w) for weights w ≥ 0 of length n_params."""
+
+class FeatureBased:
+    """f(S) = Σ_d w_d h(Σ_{t∈S} x[t, d]); h: "sqrt", "log1p", "linear", "geometric:γ", "saturate:c"."""
+
+    def __init__(self, x: ArrayLike, concave: str = "sqrt", weights: Optional[ArrayLike] = None) -> None: ...
+    @property
+    def n_items(self) -> int: ...
+    def value(self, selection: Sequence[int]) -> float: ...
+    def features(self, selection: Sequence[int]) -> Floats: ...
+
+class WeightedCoverage:
+    """f(S) = Σ of weights[e] over the elements e covered by the items of S."""
+
+    def __init__(self, covers: Sequence[Sequence[int]], weights: ArrayLike) -> None: ...
+    @property
+    def n_items(self) -> int: ...
+    def value(self, selection: Sequence[int]) -> float: ...
+
+Objective = Union[DecayFamily, FeatureBased, WeightedCoverage]
+
+def greedy(
+    objective: Objective,
+    k: Optional[int] = None,
+    *,
+    w: Optional[ArrayLike] = None,
+    blocks: Optional[Sequence[Sequence[int]]] = None,
+    capacities: Optional[Sequence[int]] = None,
+    lazy: bool = False,
+) -> tuple[list[int], float]:
+    """Greedy (lazy greedy: the same selection) under |S| ≤ k or a partition matroid; w for a
+    DecayFamily. Returns (items in the order chosen, value)."""
+
+def stochastic(
+    objective: Objective, k: int, *, w: Optional[ArrayLike] = None, delta: float = 0.1, seed: int = 0
+) -> tuple[list[int], float]:
+    """Stochastic greedy with sample error delta."""
+
+class SmoothedGreedy:
+    """The smoothed greedy (Sakaue 2021) under a cardinality constraint on a DecayFamily."""
+
+    def __init__(self, epsilon: float, regularizer: str = "entropy") -> None:
+        """epsilon > 0; regularizer "entropy" (softmax) or "quadratic" (sparsemax)."""
+    @property
+    def epsilon(self) -> float: ...
+    def sample(
+        self, family: DecayFamily, w: ArrayLike, k: int, n: int = 10, seed: int = 0
+    ) -> tuple[Ints, Floats, Floats, Floats]:
+        """n samples: (items (n, k), ln p (n,), ∇_w ln p (n, P), φ(S) (n, P))."""
+    def distribution(self, family: DecayFamily, w: ArrayLike, k: int) -> tuple[Ints, Floats]:
+        """Every sequence of positive probability and its probability (at most 10⁶ sequences)."""
+    def expected_value(
+        self, family: DecayFamily, w_hat: ArrayLike, w_true: ArrayLike, k: int
+    ) -> tuple[float, Floats]:
+        """Exact E[f(S, w_true)] for S ~ smoothed greedy under w_hat, and its gradient in w_hat."""
+    def dol_step(
+        self,
+        family: DecayFamily,
+        w_hat: ArrayLike,
+        k: int,
+        *,
+        w_true: Optional[ArrayLike] = None,
+        value: Optional[Callable[[int, Ints], ArrayLike]] = None,
+        samples: int = 10,
+        seed: int = 0,
+    ) -> tuple[Floats, Floats]:
+        """One batched DOL step on w_hat (B, P): (loss (B,) = −mean Q, ∂loss/∂ŵ (B, P)), with
+        Q = w_true[b] · φ(S) or value(b, selections (samples, k)). Row b uses ChaCha8 stream b of
+        seed: the result does not depend on the thread count."""
+
+class Context:
+    """UAV circles and a wind."""
+
+    def features(self) -> Floats:
+        """z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω_o]."""
+    def circles(self) -> Floats:
+        """(n_uavs, 3): centre x, centre y, radius (m)."""
+
+class Rollouts:
+    """Landings of one context's rollouts."""
+
+    def landing_vertex(self) -> Ints:
+        """(rollouts, uavs), −1 where a UAV did not land."""
+    def landing_time_s(self) -> Floats: ...
+
+class World:
+    """The world of setting (n_a, n_g) of an experiment config (TOML text, a file, or None for the
+    bundled paper scenario)."""
+
+    def __init__(self, config: Optional[str] = None, setting: tuple[int, int] = (10, 3)) -> None: ...
+    @property
+    def n_vertices(self) -> int: ...
+    @property
+    def n_tours(self) -> int: ...
+    @property
+    def n_g(self) -> int: ...
+    def vertex_xy(self) -> Floats: ...
+    def vertex_part(self) -> Ints: ...
+    def tour_vertices(self) -> list[Ints]: ...
+    def counts(self) -> Ints: ...
+    def family(self) -> DecayFamily: ...
+    def contexts(self, seed: int) -> tuple[list[Context], list[Context], list[Context]]:
+        """(train, val, test) contexts of a cell, as `dol generate` draws them."""
+    def simulate(self, context: Context, rollouts: int, seed: int = 0, index: int = 0) -> Rollouts: ...
+    def expected_recharged(self, rollouts: Rollouts, selection: Sequence[int]) -> float: ...
+
+def split_offset(split: str) -> int:
+    """The stream index of a split's first context (0, 2²⁰, 2²¹ for train, val, test)."""
+
+def fit_weights(features: ArrayLike, values: ArrayLike, ridge: float = 0.01) -> tuple[Floats, float]:
+    """The nonnegative ridge fit of `dol fit`: (w, R²)."""

@@ -1,0 +1,238 @@
+"""The Python package against independent computations: finite differences, enumeration, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dol
+from dol.data import DataFolder
+
+ROOT = Path(__file__).resolve().parents[2]
+DOL = os.environ.get("DOL_BIN", str(ROOT / "target" / "release" / "dol"))
+
+TINY = """
+[experiment]
+train_contexts = 30
+val_contexts = 8
+test_contexts = 12
+fit_rollouts = 15
+eval_rollouts = 20
+fit_selections = 12
+random_selections = 5
+[train]
+epochs = 2
+"""
+
+
+def small_family(seed=0, n=5, parts=3):
+    rng = np.random.default_rng(seed)
+    counts = rng.integers(0, 4, size=(n, parts))
+    return dol.DecayFamily(counts, [0.5, 1.0]), rng
+
+
+def test_exact_gradient_matches_finite_differences_and_enumeration():
+    family, rng = small_family()
+    p = family.n_params
+    w_hat, w_true = rng.uniform(0.2, 1.5, p), rng.uniform(0.0, 1.0, p)
+    sg = dol.SmoothedGreedy(0.3)
+    value, grad = sg.expected_value(family, w_hat, w_true, 2)
+    # The expectation by the distribution: Σ p(S) f(S, w_true).
+    items, prob = sg.distribution(family, w_hat, 2)
+    assert prob.sum() == pytest.approx(1.0, abs=1e-12)
+    by_enumeration = sum(pr * family.value(list(s), w_true) for s, pr in zip(items, prob))
+    assert value == pytest.approx(by_enumeration, rel=1e-12)
+    # Central finite differences of the exact expectation.
+    h = 1e-6
+    fd = np.empty(p)
+    for j in range(p):
+        up, down = w_hat.copy(), w_hat.copy()
+        up[j] += h
+        down[j] -= h
+        fd[j] = (sg.expected_value(family, up, w_true, 2)[0] - sg.expected_value(family, down, w_true, 2)[0]) / (2 * h)
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-8)
+
+
+def test_dol_step_estimates_the_exact_gradient():
+    family, rng = small_family(1)
+    p = family.n_params
+    w_hat, w_true = rng.uniform(0.2, 1.5, p), rng.uniform(0.0, 1.0, p)
+    sg = dol.SmoothedGreedy(0.3)
+    value, grad = sg.expected_value(family, w_hat, w_true, 2)
+    # 64 independent rows of one instance, 500 samples each: the mean of 32,000 samples.
+    rows = 64
+    loss, g = sg.dol_step(family, np.tile(w_hat, (rows, 1)), 2, w_true=np.tile(w_true, (rows, 1)), samples=500, seed=3)
+    assert -loss.mean() == pytest.approx(value, rel=0.01)
+    estimate, se = -g.mean(axis=0), g.std(axis=0, ddof=1) / np.sqrt(rows)
+    assert np.all(np.abs(estimate - grad) <= 5 * se + 1e-9), (estimate, grad, se)
+
+
+def test_dol_step_is_deterministic_and_a_value_callback_equals_w_true():
+    family, rng = small_family(2, n=8, parts=4)
+    p = family.n_params
+    w_hat, w_true = rng.uniform(0, 1, (6, p)), rng.uniform(0, 1, (6, p))
+    sg = dol.SmoothedGreedy(0.2)
+    a = sg.dol_step(family, w_hat, 3, w_true=w_true, samples=10, seed=7)
+    b = sg.dol_step(family, w_hat, 3, w_true=w_true, samples=10, seed=7)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+
+    def value(row, selections):
+        return np.array([family.value(list(s), w_true[row]) for s in selections])
+
+    c = sg.dol_step(family, w_hat, 3, value=value, samples=10, seed=7)
+    np.testing.assert_allclose(c[0], a[0], rtol=1e-12)
+    np.testing.assert_allclose(c[1], a[1], rtol=1e-9, atol=1e-12)
+
+
+def test_maximisers_agree_and_respect_their_constraints():
+    family, rng = small_family(3, n=12, parts=4)
+    w = rng.uniform(0, 1, family.n_params)
+    items, value = dol.greedy(family, 4, w=w)
+    lazy = dol.greedy(family, 4, w=w, lazy=True)
+    assert lazy[0] == items and lazy[1] == pytest.approx(value)
+    assert value == pytest.approx(family.value(items, w))
+    st, _ = dol.stochastic(family, 4, w=w, delta=0.05, seed=1)
+    assert len(set(st)) == 4
+    blocks = [list(range(0, 6)), list(range(6, 12))]
+    chosen, _ = dol.greedy(family, w=w, blocks=blocks, capacities=[1, 2])
+    assert sum(i < 6 for i in chosen) <= 1 and sum(i >= 6 for i in chosen) <= 2
+    x = rng.uniform(0, 1, (10, 3))
+    fb = dol.FeatureBased(x, "sqrt", weights=[1.0, 2.0, 0.5])
+    sel = [0, 3]
+    assert fb.value(sel) == pytest.approx(np.sqrt(x[sel].sum(axis=0)) @ [1.0, 2.0, 0.5])
+    cov = dol.WeightedCoverage([[0, 1], [1, 2], [3]], [1.0, 2.0, 3.0, 4.0])
+    assert cov.value([0, 1]) == pytest.approx(6.0)
+    assert dol.greedy(cov, 1)[0] == [1]
+
+
+@pytest.mark.parametrize(
+    "call, argument",
+    [
+        (lambda f, sg: f.value([0, 1], np.ones(3)), "w"),
+        (lambda f, sg: f.value([0, 1], np.full(6, np.nan)), "w"),
+        (lambda f, sg: f.value([0, 9], np.ones(6)), "selection"),
+        (lambda f, sg: f.value([1, 1], np.ones(6)), "selection"),
+        (lambda f, sg: f.value([0], -np.ones(6)), "w"),
+        (lambda f, sg: f.value(["a"], np.ones(6)), "selection"),
+        (lambda f, sg: dol.greedy(f, 9, w=np.ones(6)), "k"),
+        (lambda f, sg: dol.greedy(f, 2), "w"),
+        (lambda f, sg: dol.SmoothedGreedy(0.0), "epsilon"),
+        (lambda f, sg: dol.SmoothedGreedy(-1.0), "epsilon"),
+        (lambda f, sg: dol.SmoothedGreedy(float("nan")), "epsilon"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 5)), 2, w_true=np.ones((2, 5))), "w_hat"),
+        (lambda f, sg: sg.dol_step(f, np.ones(6), 2, w_true=np.ones(6)), "w_hat"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 6)), 6, w_true=np.ones((2, 6))), "k"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 6)), 2, w_true=np.ones((3, 6))), "w_true"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 6)), 2), "w_true"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 6)), 2, w_true=np.ones((2, 6)), samples=1), "samples"),
+        (lambda f, sg: sg.dol_step(f, np.full((2, 6), np.inf), 2, w_true=np.ones((2, 6))), "w_hat"),
+        (lambda f, sg: sg.dol_step(f, np.ones((2, 6)), 2, value=lambda b, s: [1.0]), "value"),
+        (lambda f, sg: sg.sample(f, np.ones(6), 2, n=0), "n"),
+        (lambda f, sg: dol.DecayFamily([[1.5, 2]]), "counts"),
+        (lambda f, sg: dol.DecayFamily([[1, -2]]), "counts"),
+        (lambda f, sg: dol.FeatureBased(np.ones((3, 2)), "cubic"), "concave"),
+        (lambda f, sg: dol.World("[experiment]\nseeds = 0\n"), "config"),
+        (lambda f, sg: dol.World(None, (10, 99)), "setting"),
+    ],
+)
+def test_bad_arguments_raise_value_error_naming_them(call, argument):
+    family = dol.DecayFamily(np.array([[1, 0, 2], [0, 3, 1], [2, 2, 0], [1, 1, 1], [0, 0, 3]]), [0.5, 1.0])
+    with pytest.raises(ValueError, match=argument):
+        call(family, dol.SmoothedGreedy(0.1))
+
+
+def cli(*args: str) -> str:
+    out = subprocess.run([DOL, *args], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    base = tmp_path_factory.mktemp("data")
+    config = base / "tiny.toml"
+    config.write_text(TINY)
+    folder = base / "d"
+    cli("generate", "--config", str(config), "--setting", "6,3", "--seed", "4", "--data", str(folder))
+    cli("fit", "--data", str(folder))
+    return config, folder
+
+
+def test_python_draws_the_contexts_rollouts_and_fits_of_the_cli(data):
+    config, folder = data
+    world = dol.World(str(config), (6, 3))
+    d = DataFolder(folder)
+    np.testing.assert_array_equal(world.counts(), d.load("counts"))
+    assert [list(v) for v in world.tour_vertices()] == [t["vertices"] for t in d.tours]
+    train, val, test = world.contexts(4)
+    for split, contexts in [("train", train), ("val", val), ("test", test)]:
+        np.testing.assert_array_equal(np.array([c.features() for c in contexts]), d.load(f"{split}_z"))
+    offset = dol.split_offset("test")
+    eval_vertex = d.load("test_eval_landing_vertex")
+    for i in [0, len(test) - 1]:
+        r = world.simulate(test[i], eval_vertex.shape[1], 4, 2 * (offset + i) + 1)
+        np.testing.assert_array_equal(r.landing_vertex(), eval_vertex[i])
+    # The fit of `dol fit`, from the saved selections and values.
+    family = world.family()
+    sel, vals, w = d.load("train_selections"), d.load("train_values"), d.load("train_w")
+    for i in [0, 7]:
+        phi = np.array([family.features([t for t in s if t >= 0]) for s in sel[i]])
+        mine, _ = dol.fit_weights(phi, vals[i], 0.01)
+        np.testing.assert_allclose(mine, w[i], rtol=0, atol=1e-12)
+    # Expected recharges: the simulator's table and the Python recomputation from the files.
+    r = world.simulate(test[0], eval_vertex.shape[1], 4, 2 * offset + 1)
+    assert world.expected_recharged(r, [0, 1, 2]) == pytest.approx(d.recharged(eval_vertex[0], [0, 1, 2]), abs=1e-12)
+
+
+def test_a_model_trained_in_python_is_scored_the_same_by_the_cli(data, tmp_path):
+    _, folder = data
+    d = DataFolder(folder)
+    z, w = d.load("train_z"), d.load("train_w")
+    mean, sd = z.mean(axis=0), z.std(axis=0) + 1e-12
+    design = np.hstack([(z - mean) / sd, np.ones((len(z), 1))])
+    coef = np.linalg.solve(design.T @ design + 1.0 * np.eye(design.shape[1]), design.T @ w)
+    zt = d.load("test_z")
+    predicted = np.clip(np.hstack([(zt - mean) / sd, np.ones((len(zt), 1))]) @ coef, 0.0, None)
+    path = tmp_path / "ridge_w.npy"
+    np.save(path, predicted)
+    picks = np.array([d.decide(row) for row in predicted], dtype=np.int64)
+    np.save(tmp_path / "ridge_s.npy", picks)
+    cli("evaluate", "--data", str(folder), "--weights", str(path), "--selections", str(tmp_path / "ridge_s.npy"))
+    rows = {r["row"]: r["mean"] for r in json.loads((folder / "evaluation.json").read_text())}
+    mine = d.score_weights(predicted).mean()
+    assert rows["your weights: ridge_w.npy"] == pytest.approx(mine, abs=1e-12)
+    assert rows["your selections: ridge_s.npy"] == pytest.approx(mine, abs=1e-12)
+    # And the fitted true weights score as the CLI's own oracle row.
+    assert d.score_weights(d.load("test_w")).mean() == pytest.approx(rows["oracle: greedy on fitted w"], abs=1e-12)
+
+
+def test_generate_runs_on_the_shipped_example_network(tmp_path):
+    config = tmp_path / "tiny.toml"
+    config.write_text(TINY)
+    net = ROOT / "configs" / "example_network"
+    folder = tmp_path / "town"
+    cli("generate", "--config", str(config), "--nodes", str(net / "nodes.csv"), "--edges", str(net / "edges.csv"),
+        "--depot", "100", "--data", str(folder))
+    vertices = (folder / "vertices.csv").read_text().splitlines()
+    assert len(vertices) - 1 == len((net / "nodes.csv").read_text().splitlines()) - 1
+    cli("fit", "--data", str(folder))
+
+
+def test_the_torch_layer_back_propagates_the_rust_gradient():
+    torch = pytest.importorskip("torch")
+    from dol.torch import dol_loss
+
+    family, rng = small_family(4, n=8, parts=3)
+    p = family.n_params
+    w_true = rng.uniform(0, 1, (5, p))
+    w_hat = torch.tensor(rng.uniform(0.1, 1, (5, p)), requires_grad=True)
+    weights = torch.tensor(rng.uniform(0, 1, 5))
+    (dol_loss(w_hat, family, 2, w_true=w_true, epsilon=0.2, seed=9) * weights).sum().backward()
+    loss, grad = dol.SmoothedGreedy(0.2).dol_step(family, w_hat.detach().numpy(), 2, w_true=w_true, seed=9)
+    np.testing.assert_allclose(w_hat.grad.numpy(), weights.numpy()[:, None] * grad, rtol=1e-12)
