@@ -15,7 +15,10 @@ use serde::Serialize;
 
 use crate::folder::Staged;
 use crate::output::write_json;
-use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
+use crate::plot::{
+    Figure, Geometry, Legend, PALETTE, Rect, Swatch, Ticks, draw_legend, frame, real_label,
+    save_figure,
+};
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -283,7 +286,7 @@ struct Plot<'a> {
 }
 
 impl Figure for Plot<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
     where
         DB::ErrorType: 'static,
     {
@@ -296,17 +299,18 @@ fn draw_on<DB: DrawingBackend>(
     zs: &[f64],
     betas: &[f64],
     report: &Report,
-) -> Result<()>
+) -> Result<Geometry>
 where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e}");
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            "misalignment: MSE vs decision-oriented fit of β(z)",
-            ("sans-serif", 22),
-        )
+    let (mut geometry, area, panel) = frame(
+        root,
+        "misalignment: an MSE fit and a decision-oriented fit of the weights ŵ₁(z), ŵ₂(z)",
+        300,
+    )?;
+    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
+    let mut chart = ChartBuilder::on(&area)
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
@@ -315,27 +319,40 @@ where
     chart
         .configure_mesh()
         .x_desc("context z")
-        .y_desc("β (weight of f1)")
+        .y_desc("weight")
         .label_style(("sans-serif", 14))
+        .x_label_formatter(&|v| x_ticks.note(real_label(*v, 0.1)))
+        .y_label_formatter(&|v| y_ticks.note(real_label(*v, 0.1)))
         .draw()
         .map_err(err)?;
+    let mut legend = Legend::default();
+    let mut add = |label: String, swatch: Swatch, geometry: &mut Geometry| {
+        legend.add(&label, swatch);
+        geometry.series.push(label);
+    };
     chart
         .draw_series(
             zs.iter()
                 .zip(betas)
                 .map(|(&z, &b)| Circle::new((z, b), 3, BLACK.filled())),
         )
-        .map_err(err)?
-        .label("training data β(z)")
-        .legend(|(x, y)| Circle::new((x + 9, y), 3, BLACK.filled()));
+        .map_err(err)?;
+    add(
+        "training data β(z) (the weight of f1)".into(),
+        Swatch::Dot(BLACK.to_rgba(), 3),
+        &mut geometry,
+    );
     chart
         .draw_series(LineSeries::new(
             [(0.0, BETA_STAR), (Z_MAX, BETA_STAR)],
             BLACK.mix(0.4),
         ))
-        .map_err(err)?
-        .label("β* = 0.358")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.4)));
+        .map_err(err)?;
+    add(
+        "β* = 0.358".into(),
+        Swatch::Line(BLACK.mix(0.4), 1),
+        &mut geometry,
+    );
     for (k, (name, m)) in [("MSE", &report.mse), ("DOL", &report.dol)]
         .into_iter()
         .enumerate()
@@ -347,17 +364,23 @@ where
                 [(0.0, l.b1), (Z_MAX, l.a1 * Z_MAX + l.b1)],
                 colour.stroke_width(2),
             ))
-            .map_err(err)?
-            .label(format!("{name}: ŵ₁(z), boundary z = {:.3}", m.boundary_z))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-            });
+            .map_err(err)?;
+        add(
+            format!("{name}: ŵ₁(z) (rising)"),
+            Swatch::Line(colour.to_rgba(), 2),
+            &mut geometry,
+        );
         chart
             .draw_series(LineSeries::new(
                 [(0.0, l.b2), (Z_MAX, l.a2 * Z_MAX + l.b2)],
                 colour.mix(0.5).stroke_width(2),
             ))
             .map_err(err)?;
+        add(
+            format!("{name}: ŵ₂(z) (falling)"),
+            Swatch::Line(colour.mix(0.5), 2),
+            &mut geometry,
+        );
         if m.boundary_z.is_finite() {
             chart
                 .draw_series(DashedLineSeries::new(
@@ -367,6 +390,11 @@ where
                     colour.stroke_width(2),
                 ))
                 .map_err(err)?;
+            add(
+                format!("{name}: decision boundary z = {:.3}", m.boundary_z),
+                Swatch::Dashed(colour.to_rgba(), 2),
+                &mut geometry,
+            );
         }
     }
     chart
@@ -376,9 +404,15 @@ where
             3,
             BLACK.stroke_width(1),
         ))
-        .map_err(err)?
-        .label(format!("optimal boundary z* = {Z_STAR}"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
-    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    Ok(())
+        .map_err(err)?;
+    add(
+        format!("optimal boundary z* = {Z_STAR}"),
+        Swatch::Dashed(BLACK.to_rgba(), 1),
+        &mut geometry,
+    );
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    draw_legend(&panel, &legend, &mut geometry)?;
+    Ok(geometry)
 }

@@ -23,6 +23,18 @@ pub struct PaperRow {
 }
 
 impl PaperRow {
+    /// The paper's mean and standard deviation of a row, where it reports one.
+    #[must_use]
+    pub fn of_row(&self, row: Row) -> Option<(f64, f64)> {
+        let MeanSd(m, sd) = match row {
+            Row::Trained(Method::Dol) => self.dol,
+            Row::Trained(Method::TwoStage) => self.two_stage,
+            Row::Random => self.random,
+            _ => return None,
+        };
+        Some((m, sd))
+    }
+
     /// The paper's numbers for `setting`, if it reports it.
     fn of(setting: Setting) -> Option<Self> {
         let row = |d: (f64, f64), t: (f64, f64), r: (f64, f64)| PaperRow {

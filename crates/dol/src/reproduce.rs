@@ -16,7 +16,7 @@ use crate::config::{self, ReproConfig};
 use crate::folder::{self, Staged, sha256_hex};
 use crate::output::{ensure_dir, write_atomic, write_csv, write_json};
 use crate::pipeline::{self, CellResult};
-use crate::plot::{Curves, MapData, save_figure};
+use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
 use crate::report::{self, ScenarioTables, SettingTable};
 use crate::runtime::{progress, thread_pool};
 
@@ -308,6 +308,7 @@ fn write_scenario(
     write_json(&out.join("table.json"), &report)?;
     write_csv(&out.join("curves.csv"), curve_rows(runs))?;
     write_figures(out, &scenario.config, runs)?;
+    write_results_chart(out, &scenario.name, tables, quick)?;
     write_atomic(&out.join("config.toml"), resolved.as_bytes())?;
     print!("{md}");
     Ok(())
@@ -347,7 +348,39 @@ fn write_figures(out: &Path, config: &ReproConfig, runs: &[SettingRuns]) -> Resu
             cell.setting, cell.seed
         ),
     };
-    save_figure(out, "map", &data)
+    save_figure(out, "map", &data)?;
+    Ok(())
+}
+
+/// The main result as a dot-and-whisker chart: per setting, every row's mean over seeds with its
+/// 95 % interval, and the paper's numbers beside ours where it reports the row (paper scenario).
+fn write_results_chart(out: &Path, name: &str, tables: &[SettingTable], quick: bool) -> Result<()> {
+    let panels = tables
+        .iter()
+        .map(|t| ResultPanel {
+            title: format!("n_a = {}, n_g = {} ({} seeds)", t.n_a, t.n_g, t.seeds),
+            rows: t
+                .cells
+                .iter()
+                .map(|c| ResultRow {
+                    label: c.row.into(),
+                    mean: c.mean,
+                    ci95: c.ci95_over_seeds,
+                    paper: t.paper.as_ref().and_then(|p| p.of_row(c.kind)),
+                })
+                .collect(),
+        })
+        .collect();
+    let title = format!(
+        "{}scenario {name}: UAVs recharged on held-out contexts, every method, per setting",
+        if quick {
+            "SMOKE TEST (--quick), not results — "
+        } else {
+            ""
+        }
+    );
+    save_figure(out, "results", &Results { title, panels })?;
+    Ok(())
 }
 
 fn csv_rows(tables: &[SettingTable]) -> Vec<CsvRow> {

@@ -15,7 +15,10 @@ use crate::config::{self, ReproConfig, Scenario, Setting};
 use crate::folder::{self, Staged, sha256_hex};
 use crate::output::{write_atomic, write_csv, write_json};
 use crate::pipeline::{Row, run_cell};
-use crate::plot::{Figure, PALETTE, draw_legend, save_figure};
+use crate::plot::{
+    Figure, Geometry, Legend, PALETTE, Rect, Ticks, draw_legend, frame, marker_of, padded,
+    real_label, save_figure, swatch_of,
+};
 use crate::runtime::{progress, thread_pool};
 use crate::stats::{Interval, mean_sd};
 
@@ -287,7 +290,7 @@ struct Plot<'a> {
 }
 
 impl Figure for Plot<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
     where
         DB::ErrorType: 'static,
     {
@@ -295,16 +298,22 @@ impl Figure for Plot<'_> {
     }
 }
 
+/// The sizes on an evenly spaced axis (one slot per size, labelled with the size), each
+/// series offset a little within its slot so their intervals do not sit on top of each other.
 fn draw_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     report: &SweepReport,
     sizes: &[usize],
-) -> Result<()>
+) -> Result<Geometry>
 where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e}");
-    root.fill(&WHITE).map_err(err)?;
+    let title = format!(
+        "scenario {}: the methods against the training-set size (n_a = {}, n_g = {}, {} seed(s))",
+        report.scenario, report.n_a, report.n_g, report.seeds
+    );
+    let (mut geometry, area, panel) = frame(root, &title, 250)?;
     let (lo, hi) = report
         .points
         .iter()
@@ -317,50 +326,71 @@ where
             };
             (l.min(p.mean - half), h.max(p.mean + half))
         });
-    let pad = 0.05 * (hi - lo).max(0.1);
-    let x_hi = sizes.iter().copied().max().unwrap_or(1) as f64;
-    let x_lo = sizes.iter().copied().min().unwrap_or(1) as f64;
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!(
-                "scenario {}: training-set size (n_a = {}, n_g = {})",
-                report.scenario, report.n_a, report.n_g
-            ),
-            ("sans-serif", 22),
-        )
+    let ys = if lo.is_finite() {
+        padded(lo, hi, 0.2)
+    } else {
+        0.0..1.0
+    };
+    let y_step = (ys.end - ys.start) / 8.0;
+    let slots = sizes.len();
+    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
+    let mut chart = ChartBuilder::on(&area)
         .margin(12)
         .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(
-            (x_lo * 0.8..x_hi * 1.25).log_scale(),
-            (lo - pad)..(hi + pad),
-        )
+        .y_label_area_size(55)
+        .build_cartesian_2d(-0.5..slots as f64 - 0.5, ys)
         .map_err(err)?;
     chart
         .configure_mesh()
         .x_desc("training contexts")
         .y_desc("avg # UAVs recharged")
         .label_style(("sans-serif", 14))
+        .x_labels(slots.max(2) * 2 + 1)
+        .x_label_formatter(&|v| {
+            let i = v.round();
+            x_ticks.note(
+                if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < sizes.len() {
+                    sizes[i as usize].to_string()
+                } else {
+                    String::new()
+                },
+            )
+        })
+        .y_label_formatter(&|v| y_ticks.note(real_label(*v, y_step)))
         .draw()
         .map_err(err)?;
+    let mut legend = Legend::default();
+    let m = SHOWN.len() as f64;
     for (k, &row) in SHOWN.iter().enumerate() {
         let colour = PALETTE[k];
+        let offset = (k as f64 - (m - 1.0) / 2.0) * 0.06;
         let pts: Vec<(f64, f64, f64)> = report
             .points
             .iter()
             .filter(|p| p.row == row.label())
-            .map(|p| (p.train_contexts as f64, p.mean, p.ci95_over_seeds.max(0.0)))
+            .filter_map(|p| {
+                let slot = sizes.iter().position(|&s| s == p.train_contexts)?;
+                Some((slot as f64 + offset, p.mean, p.ci95_over_seeds))
+            })
             .collect();
-        chart
-            .draw_series(LineSeries::new(
-                pts.iter().map(|p| (p.0, p.1)),
-                colour.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label(row.label())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-            });
+        let learned = matches!(row, Row::Trained(_));
+        if learned {
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?;
+        } else {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    6,
+                    4,
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
         chart
             .draw_series(pts.iter().filter(|p| p.2.is_finite()).map(|p| {
                 PathElement::new(
@@ -369,7 +399,62 @@ where
                 )
             }))
             .map_err(err)?;
+        chart
+            .draw_series(pts.iter().map(|p| marker_of::<DB>(k, (p.0, p.1), colour)))
+            .map_err(err)?;
+        let swatch = swatch_of(k, colour);
+        let label = format!("{}{}", row.label(), if learned { "" } else { " (dashed)" });
+        legend.add(&label, swatch);
+        geometry.series.push(label);
     }
-    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-    Ok(())
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    geometry.x_counts = true;
+    draw_legend(&panel, &legend, &mut geometry)?;
+    Ok(geometry)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_plot_has_integer_size_ticks_and_a_legend_clear_of_the_data() {
+        for (sizes, seeds) in [
+            (vec![20, 40], 2),
+            (vec![50, 100, 200], 1),
+            (vec![50, 200, 1000, 5000], 5),
+        ] {
+            let points = sizes
+                .iter()
+                .flat_map(|&n| {
+                    SHOWN.iter().enumerate().map(move |(k, r)| Point {
+                        train_contexts: n,
+                        row: r.label(),
+                        mean: 8.0 + k as f64 * 0.01,
+                        ci95_over_seeds: if seeds > 1 { 0.1 } else { f64::NAN },
+                    })
+                })
+                .collect();
+            let report = SweepReport {
+                scenario: "paper".into(),
+                n_a: 10,
+                n_g: 3,
+                seeds,
+                points,
+                dol_minus_two_stage: Vec::new(),
+            };
+            let g = crate::plot::tests::render_png(&Plot {
+                report: &report,
+                sizes: &sizes,
+            });
+            crate::plot::tests::check("sweep", &g);
+            let shown: Vec<&String> = g.x_ticks[0].iter().filter(|t| !t.is_empty()).collect();
+            assert_eq!(shown.len(), sizes.len(), "{shown:?}");
+            for (t, n) in shown.iter().zip(&sizes) {
+                assert_eq!(**t, n.to_string());
+            }
+        }
+    }
 }
