@@ -23,6 +23,12 @@ use dol::{config, pipeline};
 #[derive(Debug, Parser)]
 #[command(name = "dol", version, about, long_about = None)]
 struct Cli {
+    /// Errors and results only: no progress, no stage lines.
+    #[arg(long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// More detail: per-cell results, per-epoch losses.
+    #[arg(long, global = true)]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -77,6 +83,7 @@ enum ExampleCommand {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    runtime::set_verbosity(cli.quiet, cli.verbose);
     let result = match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
         Command::Simulate(args) => simulate::run_simulate(&args),

@@ -44,6 +44,10 @@ pub struct ReproduceArgs {
     /// or machines share one experiment; a run without `--shard` then assembles the tables).
     #[arg(long)]
     shard: Option<Shard>,
+    /// Print the results as one JSON object on stdout (the tables and the targets) instead of
+    /// Markdown, so a script can read them.
+    #[arg(long)]
+    json: bool,
 }
 
 /// The whole default run should take at most this long on 2 cores.
@@ -157,7 +161,7 @@ fn run_cells(
     scenario: &Scenario,
     store: &CellStore,
     runner: &mut CellRunner,
-    bar: &indicatif::ProgressBar,
+    bar: &mut crate::runtime::Progress,
 ) -> Result<Vec<SettingRuns>> {
     let config = &scenario.config;
     let e = &config.experiment;
@@ -172,6 +176,7 @@ fn run_cells(
             if let Some(cell) = runner.cell(store, &key, || {
                 pipeline::run_cell(config, &world, setting, seed, &Method::ALL)
             })? {
+                crate::runtime::detail(cell_line(&scenario.name, &cell));
                 cells.push(cell);
             }
             bar.inc(1);
@@ -179,6 +184,27 @@ fn run_cells(
         runs.push(SettingRuns { world, cells });
     }
     Ok(runs)
+}
+
+/// One line about a finished cell (`--verbose`): each row's mean over its test contexts.
+fn cell_line(scenario: &str, cell: &CellResult) -> String {
+    let rows: Vec<String> = cell
+        .evaluation
+        .rows()
+        .map(|r| {
+            format!(
+                "{} {:.2}",
+                r.label(),
+                crate::stats::mean_sd(cell.evaluation.values(r)).0
+            )
+        })
+        .collect();
+    format!(
+        "{scenario} {}, seed {}: {}",
+        cell.setting,
+        cell.seed,
+        rows.join(", ")
+    )
 }
 
 /// The text the folder's config hash is taken over: every scenario's resolved config.
@@ -208,9 +234,11 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         let _lock = folder::lock(&args.out, true)?;
         folder::check_destination(&args.out, "reproduce", &sha256_hex(text.as_bytes()), true)?;
         let mut runner = CellRunner::new(Some(shard));
-        let bar = progress(total as u64, "cells");
+        let mut bar = progress(total as u64, "cells");
         for (scenario, r) in scenarios.iter().zip(&resolved) {
-            pool.install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &bar))?;
+            pool.install(|| {
+                run_cells(scenario, &store(&cells, scenario, r), &mut runner, &mut bar)
+            })?;
         }
         bar.finish_and_clear();
         println!("{}", runner.summary(&cells));
@@ -222,16 +250,16 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     let staged = Staged::begin(&args.out, "reproduce", &text, true)?;
     let start = Instant::now();
     let mut runner = CellRunner::new(None);
-    let bar = progress(total as u64, "cells");
+    let mut bar = progress(total as u64, "cells");
     let mut all_runs = Vec::new();
     for (scenario, r) in scenarios.iter().zip(&resolved) {
         let began = Instant::now();
-        let runs =
-            pool.install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &bar))?;
+        let runs = pool
+            .install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &mut bar))?;
         all_runs.push((runs, began.elapsed().as_secs_f64()));
     }
     bar.finish_and_clear();
-    eprintln!("{}", runner.summary(&cells));
+    crate::runtime::stage(runner.summary(&cells));
     let mut all_tables = Vec::new();
     for ((scenario, resolved), (runs, seconds)) in scenarios.iter().zip(&resolved).zip(&all_runs) {
         let tables: Vec<SettingTable> = runs
@@ -272,11 +300,29 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         write_json(&staged.dir().join("summary.json"), &targets)?;
     }
     staged.commit()?;
-    print!("{summary}");
-    println!(
-        "wrote {} in {seconds:.1} s on {threads} thread(s)",
-        args.out.display()
-    );
+    if args.json {
+        let scenarios: Vec<serde_json::Value> = named
+            .iter()
+            .map(|s| serde_json::json!({ "scenario": s.name, "tables": s.tables }))
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "out": args.out,
+                "quick": args.quick,
+                "seconds": seconds,
+                "threads": threads,
+                "scenarios": scenarios,
+                "targets": targets,
+            }))?
+        );
+    } else {
+        print!("{summary}");
+        println!(
+            "wrote {} in {seconds:.1} s on {threads} thread(s)",
+            args.out.display()
+        );
+    }
     Ok(())
 }
 
@@ -310,7 +356,6 @@ fn write_scenario(
     write_figures(out, &scenario.config, runs)?;
     write_results_chart(out, &scenario.name, tables, quick)?;
     write_atomic(&out.join("config.toml"), resolved.as_bytes())?;
-    print!("{md}");
     Ok(())
 }
 

@@ -1,7 +1,55 @@
-//! What every long command sets up the same way: its thread pool and its progress bar.
+//! What every long command sets up the same way: its thread pool, its progress display and how
+//! much it says (`--quiet`, `--verbose`).
+
+use std::io::IsTerminal as _;
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// How much the commands say: 0 quiet (errors and the results only), 1 normal, 2 verbose.
+static VERBOSITY: AtomicU8 = AtomicU8::new(1);
+
+/// Sets the verbosity from `--quiet` / `--verbose`.
+pub fn set_verbosity(quiet: bool, verbose: bool) {
+    VERBOSITY.store(
+        if quiet {
+            0
+        } else if verbose {
+            2
+        } else {
+            1
+        },
+        Ordering::Relaxed,
+    );
+}
+
+/// Whether `--quiet` was given.
+#[must_use]
+pub fn quiet() -> bool {
+    VERBOSITY.load(Ordering::Relaxed) == 0
+}
+
+/// Whether `--verbose` was given.
+#[must_use]
+pub fn verbose() -> bool {
+    VERBOSITY.load(Ordering::Relaxed) >= 2
+}
+
+/// A line about where the run is, on stderr (not with `--quiet`).
+pub fn stage(message: impl AsRef<str>) {
+    if !quiet() {
+        eprintln!("{}", message.as_ref());
+    }
+}
+
+/// A detail line, on stderr, with `--verbose` only.
+pub fn detail(message: impl AsRef<str>) {
+    if verbose() {
+        eprintln!("  {}", message.as_ref());
+    }
+}
 
 /// A rayon pool of `threads` workers (default: every core), and its size.
 ///
@@ -20,15 +68,74 @@ pub fn thread_pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize)>
     Ok((pool, n))
 }
 
-/// A progress bar over `len` units of `unit` (hidden when stderr is not a terminal).
+/// Progress over `len` units: a bar on a terminal; when stderr is not a terminal (a log file,
+/// a pipe), a plain line per unit started, so a log shows where the run is; nothing with
+/// `--quiet`.
+pub struct Progress {
+    bar: ProgressBar,
+    plain: bool,
+    unit: String,
+    len: u64,
+    done: u64,
+    start: Instant,
+}
+
+/// A progress display over `len` units of `unit`.
 #[must_use]
-pub fn progress(len: u64, unit: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len);
+pub fn progress(len: u64, unit: &str) -> Progress {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if quiet() || !terminal {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(len)
+    };
     bar.set_style(
         ProgressStyle::with_template(&format!(
             "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {unit}  {{msg}}"
         ))
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    bar
+    Progress {
+        bar,
+        plain: !terminal && !quiet(),
+        unit: unit.into(),
+        len,
+        done: 0,
+        start: Instant::now(),
+    }
+}
+
+impl Progress {
+    /// What is being done now.
+    pub fn set_message(&self, message: String) {
+        if self.plain {
+            eprintln!(
+                "[{:7.1} s] {}/{} {}: {message}",
+                self.start.elapsed().as_secs_f64(),
+                self.done + 1,
+                self.len,
+                self.unit
+            );
+        }
+        self.bar.set_message(message);
+    }
+
+    /// `n` more units done.
+    pub fn inc(&mut self, n: u64) {
+        self.done += n;
+        self.bar.inc(n);
+    }
+
+    /// Removes the bar.
+    pub fn finish_and_clear(&self) {
+        self.bar.finish_and_clear();
+        if self.plain {
+            eprintln!(
+                "[{:7.1} s] {} {} done",
+                self.start.elapsed().as_secs_f64(),
+                self.done,
+                self.unit
+            );
+        }
+    }
 }

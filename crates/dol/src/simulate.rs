@@ -43,6 +43,9 @@ pub struct SimulateArgs {
     /// Output folder.
     #[arg(long, default_value = "out/simulate")]
     out: PathBuf,
+    /// Print the summary as JSON on stdout (as `summary.json`) instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Loads a world config from `--config` (or the defaults) and applies road-file overrides.
@@ -227,7 +230,15 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         &format!("seed = {}\n{config_text}", args.seed),
         false,
     )?;
+    crate::runtime::stage(format!("simulate: building the world (seed {})", args.seed));
     let world = World::new(&cfg)?;
+    crate::runtime::stage(format!(
+        "simulate: {} vertices, {} tours; {} rollouts of {} UAVs",
+        world.road().n_vertices(),
+        world.tours().len(),
+        n_rollouts,
+        cfg.uav.n_uavs
+    ));
     let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
     let rollouts = simulate(&world, &context, n_rollouts, args.seed, 0)?;
     let (mode, wait) = (cfg.recharge.mode, cfg.recharge.max_wait_s);
@@ -263,6 +274,10 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     write_json(&staged.dir().join("summary.json"), &summary)?;
     write_atomic(&staged.dir().join("config.toml"), config_text.as_bytes())?;
     staged.commit()?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(());
+    }
     let (p, l) = (world.partition(), &summary.landings);
     println!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",

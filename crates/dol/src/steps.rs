@@ -32,6 +32,7 @@ use crate::output::{render_atomic, write_atomic, write_csv, write_json, write_to
 use crate::pipeline::{
     self, Evaluated, Model, Prepared, RawContext, Row, Split, family_of, fit_all,
 };
+use crate::runtime::stage;
 use crate::stats::mean_sd;
 
 /// What a data folder was made from.
@@ -106,6 +107,9 @@ pub struct EvaluateArgs {
     /// extra row through the same fresh rollouts.
     #[arg(long)]
     selections: Option<PathBuf>,
+    /// Print the rows as JSON on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
 }
 
 /// The trainers, for the command line.
@@ -303,7 +307,23 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         config,
     };
     let folder = DataFolder::create(&args.data, &toml::to_string_pretty(&dc)?, args.overwrite)?;
+    let e = &dc.config.experiment;
+    stage(format!(
+        "generate {setting}, seed {}: {} contexts × ({} fit rollouts, {} selections), {} test contexts × {} fresh rollouts",
+        args.seed,
+        e.train_contexts + e.val_contexts + e.test_contexts,
+        e.fit_rollouts,
+        world.tours().len() + e.fit_selections,
+        e.test_contexts,
+        e.eval_rollouts
+    ));
+    let started = std::time::Instant::now();
     let raw = pipeline::generate(&world, &dc.config.experiment, setting.n_g, args.seed)?;
+    stage(format!(
+        "  simulated in {:.1} s; writing {}",
+        started.elapsed().as_secs_f64(),
+        args.data.display()
+    ));
     let mut written = Vec::new();
     let counts = world.count_vectors();
     let parts = counts.first().map_or(0, Vec::len);
@@ -478,6 +498,7 @@ pub fn fit(args: &DataArgs) -> Result<()> {
     for split in Split::ALL {
         let name = split.name();
         let evaluated = read_evaluated(&args.data, split, world.tours().len())?;
+        stage(format!("fit {name}: {} contexts", evaluated.len()));
         let fits = fit_all(
             &family,
             &evaluated.iter().collect::<Vec<_>>(),
@@ -601,7 +622,14 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         train: &train,
         val: &val,
     };
-    let (model, log) = pipeline::train_model(
+    let epochs = cfg.config.train.epochs;
+    stage(format!(
+        "train {}: {} training and {} validation contexts, up to {epochs} epochs",
+        method.key(),
+        train.len(),
+        val.len()
+    ));
+    let (model, log) = pipeline::train_model_observed(
         &family,
         cfg.n_g,
         method,
@@ -609,6 +637,12 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         &cfg.config,
         cfg.seed,
         warm.as_ref(),
+        &mut |l| {
+            stage(format!(
+                "  epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
+                l.epoch, l.train_regret, l.val_regret, l.val_value, l.seconds
+            ));
+        },
     )?;
     let name = method.key();
     write_atomic(
@@ -724,6 +758,7 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "evaluate")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
+    stage(format!("evaluate: reading {}", args.data.display()));
     let test = read_prepared(&args.data, &world, Split::Test)?;
     let train_tables = tables(&args.data, &world, Split::Train.name())?;
     let models = read_models(&args.data)?;
@@ -804,7 +839,11 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         "evaluation.csv".into(),
         "evaluation.json".into(),
     ])?;
-    print!("{md}");
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out_rows)?);
+    } else {
+        print!("{md}");
+    }
     Ok(())
 }
 

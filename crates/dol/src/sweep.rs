@@ -53,6 +53,9 @@ pub struct SweepArgs {
     /// Compute only the I-th of every N cells and write no tables (see `dol reproduce --shard`).
     #[arg(long)]
     shard: Option<Shard>,
+    /// Print the sweep as one JSON object on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
 }
 
 /// One row's mean at one training-set size.
@@ -137,7 +140,7 @@ fn run_sizes(
 ) -> Result<(Vec<Point>, Vec<Difference>)> {
     let world = setting.world(config)?;
     let seeds = config.experiment.seeds;
-    let bar = progress((sizes.len() * seeds) as u64, "cells");
+    let mut bar = progress((sizes.len() * seeds) as u64, "cells");
     let mut points = Vec::new();
     let mut diffs = Vec::new();
     for &size in sizes {
@@ -252,7 +255,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let mut runner = CellRunner::new(None);
     let (points, diffs) =
         pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
-    eprintln!("{}", runner.summary(&args.out.join(folder::CELLS)));
+    crate::runtime::stage(runner.summary(&args.out.join(folder::CELLS)));
     let report = SweepReport {
         scenario: name,
         n_a: setting.n_a,
@@ -276,6 +279,10 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     )?;
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     staged.commit()?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
     print!("{md}");
     println!(
         "wrote {}/{{sweep.md, sweep.csv, sweep.json, sweep.svg, sweep.png, config.toml}}",

@@ -573,3 +573,74 @@ fn the_steps_and_a_reproduce_cell_agree() {
     }
     assert!(differ >= 2, "the rows are suspiciously equal");
 }
+
+#[test]
+fn quiet_verbose_json_and_plain_progress_lines() {
+    let dir = temp_dir("output-modes");
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    // Not a terminal (a pipe): a plain line per cell, so a log shows where the run is.
+    let normal = dol_ok(&["reproduce", "--quick", "--out", &out("a")]);
+    let err = String::from_utf8_lossy(&normal.stderr);
+    assert!(
+        err.contains("1/12 cells: paper: n_a = 6, n_g = 3, seed 0"),
+        "{err}"
+    );
+    assert!(err.contains("12 cells done"), "{err}");
+    // --quiet: nothing on stderr; the results still on stdout.
+    let quiet = dol_ok(&["--quiet", "reproduce", "--quick", "--out", &out("b")]);
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+    assert!(String::from_utf8_lossy(&quiet.stdout).contains("dol reproduce — summary"));
+    // --verbose: each cell's rows.
+    let verbose = dol_ok(&["reproduce", "--quick", "--verbose", "--out", &out("c")]);
+    assert!(String::from_utf8_lossy(&verbose.stderr).contains("seed 0: DOL "));
+    // --json: stdout is one JSON document, for reproduce, sweep, evaluate and simulate.
+    let v: serde_json::Value = serde_json::from_slice(
+        &dol_ok(&["reproduce", "--quick", "--json", "--out", &out("d")]).stdout,
+    )
+    .unwrap();
+    assert_eq!(v["scenarios"].as_array().unwrap().len(), 2);
+    assert!(v["targets"].is_array());
+    let v = json(&["simulate", "--rollouts", "5", "--json", "--out", &out("e")]);
+    assert!(v["recharged"]["greedy_expected"].as_f64().unwrap() > 0.0);
+    let v = json(&["sweep", "--quick", "--json", "--out", &out("f")]);
+    assert_eq!(v["seeds"], 2);
+    let data = out("g");
+    dol_ok(&[
+        "generate",
+        "--config",
+        &fixture_config(&dir),
+        "--data",
+        &data,
+    ]);
+    dol_ok(&["fit", "--data", &data]);
+    let train = dol_ok(&["train", "--data", &data, "--method", "two-stage"]);
+    assert!(
+        String::from_utf8_lossy(&train.stderr).contains("epoch 1/"),
+        "per-epoch lines"
+    );
+    let v = json(&["evaluate", "--data", &data, "--json"]);
+    assert!(
+        v.as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["row"] == "two-stage")
+    );
+    assert!(!dol(&["--quiet", "--verbose", "simulate"]).status.success());
+}
+
+/// A small experiment config in `dir`.
+fn fixture_config(dir: &std::path::Path) -> String {
+    let path = dir.join("small.toml");
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(
+        &path,
+        "[experiment]\ntrain_contexts = 20\nval_contexts = 5\ntest_contexts = 5\nfit_rollouts = 10\n\
+         eval_rollouts = 10\nfit_selections = 10\nrandom_selections = 5\n[train]\nepochs = 2\n",
+    )
+    .unwrap();
+    path.to_str().unwrap().to_string()
+}

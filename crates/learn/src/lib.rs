@@ -21,5 +21,5 @@ pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use train::{
     EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, SelectionValue,
-    TrainConfig, Trained, TrainingSet, decide, run_epoch, train,
+    TrainConfig, Trained, TrainingSet, decide, run_epoch, train, train_observed,
 };

@@ -472,6 +472,27 @@ pub fn train<F: LinearFamily, P: Predictor>(
     val: &[Example<'_>],
     config: &TrainConfig,
 ) -> Result<Trained<P>> {
+    train_observed(family, k, method, init, train, val, config, &mut |_| {})
+}
+
+/// [`train`], calling `observe` with each epoch's log as it ends (for progress lines).
+///
+/// # Errors
+/// As [`train`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "train's arguments and the observer"
+)]
+pub fn train_observed<F: LinearFamily, P: Predictor>(
+    family: &F,
+    k: usize,
+    method: Method,
+    init: P,
+    train: &[Example<'_>],
+    val: &[Example<'_>],
+    config: &TrainConfig,
+    observe: &mut dyn FnMut(&EpochLog),
+) -> Result<Trained<P>> {
     config.validate()?;
     if train.is_empty() || val.is_empty() {
         return Err(LearnError::Data(
@@ -525,6 +546,9 @@ pub fn train<F: LinearFamily, P: Predictor>(
             val_value: va.value,
             seconds,
         });
+        if let Some(last) = log.last() {
+            observe(last);
+        }
         if stopping.observe(epoch, va.value, &model) {
             break;
         }

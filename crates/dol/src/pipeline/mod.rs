@@ -109,6 +109,27 @@ pub fn train_model(
     seed: u64,
     warm: Option<&Model>,
 ) -> Result<(Model, Vec<EpochLog>)> {
+    train_model_observed(family, n_g, method, data, config, seed, warm, &mut |_| {})
+}
+
+/// [`train_model`], calling `observe` with each epoch's log as it ends.
+///
+/// # Errors
+/// As [`train_model`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "train_model's arguments and the observer"
+)]
+pub fn train_model_observed(
+    family: &DecayFamily,
+    n_g: usize,
+    method: Method,
+    data: Splits<'_>,
+    config: &ReproConfig,
+    seed: u64,
+    warm: Option<&Model>,
+    observe: &mut dyn FnMut(&EpochLog),
+) -> Result<(Model, Vec<EpochLog>)> {
     let Splits { train, val } = data;
     let standardizer = Standardizer::fit(&train.iter().map(|c| c.z.clone()).collect::<Vec<_>>());
     let oracles_train: Vec<TableValue<'_>> =
@@ -135,7 +156,8 @@ pub fn train_model(
     };
     let mut tc = config.train.clone();
     tc.seed = seed;
-    let trained = dol_learn::train(family, n_g, method, init, &train_ex, &val_ex, &tc)?;
+    let trained =
+        dol_learn::train_observed(family, n_g, method, init, &train_ex, &val_ex, &tc, observe)?;
     Ok((
         Model {
             method,

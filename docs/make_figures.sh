@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Regenerates the figures of the README (docs/*.png) from scratch, on 2 cores in about ten
+# minutes: the large world's map, the main result and the loss curves of `dol reproduce`, and a
+# sweep over training-set sizes in the clustered scenario.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release
+dol=target/release/dol
+tmp=$(mktemp -d)
+$dol simulate --config configs/large_world.toml --rollouts 50 --out "$tmp/large"
+cp "$tmp/large/map.png" docs/map_large.png
+$dol simulate --rollouts 100 --out "$tmp/paper"
+cp "$tmp/paper/map.png" docs/map_paper.png
+$dol reproduce --out "$tmp/reproduce"
+cp "$tmp/reproduce/paper/results.png" docs/results_paper.png
+cp "$tmp/reproduce/clustered/results.png" docs/results_clustered.png
+cp "$tmp/reproduce/paper/curves.png" docs/curves_paper.png
+$dol sweep --scenario clustered --sizes 50,200,1000 --seeds 3 --out "$tmp/sweep"
+cp "$tmp/sweep/sweep.png" docs/sweep_clustered.png
+echo "figures written to docs/ (runs kept in $tmp)"
