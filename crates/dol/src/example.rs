@@ -210,9 +210,17 @@ fn train_dol(
 
 /// Runs `dol example misalignment`.
 pub fn run(args: &MisalignmentArgs) -> Result<()> {
-    let sg = SmoothedGreedy::new(Regularizer::Entropy, args.epsilon)?;
     let options = format!("epsilon = {}\nsteps = {}\n", args.epsilon, args.steps);
     let staged = Staged::begin(&args.out, "example misalignment", &options, false)?;
+    let (zs, betas, report) = compute(args.epsilon, args.steps)?;
+    finish(args, &staged, &zs, &betas, &report)?;
+    staged.commit()?;
+    Ok(())
+}
+
+/// The training points, the true β and both fits' report.
+fn compute(epsilon: f64, steps: usize) -> Result<(Vec<f64>, Vec<f64>, Report)> {
+    let sg = SmoothedGreedy::new(Regularizer::Entropy, epsilon)?;
     let matroid = PartitionMatroid::new(&[vec![0], vec![1, 2]], &[1, 1])?;
     let _ = matroid.max_size();
     let n = 60;
@@ -224,7 +232,7 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
     let (a2, b2) = least_squares(&zs, &betas.iter().map(|b| 1.0 - b).collect::<Vec<_>>());
     let mse_lines = Lines { a1, b1, a2, b2 };
 
-    let dol = train_dol(mse_lines, &zs, &betas, &sg, &matroid, args.steps)?;
+    let dol = train_dol(mse_lines, &zs, &betas, &sg, &matroid, steps)?;
     let mse_of = |l: &Lines| {
         zs.iter()
             .zip(&betas)
@@ -248,21 +256,23 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
         optimal_boundary_z: Z_STAR,
         mse: report_of(mse_lines)?,
         dol: report_of(dol)?,
-        epsilon: args.epsilon,
-        steps: args.steps,
+        epsilon,
+        steps,
         training_points: n,
     };
-    save_figure(
-        staged.dir(),
-        "misalignment",
-        &Plot {
-            zs: &zs,
-            betas: &betas,
-            report: &report,
-        },
-    )?;
-    write_json(&staged.dir().join("misalignment.json"), &report)?;
-    staged.commit()?;
+    Ok((zs, betas, report))
+}
+
+/// The figure, the JSON and the printed lines.
+fn finish(
+    args: &MisalignmentArgs,
+    staged: &Staged,
+    zs: &[f64],
+    betas: &[f64],
+    report: &Report,
+) -> Result<()> {
+    save_figure(staged.dir(), "misalignment", &Plot { zs, betas, report })?;
+    write_json(&staged.dir().join("misalignment.json"), report)?;
     println!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
     for (name, m) in [("MSE", &report.mse), ("DOL", &report.dol)] {
         println!(
@@ -415,4 +425,36 @@ where
     geometry.y_ticks.push(y_ticks.take());
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)
+}
+
+#[cfg(test)]
+mod tests {
+    #![expect(
+        clippy::unwrap_used,
+        reason = "a test fails loudly on an unexpected error"
+    )]
+
+    use super::*;
+
+    #[test]
+    fn the_misalignment_figure_names_every_line_and_keeps_its_legend_off_the_data() {
+        let (zs, betas, report) = compute(0.05, 200).unwrap();
+        let g = crate::plot::tests::render_png(&Plot {
+            zs: &zs,
+            betas: &betas,
+            report: &report,
+        });
+        crate::plot::tests::check("misalignment", &g);
+        for name in [
+            "MSE: ŵ₂(z) (falling)",
+            "DOL: ŵ₂(z) (falling)",
+            "MSE: ŵ₁(z) (rising)",
+        ] {
+            assert!(
+                g.legend_entries.iter().any(|e| e == name),
+                "{name}: {:?}",
+                g.legend_entries
+            );
+        }
+    }
 }

@@ -1156,6 +1156,50 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn the_curves_have_whole_epochs_a_fitted_range_and_every_method() {
+        use crate::pipeline::{CellResult, Evaluation, TrainingRecord};
+        for epochs in [1usize, 5, 60] {
+            let training = dol_learn::Method::ALL
+                .iter()
+                .map(|&method| TrainingRecord {
+                    method,
+                    log: (1..=epochs)
+                        .map(|e| dol_learn::EpochLog {
+                            epoch: e,
+                            train_regret: 0.6 + 0.001 * e as f64,
+                            val_regret: 0.9 - 0.002 * e as f64,
+                            train_mse: 0.1,
+                            val_mse: 0.1,
+                            val_value: 8.0,
+                            seconds: 0.1,
+                        })
+                        .collect(),
+                    best_epoch: 1,
+                    val_value: 8.0,
+                })
+                .collect();
+            let cell = CellResult {
+                setting: crate::config::Setting { n_a: 10, n_g: 3 },
+                seed: 0,
+                evaluation: Evaluation::default(),
+                r2: Vec::new(),
+                training,
+                first_test_decision: Vec::new(),
+            };
+            let g = render_png(&Curves(&cell));
+            check(&format!("curves, {epochs} epochs"), &g);
+            assert_eq!(g.legend_entries.len(), 2 * dol_learn::Method::ALL.len());
+            // The y range is the data's, not from 0: no label below 0.5.
+            assert!(
+                g.y_ticks[0]
+                    .iter()
+                    .filter_map(|t| t.parse::<f64>().ok())
+                    .all(|v| v > 0.5)
+            );
+        }
+    }
+
+    #[test]
     fn titles_too_long_for_one_line_are_wrapped_or_shrunk_to_fit() {
         let long = "a title far too long for any canvas because it goes on and on about the scenario, the seed, the setting and the method, and then once more about the scenario, the seed, the setting and the method".to_string();
         let world = World::new(&dol_sim::WorldConfig::default()).unwrap();
