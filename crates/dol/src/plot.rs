@@ -478,6 +478,21 @@ fn km(p: [f64; 2]) -> (f64, f64) {
     (p[0] / 1000.0, p[1] / 1000.0)
 }
 
+/// What the map's layers share: the sizes, the legend and the geometry they add to.
+struct Layers {
+    scale: Scale,
+    legend: Legend,
+    geometry: Geometry,
+}
+
+impl Layers {
+    /// A drawn series and its legend entry.
+    fn add(&mut self, label: String, swatch: Swatch) {
+        self.legend.add(&label, swatch);
+        self.geometry.series.push(label);
+    }
+}
+
 /// Marker and line sizes for a network of `n` vertices and `tours` candidates: the paper's 51
 /// vertices get 5-pixel vertices; 2400 get 1-pixel ones.
 struct Scale {
@@ -526,11 +541,17 @@ where
         .y_label_formatter(&|v| y_ticks.note(real_label(*v, step)))
         .draw()
         .map_err(err)?;
-    let scale = Scale::of(data.world.road().n_vertices(), data.world.tours().len());
-    let mut legend = Legend::default();
-    draw_roads(&mut chart, data, &scale, &mut legend, &mut geometry)?;
-    draw_uavs(&mut chart, data, &scale, &mut legend, &mut geometry)?;
-    draw_chosen(&mut chart, data, &scale, &mut legend, &mut geometry)?;
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    let mut layers = Layers {
+        scale: Scale::of(data.world.road().n_vertices(), data.world.tours().len()),
+        legend: Legend::default(),
+        geometry,
+    };
+    draw_roads(&mut chart, data, &mut layers)?;
+    draw_uavs(&mut chart, data, &mut layers)?;
+    draw_chosen(&mut chart, data, &mut layers)?;
     let depot = data.world.road().xy()[data.world.road().depot()];
     chart
         .draw_series(std::iter::once(TriangleMarker::new(
@@ -539,11 +560,12 @@ where
             BLACK.filled(),
         )))
         .map_err(err)?;
-    legend.add("depot", Swatch::Triangle(BLACK.to_rgba(), 7));
-    geometry.series.push("depot".into());
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
+    layers.add("depot".into(), Swatch::Triangle(BLACK.to_rgba(), 7));
+    let Layers {
+        legend,
+        mut geometry,
+        ..
+    } = layers;
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)
 }
@@ -552,38 +574,34 @@ where
 fn draw_roads<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     data: &MapData<'_>,
-    scale: &Scale,
-    legend: &mut Legend,
-    geometry: &mut Geometry,
+    layers: &mut Layers,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
     let (world, xy) = (data.world, data.world.road().xy());
-    let faint = RGBColor(150, 150, 150).mix(scale.candidate_alpha);
+    let faint = RGBColor(150, 150, 150).mix(layers.scale.candidate_alpha);
     for tour in world.tours() {
         chart
             .draw_series(LineSeries::new(
                 tour.path.iter().map(|&v| km(xy[v])),
-                faint.stroke_width(scale.candidate),
+                faint.stroke_width(layers.scale.candidate),
             ))
             .map_err(err)?;
     }
     let label = format!("candidate tours ({})", world.tours().len());
-    legend.add(&label, Swatch::Line(RGBColor(150, 150, 150).mix(0.5), 3));
-    geometry.series.push(label);
+    layers.add(label, Swatch::Line(RGBColor(150, 150, 150).mix(0.5), 3));
     chart
         .draw_series(world.road().edges().iter().map(|&(a, b, _)| {
             PathElement::new(vec![km(xy[a]), km(xy[b])], BLACK.mix(0.3).stroke_width(1))
         }))
         .map_err(err)?;
-    legend.add("road", Swatch::Line(BLACK.mix(0.3), 1));
-    geometry.series.push("road".into());
+    layers.add("road".into(), Swatch::Line(BLACK.mix(0.3), 1));
     chart
         .draw_series(xy.iter().enumerate().map(|(v, &p)| {
             let colour = PALETTE[world.partition().part[v] % PALETTE.len()].mix(0.35);
-            Circle::new(km(p), scale.vertex, colour.filled())
+            Circle::new(km(p), layers.scale.vertex, colour.filled())
         }))
         .map_err(err)?;
     let label = format!(
@@ -591,8 +609,7 @@ where
         world.road().n_vertices(),
         world.partition().n_parts
     );
-    legend.add(&label, Swatch::Dot(PALETTE[0].mix(0.35), 5));
-    geometry.series.push(label);
+    layers.add(label, Swatch::Dot(PALETTE[0].mix(0.35), 5));
     Ok(())
 }
 
@@ -600,9 +617,7 @@ where
 fn draw_chosen<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     data: &MapData<'_>,
-    scale: &Scale,
-    legend: &mut Legend,
-    geometry: &mut Geometry,
+    layers: &mut Layers,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -612,7 +627,7 @@ where
     for (k, &t) in data.chosen.iter().enumerate() {
         let colour = CHOSEN[k % CHOSEN.len()];
         // Shared roads: each later tour a little narrower, so the earlier ones show at its edges.
-        let width = (scale.chosen + 2).saturating_sub((k as u32).min(3));
+        let width = (layers.scale.chosen + 2).saturating_sub((k as u32).min(3));
         chart
             .draw_series(LineSeries::new(
                 data.world.tours()[t].path.iter().map(|&v| km(xy[v])),
@@ -620,8 +635,7 @@ where
             ))
             .map_err(err)?;
         let label = format!("chosen tour {t}");
-        legend.add(&label, Swatch::Line(colour.to_rgba(), 3));
-        geometry.series.push(label);
+        layers.add(label, Swatch::Line(colour.to_rgba(), 3));
     }
     Ok(())
 }
@@ -630,9 +644,7 @@ where
 fn draw_uavs<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     data: &MapData<'_>,
-    scale: &Scale,
-    legend: &mut Legend,
-    geometry: &mut Geometry,
+    layers: &mut Layers,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -652,13 +664,12 @@ where
         chart
             .draw_series(LineSeries::new(
                 ring,
-                purple.mix(0.8).stroke_width(scale.point as u32),
+                purple.mix(0.8).stroke_width(layers.scale.point as u32),
             ))
             .map_err(err)?;
     }
     let label = format!("UAV task circle ({})", data.context.circles.len());
-    legend.add(&label, Swatch::Line(purple.to_rgba(), 2));
-    geometry.series.push(label);
+    layers.add(label, Swatch::Line(purple.to_rgba(), 2));
     chart
         .draw_series(
             data.rollouts
@@ -668,19 +679,16 @@ where
                 .map(|l| {
                     Circle::new(
                         km(l.trigger_m),
-                        scale.point,
+                        layers.scale.point,
                         RGBColor(220, 20, 60).mix(0.45).filled(),
                     )
                 }),
         )
         .map_err(err)?;
-    legend.add(
-        "30 % SoC points (all rollouts)",
+    layers.add(
+        "30 % SoC points (all rollouts)".into(),
         Swatch::Dot(RGBColor(220, 20, 60).to_rgba(), 3),
     );
-    geometry
-        .series
-        .push("30 % SoC points (all rollouts)".into());
     Ok(())
 }
 
