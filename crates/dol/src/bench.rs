@@ -10,8 +10,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use dol_submod::{
-    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Layout, Regularizer,
-    Scratch, SmoothedGreedy, greedy, lazy_greedy, score_function, stochastic_greedy,
+    Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Layout,
+    LinearObjective as _, Regularizer, Scratch, SmoothedGreedy, greedy, lazy_greedy,
+    score_function, stochastic_greedy,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,6 +29,123 @@ pub enum BenchCommand {
     Greedy(GreedyArgs),
     /// Monte Carlo rollouts of one scenario: rollouts per second.
     Simulate(crate::simulate::BenchSimArgs),
+    /// The weight fit of one context on the decay family's rows (single tours and random
+    /// `k`-subsets): the normal-equations active set against the `nnls` crate on the augmented
+    /// system, in the same command.
+    Fit(FitArgs),
+}
+
+/// Arguments of `dol bench fit` (defaults: the large world's contexts).
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Candidate tours.
+    #[arg(long, default_value_t = 500)]
+    items: usize,
+    /// Parts (3 parameters each).
+    #[arg(long, default_value_t = 100)]
+    parts: usize,
+    /// Random selections besides the single tours.
+    #[arg(long, default_value_t = 60)]
+    selections: usize,
+    /// Tours per selection.
+    #[arg(long, default_value_t = 10)]
+    k: usize,
+    /// Contexts (other values each).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct FitReport {
+    bench: &'static str,
+    rows: usize,
+    params: usize,
+    normal_equations_ms: f64,
+    nnls_crate_ms: f64,
+    speedup: f64,
+    max_relative_objective_gap: f64,
+}
+
+/// `dol bench fit`.
+fn fit_bench(args: &FitArgs) -> Result<()> {
+    if args.items == 0 || args.parts == 0 || args.k == 0 || args.k > args.items || args.reps == 0 {
+        bail!("--items, --parts, --k (at most --items) and --reps must be at least 1");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    // A tour touches a few parts: about one in five, with 1–6 vertices in each.
+    let counts: Vec<Vec<u32>> = (0..args.items)
+        .map(|_| {
+            (0..args.parts)
+                .map(|_| {
+                    if rng.random_range(0..10) < 2 {
+                        rng.random_range(1..=6)
+                    } else {
+                        0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let family = DecayFamily::new(&counts, &GAMMAS)?;
+    let ones = vec![1.0; family.n_params()];
+    let phi = family.with_weights(&ones)?;
+    let mut selections: Vec<Vec<usize>> = (0..args.items).map(|u| vec![u]).collect();
+    for _ in 0..args.selections {
+        selections.push(rand::seq::index::sample(&mut rng, args.items, args.k).into_vec());
+    }
+    let rows: Vec<Vec<f64>> = selections
+        .iter()
+        .map(|s| phi.features(s))
+        .collect::<Result<_, _>>()?;
+    let (mut new_t, mut old_t, mut gap) = (Vec::new(), Vec::new(), 0.0f64);
+    for _ in 0..args.reps {
+        let w_true: Vec<f64> = (0..family.n_params())
+            .map(|_| rng.random_range(0.0..0.2))
+            .collect();
+        let values: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.3..0.3)
+            })
+            .collect();
+        let t = Instant::now();
+        let a = dol_learn::fit_weights_normal(&rows, &values, 0.01)?;
+        new_t.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let b = dol_learn::fit_weights_augmented(&rows, &values, 0.01)?;
+        old_t.push(t.elapsed().as_secs_f64());
+        let objective = |w: &[f64]| {
+            rows.iter()
+                .zip(&values)
+                .map(|(r, f)| (r.iter().zip(w).map(|(x, y)| x * y).sum::<f64>() - f).powi(2))
+                .sum::<f64>()
+                + 0.01 * w.iter().map(|x| x * x).sum::<f64>()
+        };
+        let (oa, ob) = (objective(&a.w), objective(&b.w));
+        gap = gap.max((oa - ob).abs() / ob.max(1.0));
+    }
+    let (n, o) = (median(&mut new_t) * 1e3, median(&mut old_t) * 1e3);
+    let report = FitReport {
+        bench: "fit",
+        rows: rows.len(),
+        params: family.n_params(),
+        normal_equations_ms: n,
+        nnls_crate_ms: o,
+        speedup: o / n,
+        max_relative_objective_gap: gap,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "fit of {} rows × {} params (median of {}): normal equations {n:.2} ms, nnls crate {o:.2} ms: {:.1}× faster; largest relative objective gap {gap:.1e}",
+            report.rows, report.params, args.reps, report.speedup
+        );
+    }
+    Ok(())
 }
 
 /// Arguments of `dol bench smoothed-greedy`.
@@ -147,6 +265,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         BenchCommand::SmoothedGreedy(args) => smoothed(&args),
         BenchCommand::Greedy(args) => greedy_bench(&args),
         BenchCommand::Simulate(args) => crate::simulate::run_bench_simulate(&args),
+        BenchCommand::Fit(args) => fit_bench(&args),
     }
 }
 

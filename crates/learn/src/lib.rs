@@ -16,7 +16,10 @@ pub mod mlp;
 pub mod train;
 
 pub use error::{LearnError, Result};
-pub use fit::{Fit, fit_weights, fit_weights_projected_gradient};
+pub use fit::{
+    Fit, NORMAL_EQUATIONS_FROM, fit_weights, fit_weights_augmented, fit_weights_normal,
+    fit_weights_projected_gradient,
+};
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use train::{

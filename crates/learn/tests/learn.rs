@@ -6,8 +6,8 @@
 )]
 
 use dol_learn::{
-    Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights,
-    fit_weights_projected_gradient, train,
+    Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights, fit_weights_augmented,
+    fit_weights_normal, fit_weights_projected_gradient, train,
 };
 use dol_submod::{DecayFamily, LinearObjective, Objective};
 use rand::{RngExt, SeedableRng};
@@ -214,4 +214,59 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
         |t: &dol_learn::Trained<Mlp>| t.log.iter().map(|l| l.val_regret).collect::<Vec<_>>();
     assert_eq!(regrets(&run), regrets(&again));
     let _ = LinearFamily::n_params(&fam);
+}
+
+#[test]
+fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
+    // Random nonnegative designs of every shape and density, and the decay family's real rows.
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut cases: Vec<(Vec<Vec<f64>>, Vec<f64>, f64)> = Vec::new();
+    for _ in 0..40 {
+        let (m, d) = (rng.random_range(5..250), rng.random_range(1..120));
+        let density = rng.random_range(0.05..1.0);
+        let rows: Vec<Vec<f64>> = (0..m)
+            .map(|_| {
+                (0..d)
+                    .map(|_| {
+                        if rng.random_range(0.0..1.0) < density {
+                            rng.random_range(0.0..3.0)
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let values: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..5.0)).collect();
+        cases.push((rows, values, [1e-4, 0.01, 1.0][rng.random_range(0..3)]));
+    }
+    for (n, p, extra) in [(40, 3, 120), (40, 9, 120), (120, 30, 200), (300, 100, 60)] {
+        let fam = family(&mut rng, n, p);
+        let w_true: Vec<f64> = (0..3 * p).map(|_| rng.random_range(0.0..0.5)).collect();
+        let rows = design(&fam, &mut rng, &w_true, extra);
+        let values: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
+            })
+            .collect();
+        cases.push((rows, values, 0.01));
+    }
+    for (k, (rows, values, xi)) in cases.iter().enumerate() {
+        let objective = |w: &[f64]| {
+            rows.iter()
+                .zip(values)
+                .map(|(r, f)| (r.iter().zip(w).map(|(x, y)| x * y).sum::<f64>() - f).powi(2))
+                .sum::<f64>()
+                + xi * w.iter().map(|x| x * x).sum::<f64>()
+        };
+        let new = fit_weights_normal(rows, values, *xi).unwrap();
+        let old = fit_weights_augmented(rows, values, *xi).unwrap();
+        assert!(new.w.iter().all(|&v| v >= 0.0), "case {k}: negative weight");
+        let (a, b) = (objective(&new.w), objective(&old.w));
+        assert!(
+            (a - b).abs() <= 1e-8 * b.max(1.0),
+            "case {k}: normal equations {a} vs nnls {b}"
+        );
+    }
 }
