@@ -25,15 +25,8 @@ pub struct SimulateArgs {
     /// World config (TOML; `dol config` prints the defaults). Without it: the defaults.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
-    #[arg(long, requires = "edges")]
-    nodes: Option<PathBuf>,
-    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
-    #[arg(long, requires = "nodes")]
-    edges: Option<PathBuf>,
-    /// Depot node id of `--nodes`.
-    #[arg(long)]
-    depot: Option<i64>,
+    #[command(flatten)]
+    road: RoadArgs,
     /// Seed of the scenario (context and rollouts).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -48,29 +41,50 @@ pub struct SimulateArgs {
     json: bool,
 }
 
-/// Loads a world config from `--config` (or the defaults) and applies road-file overrides.
-pub fn load_config(
-    config: Option<&PathBuf>,
-    nodes: Option<&PathBuf>,
-    edges: Option<&PathBuf>,
+/// A user's road network on the command line (`simulate`, `generate`), overriding the config.
+#[derive(Debug, Args)]
+pub struct RoadArgs {
+    /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
+    #[arg(long, requires = "edges")]
+    nodes: Option<PathBuf>,
+    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
+    #[arg(long, requires = "nodes")]
+    edges: Option<PathBuf>,
+    /// Depot node id of the network (`--nodes`, or the config's `road.nodes_csv`).
+    #[arg(long)]
     depot: Option<i64>,
-) -> Result<WorldConfig> {
+}
+
+impl RoadArgs {
+    /// Puts the files (as absolute paths, so a saved config works from any folder) and the
+    /// depot into `road`.
+    ///
+    /// # Errors
+    /// `--depot` without a user's network (it would have no effect).
+    pub fn apply(&self, road: &mut dol_sim::config::RoadConfig) -> Result<()> {
+        if let (Some(n), Some(e)) = (&self.nodes, &self.edges) {
+            road.nodes_csv = Some(std::path::absolute(n)?);
+            road.edges_csv = Some(std::path::absolute(e)?);
+        }
+        if let Some(d) = self.depot {
+            if road.nodes_csv.is_none() {
+                bail!(
+                    "--depot applies to a user's network (--nodes and --edges, or road.nodes_csv in the config); the synthetic grid's depot is fixed"
+                );
+            }
+            road.depot_id = d;
+        }
+        Ok(())
+    }
+}
+
+/// Loads a world config from `--config` (or the defaults) and applies road-file overrides.
+pub fn load_config(config: Option<&PathBuf>, road: &RoadArgs) -> Result<WorldConfig> {
     let mut cfg = match config {
         Some(path) => WorldConfig::from_file(path)?,
         None => WorldConfig::default(),
     };
-    if let (Some(n), Some(e)) = (nodes, edges) {
-        cfg.road.nodes_csv = Some(n.clone());
-        cfg.road.edges_csv = Some(e.clone());
-    }
-    if let Some(d) = depot {
-        if cfg.road.nodes_csv.is_none() {
-            bail!(
-                "--depot applies to a user's network (--nodes and --edges, or road.nodes_csv in the config); the synthetic grid's depot is fixed"
-            );
-        }
-        cfg.road.depot_id = d;
-    }
+    road.apply(&mut cfg.road)?;
     cfg.validate()?;
     Ok(cfg)
 }
@@ -209,12 +223,7 @@ fn recharge_summary(
 
 /// Runs `dol simulate`.
 pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
-    let mut cfg = load_config(
-        args.config.as_ref(),
-        args.nodes.as_ref(),
-        args.edges.as_ref(),
-        args.depot,
-    )?;
+    let mut cfg = load_config(args.config.as_ref(), &args.road)?;
     if let Some(r) = args.rollouts {
         let (lo, hi) = dol_sim::config::limits::ROLLOUTS;
         if !(lo..=hi).contains(&r) {

@@ -73,15 +73,8 @@ pub struct GenerateArgs {
     /// evaluations are removed with it).
     #[arg(long)]
     overwrite: bool,
-    /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
-    #[arg(long, requires = "edges")]
-    nodes: Option<PathBuf>,
-    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
-    #[arg(long, requires = "nodes")]
-    edges: Option<PathBuf>,
-    /// Depot node id of the network (`--nodes`, or `world.road.nodes_csv` of the config).
-    #[arg(long)]
-    depot: Option<i64>,
+    #[command(flatten)]
+    road: crate::simulate::RoadArgs,
 }
 
 /// Arguments of `dol fit`.
@@ -283,19 +276,7 @@ fn save_split(
 /// Runs `dol generate`: [`pipeline::generate`], then its arrays.
 pub fn generate(args: &GenerateArgs) -> Result<()> {
     let mut config = config::load(args.config.as_deref(), false)?;
-    let road = &mut config.world.road;
-    if let (Some(n), Some(e)) = (&args.nodes, &args.edges) {
-        road.nodes_csv = Some(std::path::absolute(n)?);
-        road.edges_csv = Some(std::path::absolute(e)?);
-    }
-    if let Some(d) = args.depot {
-        if road.nodes_csv.is_none() {
-            bail!(
-                "--depot applies to a user's network (--nodes and --edges, or world.road.nodes_csv in the config)"
-            );
-        }
-        road.depot_id = d;
-    }
+    args.road.apply(&mut config.world.road)?;
     config.validate()?;
     let setting = args.setting;
     config.check_setting(setting)?;
