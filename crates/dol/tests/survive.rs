@@ -55,6 +55,30 @@ fn write(path: &Path, text: &str) -> String {
     path.to_str().unwrap().into()
 }
 
+/// A fresh folder `name` holding the tiny config; returns both.
+fn tiny_dir(name: &str) -> (PathBuf, String) {
+    let dir = temp_dir(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = write(&dir.join("tiny.toml"), TINY);
+    (dir, cfg)
+}
+
+/// `dol reproduce --config cfg --threads threads --out out`, started in the background with its
+/// output discarded (stderr piped if `keep_stderr`).
+fn spawn_reproduce(cfg: &str, threads: &str, out: &Path, keep_stderr: bool) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_dol"))
+        .args(["reproduce", "--config", cfg, "--threads", threads, "--out"])
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(if keep_stderr {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .spawn()
+        .unwrap()
+}
+
 /// A reproduce config small enough to run in well under a second: 2 settings × 6 seeds.
 const TINY: &str = "[experiment]\nsettings = [[6, 3], [10, 3]]\nseeds = 6\ntrain_contexts = 30\n\
 val_contexts = 8\ntest_contexts = 8\nfit_rollouts = 12\neval_rollouts = 12\nfit_selections = 10\n\
@@ -394,9 +418,7 @@ fn data_steps_check_where_their_files_came_from() {
 
 #[test]
 fn output_folders_are_checked_before_the_work_and_never_mixed() {
-    let dir = temp_dir("folders");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = write(&dir.join("tiny.toml"), TINY);
+    let (dir, cfg) = tiny_dir("folders");
     let repro = dir.join("r");
     let r = repro.to_str().unwrap();
     dol_ok(&["reproduce", "--config", &cfg, "--out", r]);
@@ -506,9 +528,7 @@ fn cells(dir: &Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn a_killed_reproduce_resumes_with_only_the_unfinished_cells() {
-    let dir = temp_dir("resume");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = write(&dir.join("tiny.toml"), TINY);
+    let (dir, cfg) = tiny_dir("resume");
     let whole = dir.join("whole");
     dol_ok(&[
         "reproduce",
@@ -520,13 +540,7 @@ fn a_killed_reproduce_resumes_with_only_the_unfinished_cells() {
         whole.to_str().unwrap(),
     ]);
     let killed = dir.join("killed");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dol"))
-        .args(["reproduce", "--config", &cfg, "--threads", "1", "--out"])
-        .arg(&killed)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_reproduce(&cfg, "1", &killed, false);
     let start = Instant::now();
     while cells(&killed).is_empty() {
         assert!(
@@ -582,9 +596,7 @@ fn a_killed_reproduce_resumes_with_only_the_unfinished_cells() {
 
 #[test]
 fn three_shards_assemble_the_table_of_one_run() {
-    let dir = temp_dir("shards");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = write(&dir.join("tiny.toml"), TINY);
+    let (dir, cfg) = tiny_dir("shards");
     let whole = dir.join("whole");
     dol_ok(&[
         "reproduce",
@@ -629,15 +641,7 @@ fn concurrent_runs_into_one_folder_never_mix() {
     let out = dir.join("out");
     for round in 0..4 {
         let (first, second) = if round % 2 == 0 { (&a, &b) } else { (&a, &a) };
-        let spawn = |cfg: &str| {
-            Command::new(env!("CARGO_BIN_EXE_dol"))
-                .args(["reproduce", "--config", cfg, "--threads", "1", "--out"])
-                .arg(&out)
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap()
-        };
+        let spawn = |cfg: &str| spawn_reproduce(cfg, "1", &out, true);
         let (x, y) = (spawn(first), spawn(second));
         let (x, y) = (x.wait_with_output().unwrap(), y.wait_with_output().unwrap());
         for o in [&x, &y] {
@@ -669,21 +673,13 @@ fn concurrent_runs_into_one_folder_never_mix() {
 
 #[test]
 fn a_kill_at_any_moment_leaves_the_old_folder_or_the_whole_new_one() {
-    let dir = temp_dir("kill-any");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = write(&dir.join("tiny.toml"), TINY);
+    let (dir, cfg) = tiny_dir("kill-any");
     let out = dir.join("out");
     // A run without cells to reuse takes about half a second here; kill it at ever later points,
     // each time from scratch, so that some kills land in the writing of the results.
     for delay_ms in (0..12).map(|k| 40 * k) {
         let _ = std::fs::remove_dir_all(&out);
-        let mut child = Command::new(env!("CARGO_BIN_EXE_dol"))
-            .args(["reproduce", "--config", &cfg, "--threads", "2", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = spawn_reproduce(&cfg, "2", &out, false);
         std::thread::sleep(Duration::from_millis(delay_ms));
         let _ = child.kill();
         child.wait().unwrap();

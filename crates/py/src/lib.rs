@@ -623,6 +623,12 @@ impl PySmoothed {
         // At most four pieces per thread: a row takes a few µs, and finer splits cost more in
         // stealing than they gain (as `dol bench smoothed-greedy` measured).
         let min_len = b.div_ceil(4 * threads).max(1);
+        // Row i's samples, from ChaCha8 stream i of the seed, into `out`.
+        let draw = |i: usize, scratch: &mut Scratch, out: &mut [GradSample]| {
+            let row = wh.row(i).to_vec();
+            let f = fam.with_weights(&row)?;
+            sg.sample_many_with_gradient(&f, &cons, &mut rng_of(seed, i as u64), scratch, out)
+        };
         let grads: Vec<(f64, Vec<f64>)> = if let Some(t) = &wt {
             // One pass without the GIL: sample, value, score function, per row.
             py.detach(|| {
@@ -638,15 +644,7 @@ impl PySmoothed {
                             )
                         },
                         |(scratch, drawn, q), i| {
-                            let row = wh.row(i).to_vec();
-                            let f = fam.with_weights(&row)?;
-                            sg.sample_many_with_gradient(
-                                &f,
-                                &cons,
-                                &mut rng_of(seed, i as u64),
-                                scratch,
-                                drawn,
-                            )?;
+                            draw(i, scratch, drawn)?;
                             q.clear();
                             q.extend(drawn.iter().map(|x| {
                                 x.features
@@ -672,16 +670,8 @@ impl PySmoothed {
                         .into_par_iter()
                         .with_min_len(min_len)
                         .map_init(Scratch::new, |scratch, i| {
-                            let row = wh.row(i).to_vec();
-                            let f = fam.with_weights(&row)?;
                             let mut s = vec![GradSample::default(); samples];
-                            sg.sample_many_with_gradient(
-                                &f,
-                                &cons,
-                                &mut rng_of(seed, i as u64),
-                                scratch,
-                                &mut s,
-                            )?;
+                            draw(i, scratch, &mut s)?;
                             Ok(s)
                         })
                         .collect::<Result<_, dol_submod::Error>>()
