@@ -1,6 +1,7 @@
-"""``python -m dol.bench [--peer DIR]``: one batched DOL step at the paper's size, ours and the peer's.
+"""``python -m dol.bench [--peer DIR] [--items N --k K]``: one batched DOL step, ours and the peer's.
 
-The step: for each of B = 40 instances, 10 smoothed-greedy samples of k = 3 of n = 30 items on the
+The step: for each of B = 40 instances, 10 smoothed-greedy samples of k of n items (the paper's
+size by default: k = 3 of n = 30; ``--items 1000 --k 10`` for a large world) on the
 paper's objective family (9 parts × Γ = {0.001, 0.5, 1}: 27 parameters), their values under the
 true weights, and the score-function gradient with a baseline. Ours is
 :meth:`dol.SmoothedGreedy.dol_step` (Rust, the GIL released). The peer is the PyTorch smoothed
@@ -22,8 +23,10 @@ import numpy as np
 
 import dol
 
-B, SAMPLES, N, PARTS, K, EPSILON = 40, 10, 30, 9, 3, 0.2
+B, SAMPLES, PARTS, EPSILON = 40, 10, 9, 0.2
 GAMMAS = (0.001, 0.5, 1.0)
+# Items and cardinality: the paper's size unless --items/--k say otherwise.
+N, K = 30, 3
 
 
 def instance(seed: int = 0):
@@ -95,8 +98,9 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
     family = dol.DecayFamily(counts, GAMMAS)
     utility.set_params(torch.tensor(w_true))
     x = torch.zeros(B, N)
-    x[:, [0, 5, 7]] = 1
-    assert abs(float(utility(x)[0]) - family.value([0, 5, 7], w_true[0])) < 1e-9
+    chosen = sorted({0, N // 2, N - 1})
+    x[:, chosen] = 1
+    assert abs(float(utility(x)[0]) - family.value(chosen, w_true[0])) < 1e-9
 
     try:
         from src.method.smoothed_greedy import ReinforceLoss
@@ -135,10 +139,16 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
 
 
 def main(argv=None) -> None:
+    global N, K
     parser = argparse.ArgumentParser(prog="python -m dol.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--peer", help="a checkout of neonnnnn/differentiable-greedy (needs torch)")
     parser.add_argument("--reps", type=int, default=50)
+    parser.add_argument("--items", type=int, default=N, help="items per instance (default: the paper's 30)")
+    parser.add_argument("--k", type=int, default=K, help="cardinality (default: the paper's 3)")
     args = parser.parse_args(argv)
+    if not (args.items >= 1 and 1 <= args.k <= args.items and args.reps >= 1):
+        parser.error("need --items ≥ 1, 1 ≤ --k ≤ --items and --reps ≥ 1")
+    N, K = args.items, args.k
     print(f"one DOL step: B = {B}, {SAMPLES} samples, n = {N}, {PARTS * len(GAMMAS)} params, k = {K}, ε = {EPSILON}")
     mine = ours(args.reps)
     print(f"dol (Rust core, from Python): {mine:.3f} ms per step (median of {args.reps})")

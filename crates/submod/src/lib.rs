@@ -84,6 +84,6 @@ pub use maximize::{
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{
-    Concave, DecayFamily, DecayObjective, FeatureBased, Layout, LinearObjective, Objective,
-    WeightedCoverage,
+    Concave, DecayFamily, DecayObjective, DecayState, FeatureBased, Layout, LinearObjective,
+    Objective, SoftmaxStep, WeightedCoverage,
 };

@@ -5,7 +5,7 @@ use rand::{Rng, RngExt};
 use super::check_sizes;
 use crate::constraint::Constraint;
 use crate::error::{Error, Result, check_selection};
-use crate::objective::{LinearObjective, Objective};
+use crate::objective::{LinearObjective, Objective, SoftmaxStep, max_of};
 
 /// The largest number of sequences [`SmoothedGreedy::distribution`] will enumerate:
 /// `n (n − 1) ⋯ (n − r + 1)` must not exceed it.
@@ -126,8 +126,11 @@ pub struct Scratch {
     candidates: Vec<usize>,
     gains: Vec<f64>,
     probs: Vec<f64>,
+    cumulative: Vec<f64>,
     support: Vec<usize>,
     sorted: Vec<f64>,
+    work: Vec<f64>,
+    work_items: Vec<usize>,
     chosen: Vec<bool>,
     items: Vec<usize>,
     scales: Vec<f64>,
@@ -142,10 +145,10 @@ pub struct Scratch {
 struct Node {
     /// Feasible unselected items (empty: the selection is complete).
     candidates: Vec<usize>,
-    /// Their gains.
-    gains: Vec<f64>,
     /// Their unnormalised weights (`p = weight / dist.total`).
     probs: Vec<f64>,
+    /// The running sums of the weights, for drawing by bisection.
+    cumulative: Vec<f64>,
     /// The positions of positive weight, increasing.
     support: Vec<usize>,
     /// Normaliser and log-normaliser of the weights.
@@ -212,15 +215,26 @@ impl SmoothedGreedy {
         self.epsilon
     }
 
-    /// Fills `probs` with the unnormalised weights of `gains` (same length, ≥ 1) and `support`
-    /// with the positions of positive weight, in increasing order.
-    fn probabilities(
+    /// Fills `scratch.gains` with the gains of `scratch.candidates` (at least one) at `state`,
+    /// `scratch.probs` with their unnormalised weights and `scratch.support` with the positions
+    /// of positive weight, in increasing order.
+    fn probabilities<O: Objective + ?Sized>(
         &self,
-        gains: &[f64],
-        probs: &mut Vec<f64>,
-        support: &mut Vec<usize>,
-        sorted: &mut Vec<f64>,
+        obj: &O,
+        state: &O::State,
+        scratch: &mut Scratch,
     ) -> StepDist {
+        let Scratch {
+            candidates,
+            gains,
+            probs,
+            support,
+            sorted,
+            ..
+        } = scratch;
+        gains.clear();
+        gains.resize(candidates.len(), 0.0);
+        obj.gains(state, candidates, gains);
         let m_max = max_of(gains);
         let inv_eps = 1.0 / self.epsilon;
         probs.clear();
@@ -229,7 +243,7 @@ impl SmoothedGreedy {
                 // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows. The weights stay
                 // unnormalised (the largest is 1); users divide by `total`. The support is
                 // gathered first without branches (which item passes the flush test is
-                // unpredictable), then `exp` runs over it alone.
+                // unpredictable).
                 support.clear();
                 support.resize(gains.len(), 0);
                 let mut len = 0;
@@ -240,6 +254,7 @@ impl SmoothedGreedy {
                 support.truncate(len);
                 probs.resize(gains.len(), 0.0);
                 let mut total = 0.0;
+                // `exp` over the support alone.
                 for &i in support.iter() {
                     let e = ((gains[i] - m_max) * inv_eps).exp();
                     probs[i] = e;
@@ -307,28 +322,53 @@ impl SmoothedGreedy {
         last_positive
     }
 
-    /// Fills `scratch.candidates` and `scratch.gains` for the current step; returns false when no
-    /// item can be added.
-    fn candidates<O, C>(
-        obj: &O,
+    /// [`draw`](Self::draw) from the weights `probs` and their running sums `cumulative`, by
+    /// bisection: the first position whose running sum exceeds the uniform draw is the one the
+    /// linear scan stops at, since the sums are the same numbers.
+    fn draw_by_bisection<R: Rng + ?Sized>(probs: &[f64], cumulative: &[f64], rng: &mut R) -> usize {
+        let total = cumulative.last().copied().unwrap_or(0.0);
+        let r: f64 = rng.random::<f64>() * total;
+        // The running sums never decrease: a scan for short steps (whose bisection would cost
+        // more in mispredicted branches than it saves), a bisection for long ones.
+        let pos = if cumulative.len() <= 64 {
+            cumulative
+                .iter()
+                .position(|&c| r < c)
+                .unwrap_or(cumulative.len())
+        } else {
+            cumulative.partition_point(|&c| c <= r)
+        };
+        // A flushed weight may still be in the running sums (see `SoftmaxStep::cumulative`): the
+        // next positive weight is the one its interval belongs to.
+        match probs
+            .get(pos..)
+            .and_then(|rest| rest.iter().position(|&p| p > 0.0))
+        {
+            Some(ahead) => pos + ahead,
+            // Rounding left the total just below r: the last candidate with positive probability.
+            None => probs.iter().rposition(|&p| p > 0.0).unwrap_or(0),
+        }
+    }
+
+    /// Fills `scratch.candidates` for the current step; returns false when no item can be added.
+    fn candidates<C: Constraint + ?Sized>(
         cons: &C,
-        state: &O::State,
         cstate: &C::State,
         scratch: &mut Scratch,
-    ) -> bool
-    where
-        O: Objective + ?Sized,
-        C: Constraint + ?Sized,
-    {
-        scratch.candidates.clear();
-        for item in 0..scratch.chosen.len() {
-            if !scratch.chosen[item] && cons.can_insert(cstate, item) {
-                scratch.candidates.push(item);
+    ) -> bool {
+        // Gathered without branches: every item is written, the count advances for candidates.
+        let Scratch {
+            candidates, chosen, ..
+        } = scratch;
+        candidates.resize(chosen.len(), 0);
+        let mut len = 0;
+        for (item, &chosen) in chosen.iter().enumerate() {
+            if let Some(slot) = candidates.get_mut(len) {
+                *slot = item;
             }
+            len += usize::from(!chosen && cons.can_insert(cstate, item));
         }
-        scratch.gains.clear();
-        scratch.gains.resize(scratch.candidates.len(), 0.0);
-        obj.gains(state, &scratch.candidates, &mut scratch.gains);
+        candidates.truncate(len);
         !scratch.candidates.is_empty()
     }
 
@@ -351,13 +391,8 @@ impl SmoothedGreedy {
             items: Vec::with_capacity(cons.max_size()),
             ln_prob: 0.0,
         };
-        while Self::candidates(obj, cons, &state, &cstate, &mut scratch) {
-            let dist = self.probabilities(
-                &scratch.gains,
-                &mut scratch.probs,
-                &mut scratch.support,
-                &mut scratch.sorted,
-            );
+        while Self::candidates(cons, &cstate, &mut scratch) {
+            let dist = self.probabilities(obj, &state, &mut scratch);
             let pos = Self::draw(&scratch.probs, &scratch.support, dist.total, rng);
             out.ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
             let item = scratch.candidates[pos];
@@ -435,12 +470,23 @@ impl SmoothedGreedy {
             let mut state = empty.clone();
             let mut cstate = cempty.clone();
             let mut node = root;
+            // `Π p_k`, moved into `ln_prob` before it could underflow: one `ln` per sample.
+            let mut prob = 1.0;
             while !scratch.nodes[node].candidates.is_empty() {
                 let here = &scratch.nodes[node];
-                let pos = Self::draw(&here.probs, &here.support, here.dist.total, rng);
+                let pos = if here.cumulative.is_empty() {
+                    Self::draw(&here.probs, &here.support, here.dist.total, rng)
+                } else {
+                    Self::draw_by_bisection(&here.probs, &here.cumulative, rng)
+                };
                 let item = here.candidates[pos];
-                s.ln_prob += self.ln_p(&here.dist, here.gains[pos], here.probs[pos]);
-                let coef = self.step_coefficient(here.probs[pos] / here.dist.total);
+                let p_s = here.probs[pos] / here.dist.total;
+                prob *= p_s;
+                if prob < 1e-200 {
+                    s.ln_prob += prob.ln();
+                    prob = 1.0;
+                }
+                let coef = self.step_coefficient(p_s);
                 // grad += coef · (Δ(item) − E); features += Δ(item).
                 scratch.delta.clear();
                 scratch.delta.resize(dim, 0.0);
@@ -472,6 +518,7 @@ impl SmoothedGreedy {
                     }
                 };
             }
+            s.ln_prob += prob.ln();
         }
         Ok(())
     }
@@ -500,61 +547,86 @@ impl SmoothedGreedy {
         node.children.clear();
         node.expected.clear();
         node.expected.resize(dim, 0.0);
-        if Self::candidates(obj, cons, state, cstate, scratch) {
-            node.dist = self.probabilities(
-                &scratch.gains,
-                &mut scratch.probs,
-                &mut scratch.support,
-                &mut scratch.sorted,
-            );
-            self.expectation(obj, state, scratch, node.dist.total, &mut node.expected);
+        if Self::candidates(cons, cstate, scratch) {
+            node.dist = self.gradient_step(obj, state, scratch, &mut node.expected);
         } else {
             scratch.probs.clear();
+            scratch.cumulative.clear();
             scratch.support.clear();
         }
         std::mem::swap(&mut node.candidates, &mut scratch.candidates);
-        std::mem::swap(&mut node.gains, &mut scratch.gains);
         std::mem::swap(&mut node.probs, &mut scratch.probs);
+        std::mem::swap(&mut node.cumulative, &mut scratch.cumulative);
         std::mem::swap(&mut node.support, &mut scratch.support);
         scratch.nodes[idx] = node;
         idx
     }
 
-    /// Adds the step's expectation `Σ_u c_u Δ(u)` to `out`, with `c_u = p_u` (entropy) or `1/|A|`
-    /// on the support `A` of `p` (quadratic), for the step in `scratch` (candidates and weights,
-    /// which sum to `total`).
-    fn expectation<O: LinearObjective + ?Sized>(
+    /// One step of the gradient paths: the weights as [`probabilities`](Self::probabilities) gives
+    /// them (for entropy up to a common scale, with the support left empty and no gains: these
+    /// paths read `ln p = ln(weight / total)`), their running sums, and the step's expectation `Σ_u c_u Δ(u)` added to `expected` (zeroed), with
+    /// `c_u = p_u` (entropy) or `1/|A|` on the support `A` of `p` (quadratic). The entropy step is
+    /// the objective's [`softmax_step`](LinearObjective::softmax_step), fused where the objective
+    /// can.
+    fn gradient_step<O: LinearObjective + ?Sized>(
         &self,
         obj: &O,
         state: &O::State,
         scratch: &mut Scratch,
-        total: f64,
-        out: &mut [f64],
-    ) {
-        // The support's items and their scales: the weights themselves (entropy; the 1/total is
-        // applied to the short result) or 1/|A| (quadratic).
-        scratch.items.clear();
-        scratch.scales.clear();
-        let uniform = 1.0 / scratch.support.len() as f64;
-        for &pos in &scratch.support {
-            scratch.items.push(scratch.candidates[pos]);
-            scratch.scales.push(match self.regularizer {
-                Regularizer::Entropy => scratch.probs[pos],
-                Regularizer::Quadratic => uniform,
-            });
+        expected: &mut [f64],
+    ) -> StepDist {
+        if self.regularizer == Regularizer::Quadratic {
+            // The sparse support is drawn from by a scan: no running sums.
+            let dist = self.probabilities(obj, state, scratch);
+            scratch.cumulative.clear();
+            scratch.items.clear();
+            scratch
+                .items
+                .extend(scratch.support.iter().map(|&pos| scratch.candidates[pos]));
+            scratch.scales.clear();
+            scratch
+                .scales
+                .resize(scratch.items.len(), 1.0 / scratch.support.len() as f64);
+            obj.add_gain_features_sum(state, &scratch.items, &scratch.scales, expected);
+            return dist;
         }
-        if self.regularizer == Regularizer::Entropy && total != 1.0 {
-            let mut partial = std::mem::take(&mut scratch.delta);
-            partial.clear();
-            partial.resize(out.len(), 0.0);
-            obj.add_gain_features_sum(state, &scratch.items, &scratch.scales, &mut partial);
+        let Scratch {
+            candidates,
+            probs,
+            cumulative,
+            support,
+            work,
+            work_items,
+            ..
+        } = scratch;
+        // Every entry is written by the step: only the length matters.
+        let n = candidates.len();
+        probs.resize(n, 0.0);
+        cumulative.resize(n, 0.0);
+        let total = obj.softmax_step(
+            state,
+            candidates,
+            SoftmaxStep {
+                inv_eps: 1.0 / self.epsilon,
+                flush_log: FLUSH_LOG,
+                weights: probs,
+                cumulative,
+                expected,
+                work,
+                work_items,
+            },
+        );
+        // The gradient paths read the weights, not the support.
+        support.clear();
+        if total != 1.0 {
             let inv_total = 1.0 / total;
-            for (o, p) in out.iter_mut().zip(&partial) {
-                *o += p * inv_total;
-            }
-            scratch.delta = partial;
-        } else {
-            obj.add_gain_features_sum(state, &scratch.items, &scratch.scales, out);
+            expected.iter_mut().for_each(|e| *e *= inv_total);
+        }
+        // The gradient paths take `ln p` from the weights: no log-normaliser or largest gain.
+        StepDist {
+            log_norm: f64::NAN,
+            m_max: f64::NAN,
+            total,
         }
     }
 
@@ -566,14 +638,15 @@ impl SmoothedGreedy {
         }
     }
 
-    /// Replays `items` through the algorithm: for each step, the position of the chosen item among
-    /// the candidates (or an error if it was not a candidate), its `ln p_k` and the step's state.
+    /// Replays `items` through the algorithm and returns their `ln p`: for each step, finds the
+    /// position of the chosen item among the candidates (or an error if it was not a candidate)
+    /// and has `step` compute the step at that state and return the position's `ln p_k`.
     fn replay<O, C>(
         &self,
         obj: &O,
         cons: &C,
         items: &[usize],
-        mut on_step: impl FnMut(&O::State, &mut Scratch, usize, &StepDist),
+        mut step: impl FnMut(&O::State, &mut Scratch, usize) -> f64,
     ) -> Result<f64>
     where
         O: Objective + ?Sized,
@@ -586,7 +659,7 @@ impl SmoothedGreedy {
         let (mut state, mut cstate) = (obj.empty_state(), cons.empty_state());
         let mut ln_prob = 0.0;
         for &item in items {
-            Self::candidates(obj, cons, &state, &cstate, &mut scratch);
+            Self::candidates(cons, &cstate, &mut scratch);
             let Some(pos) = scratch.candidates.iter().position(|&c| c == item) else {
                 return Err(Error::Item {
                     item,
@@ -594,14 +667,7 @@ impl SmoothedGreedy {
                     reason: "not feasible at its step of the sequence",
                 });
             };
-            let dist = self.probabilities(
-                &scratch.gains,
-                &mut scratch.probs,
-                &mut scratch.support,
-                &mut scratch.sorted,
-            );
-            ln_prob += self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos]);
-            on_step(&state, &mut scratch, pos, &dist);
+            ln_prob += step(&state, &mut scratch, pos);
             scratch.chosen[item] = true;
             obj.insert(&mut state, item);
             cons.insert(&mut cstate, item);
@@ -620,7 +686,10 @@ impl SmoothedGreedy {
         O: Objective + ?Sized,
         C: Constraint + ?Sized,
     {
-        self.replay(obj, cons, items, |_, _, _, _| {})
+        self.replay(obj, cons, items, |state, scratch, pos| {
+            let dist = self.probabilities(obj, state, scratch);
+            self.ln_p(&dist, scratch.gains[pos], scratch.probs[pos])
+        })
     }
 
     /// `∇_w ln p(items; w)` for a given sequence, computed in closed form as in
@@ -636,18 +705,18 @@ impl SmoothedGreedy {
     {
         let mut grad = vec![0.0; obj.weights().len()];
         let mut expected = vec![0.0; grad.len()];
-        self.replay(obj, cons, items, |state, scratch, pos, dist| {
-            let p_s = scratch.probs[pos] / dist.total;
-            if p_s <= 0.0 {
-                return;
-            }
-            let coef = self.step_coefficient(p_s);
+        self.replay(obj, cons, items, |state, scratch, pos| {
             expected.iter_mut().for_each(|e| *e = 0.0);
-            self.expectation(obj, state, scratch, dist.total, &mut expected);
-            for (g, e) in grad.iter_mut().zip(&expected) {
-                *g -= coef * e;
+            let dist = self.gradient_step(obj, state, scratch, &mut expected);
+            let p_s = scratch.probs[pos] / dist.total;
+            if p_s > 0.0 {
+                let coef = self.step_coefficient(p_s);
+                for (g, e) in grad.iter_mut().zip(&expected) {
+                    *g -= coef * e;
+                }
+                obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
             }
-            obj.add_gain_features(state, scratch.candidates[pos], coef, &mut grad);
+            p_s.ln()
         })?;
         Ok(grad)
     }
@@ -729,7 +798,7 @@ impl SmoothedGreedy {
     {
         let mut scratch = Scratch::new();
         std::mem::swap(&mut scratch.chosen, &mut walk.chosen);
-        let any = Self::candidates(obj, cons, state, cstate, &mut scratch);
+        let any = Self::candidates(cons, cstate, &mut scratch);
         std::mem::swap(&mut scratch.chosen, &mut walk.chosen);
         if !any {
             walk.out.outcomes += 1;
@@ -743,18 +812,12 @@ impl SmoothedGreedy {
             }
             return true;
         }
-        let dist = self.probabilities(
-            &scratch.gains,
-            &mut scratch.probs,
-            &mut scratch.support,
-            &mut scratch.sorted,
-        );
         let dim = score.len();
         let mut expected = vec![0.0; dim];
-        self.expectation(obj, state, &mut scratch, dist.total, &mut expected);
+        let dist = self.gradient_step(obj, state, &mut scratch, &mut expected);
         let (mut child_score, mut child_phi, mut delta) =
             (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
-        for &pos in &scratch.support {
+        for pos in 0..scratch.candidates.len() {
             let p_s = scratch.probs[pos] / dist.total;
             let child_prob = prob * p_s;
             if child_prob <= 0.0 {
@@ -853,7 +916,7 @@ impl SmoothedGreedy {
     {
         let mut scratch = Scratch::new();
         std::mem::swap(&mut scratch.chosen, chosen);
-        let any = Self::candidates(obj, cons, state, cstate, &mut scratch);
+        let any = Self::candidates(cons, cstate, &mut scratch);
         std::mem::swap(&mut scratch.chosen, chosen);
         if !any {
             outcomes.push(Outcome {
@@ -862,12 +925,7 @@ impl SmoothedGreedy {
             });
             return;
         }
-        let dist = self.probabilities(
-            &scratch.gains,
-            &mut scratch.probs,
-            &mut scratch.support,
-            &mut scratch.sorted,
-        );
+        let dist = self.probabilities(obj, state, &mut scratch);
         for pos in 0..scratch.candidates.len() {
             let p = scratch.probs[pos];
             if p <= 0.0 {
@@ -895,22 +953,4 @@ impl SmoothedGreedy {
             chosen[item] = false;
         }
     }
-}
-
-/// The largest entry (NaNs ignored, like `f64::max`), with four independent running maxima so that
-/// the reduction is not one long dependency chain.
-fn max_of(values: &[f64]) -> f64 {
-    let mut m = [f64::NEG_INFINITY; 4];
-    let mut chunks = values.chunks_exact(4);
-    for c in &mut chunks {
-        for l in 0..4 {
-            m[l] = m[l].max(c[l]);
-        }
-    }
-    let tail = chunks
-        .remainder()
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    m[0].max(m[1]).max(m[2].max(m[3])).max(tail)
 }

@@ -1,6 +1,6 @@
 //! The paper's concave-over-modular family (Shi & Tokekar, Eq. 7).
 
-use super::{LinearObjective, Objective};
+use super::{LinearObjective, Objective, SoftmaxStep, plain_softmax_step};
 use crate::error::{Error, Result, check_len, check_nonnegative};
 
 /// `g_γ(x) = Σ_{a=1..x} γ^(a−1)`, extended to real `x ≥ 0` as `(1 − γ^x)/(1 − γ)` (`x` for `γ = 1`).
@@ -181,14 +181,28 @@ impl Groups {
         by_code: &mut [f64],
         hist: &mut [f64],
     ) {
-        let g = self.n_groups;
         for (&item, &scale) in items.iter().zip(scales) {
-            for (j, &code) in self.codes[item * g..(item + 1) * g].iter().enumerate() {
-                by_code[j * self.span + usize::from(code)] += scale;
+            if scale != 0.0 {
+                self.scatter(item, self.span, scale, by_code);
             }
         }
-        // Sum the code histogram out onto the parts: code `a + width·b (+ width²·c)`.
-        for (j, h) in by_code.chunks_exact(self.span).enumerate() {
+        self.sum_out(by_code, self.span, n_parts, width, hist);
+    }
+
+    /// Adds the code histogram `by_code` (`n_groups × span`) onto the parts' count histograms
+    /// `hist` (`n_parts × width`): code `a + width·b (+ width²·c)` counts once for each of its
+    /// parts, at that part's count.
+    /// Group `j`'s histogram starts at `j · stride`.
+    fn sum_out(
+        &self,
+        by_code: &[f64],
+        stride: usize,
+        n_parts: usize,
+        width: usize,
+        hist: &mut [f64],
+    ) {
+        for (j, h) in by_code.chunks(stride).take(self.n_groups).enumerate() {
+            let h = &h[..self.span];
             let (mut ha, mut hb, mut hc) = ([0.0; 16], [0.0; 16], [0.0; 16]);
             if self.size == 2 {
                 for (row, b) in h.chunks_exact(width).zip(&mut hb) {
@@ -245,25 +259,122 @@ impl Groups {
         }
     }
 
+    /// The factored pass of [`DecayObjective::softmax_step`] for three groups (the paper's 9
+    /// parts), from the groups' product tables padded to [`PAD`] entries: per item its weight
+    /// (the product of its three entries) and the running sum. Returns the largest weight.
+    fn weights3(&self, products: &[f64; 3 * PAD], items: &[usize], run: Run<'_>) -> f64 {
+        let (codes, _) = self.codes.as_chunks::<3>();
+        let (mut total, mut top) = (0.0, 0.0_f64);
+        for ((w, cum), &item) in run
+            .weights
+            .iter_mut()
+            .zip(run.cumulative.iter_mut())
+            .zip(items)
+        {
+            let [a, b, d] = codes[item].map(usize::from);
+            let v = (products[a] * products[PAD + b]) * products[2 * PAD + d];
+            top = top.max(v);
+            *w = v;
+            total += v;
+            *cum = total;
+        }
+        top
+    }
+
+    /// [`weights3`](Self::weights3) for any number of groups (product tables of stride `span`).
+    fn weights_any(&self, products: &[f64], items: &[usize], run: Run<'_>) -> f64 {
+        let g = self.n_groups;
+        let (mut total, mut top) = (0.0, 0.0_f64);
+        for ((w, cum), &item) in run
+            .weights
+            .iter_mut()
+            .zip(run.cumulative.iter_mut())
+            .zip(items)
+        {
+            let codes = &self.codes[item * g..(item + 1) * g];
+            let mut v = 1.0;
+            for (j, &c) in codes.iter().enumerate() {
+                v *= products[j * self.span + usize::from(c)];
+            }
+            top = top.max(v);
+            *w = v;
+            total += v;
+            *cum = total;
+        }
+        top
+    }
+
+    /// Zeroes the weights below `threshold` and adds the others to the code histogram of three
+    /// groups padded to [`PAD`] entries.
+    fn keep3(
+        &self,
+        items: &[usize],
+        weights: &mut [f64],
+        threshold: f64,
+        by_code: &mut [f64; 3 * PAD],
+    ) {
+        let (codes, _) = self.codes.as_chunks::<3>();
+        for (w, &item) in weights.iter_mut().zip(items) {
+            if *w < threshold {
+                *w = 0.0;
+            } else {
+                let [a, b, d] = codes[item].map(usize::from);
+                by_code[a] += *w;
+                by_code[PAD + b] += *w;
+                by_code[2 * PAD + d] += *w;
+            }
+        }
+    }
+
+    /// Adds `scale` to `item`'s cell of each group's code histogram (group `j`'s at `j · stride`).
+    #[inline(always)]
+    fn scatter(&self, item: usize, stride: usize, scale: f64, by_code: &mut [f64]) {
+        let g = self.n_groups;
+        for (j, &code) in self.codes[item * g..(item + 1) * g].iter().enumerate() {
+            by_code[j * stride + usize::from(code)] += scale;
+        }
+    }
+
     /// Fills `out` (`n_groups · span`) with each group's code gains from the per-part tables
     /// `table` (`n_parts × width`): entry `a + width·b (+ width²·c)` is `T_a + T_b (+ T_c)`.
     fn tables(&self, table: &[f64], n_parts: usize, width: usize, out: &mut [f64]) {
-        const ZERO: [f64; 16] = [0.0; 16];
-        // Part `part`'s table, or zeros past the last part (codes naming it never occur).
+        self.combine(table, n_parts, width, out, self.span, 0.0, |a, b| a + b);
+    }
+
+    /// [`tables`](Self::tables) with the parts' entries combined by `op` (`identity` standing for
+    /// the parts past the last, which no code names): `(T_c op T_b) op T_a`.
+    #[inline(always)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the tables' shapes, the output's stride and the operation"
+    )]
+    fn combine(
+        &self,
+        table: &[f64],
+        n_parts: usize,
+        width: usize,
+        out: &mut [f64],
+        stride: usize,
+        identity: f64,
+        op: impl Fn(f64, f64) -> f64,
+    ) {
+        let pad = [identity; 16];
+        // Part `part`'s table, or the identity past the last part (codes naming it never occur).
         let part_table = |part: usize| -> &[f64] {
             if part < n_parts {
                 &table[part * width..(part + 1) * width]
             } else {
-                &ZERO[..width]
+                &pad[..width]
             }
         };
-        for (g, t) in out.chunks_exact_mut(self.span).enumerate() {
+        for (g, t) in out.chunks_mut(stride).take(self.n_groups).enumerate() {
+            let t = &mut t[..self.span];
             let first = g * self.size;
             let (ta, tb) = (part_table(first), part_table(first + 1));
             if self.size == 2 {
                 for (row, &b) in t.chunks_exact_mut(width).zip(tb) {
                     for (entry, &a) in row.iter_mut().zip(ta) {
-                        *entry = b + a;
+                        *entry = op(b, a);
                     }
                 }
                 continue;
@@ -271,14 +382,23 @@ impl Groups {
             let tc = part_table(first + 2);
             for (plane, &c) in t.chunks_exact_mut(width * width).zip(tc) {
                 for (row, &b) in plane.chunks_exact_mut(width).zip(tb) {
-                    let cb = c + b;
+                    let cb = op(c, b);
                     for (entry, &a) in row.iter_mut().zip(ta) {
-                        *entry = cb + a;
+                        *entry = op(cb, a);
                     }
                 }
             }
         }
     }
+}
+
+/// The padded length of a code table in [`DecayObjective::softmax_step`]: one entry per byte value.
+const PAD: usize = 256;
+
+/// The per-item outputs of the factored pass of [`DecayObjective::softmax_step`].
+struct Run<'a> {
+    weights: &'a mut [f64],
+    cumulative: &'a mut [f64],
 }
 
 /// Dense tables above this many entries are never built.
@@ -671,6 +791,108 @@ impl DecayObjective<'_> {
 impl LinearObjective for DecayObjective<'_> {
     fn weights(&self) -> &[f64] {
         self.weights
+    }
+
+    /// Lookup layout with packed groups: one pass over the candidates, with no `exp` per item.
+    ///
+    /// The weights factor: the gain of `u` is `Σ_i T_i[c_ui]`, so `e^{m_u/ε}` is the product over
+    /// parts of `e^{T_i[c_ui]/ε}`. Taken against each part's largest entry, the factors
+    /// `X_i[c] = e^{(T_i[c] − max T_i)/ε}` are at most 1 and the product for `u` is
+    /// `e^{(m_u − S)/ε}`, `S = Σ_i max T_i`: the weight up to the common scale `e^{(m − S)/ε}`
+    /// (`m` the largest gain), which the sampler never sees. That is `P (c_max + 1)` exponentials
+    /// (54 for the paper's family) per step instead of one per item; then the groups' product
+    /// tables, and per item one look-up and one histogram update per group (as for the gains)
+    /// and its running sum.
+    ///
+    /// Range: gains are `≥ 0`, so every product is at least `e^{−S/ε}`; the factored pass runs
+    /// when `S/ε ≤ 600` (every product above `e^{−600}`, a kept one above `e^{−650}`, far from
+    /// underflow) and `flush_log ≥ −50`, else the default's exponentials. Accuracy: each factor's
+    /// argument carries the rounding of one table entry over `ε`, as the direct `(m_u − m)/ε`
+    /// carries that of the gain's sum: the weights agree with the default's to about `10⁻¹⁴`
+    /// relative (tested to 10⁻¹²).
+    ///
+    /// The flush test compares each weight with the largest, after the pass: the flushed ones are
+    /// zeroed and taken out of the histogram, and stay in the running sums (together below half
+    /// an ulp of any sum they reach, for fewer than 10⁵ items), as
+    /// [`SoftmaxStep::cumulative`] allows.
+    fn softmax_step(&self, state: &DecayState, items: &[usize], step: SoftmaxStep<'_>) -> f64 {
+        let fam = self.family;
+        let Storage::Lookup {
+            max_count,
+            basis_by_count,
+            groups: Some(groups),
+            ..
+        } = &fam.storage
+        else {
+            return plain_softmax_step(self, state, items, step);
+        };
+        let (p, width) = (fam.n_parts, max_count + 1);
+        let part_max = |part: usize| {
+            state.table[part * width..(part + 1) * width]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max)
+        };
+        let top_sum: f64 = (0..p).map(part_max).sum();
+        if !(top_sum * step.inv_eps <= 600.0 && step.flush_log >= -50.0) {
+            return plain_softmax_step(self, state, items, step);
+        }
+        let SoftmaxStep {
+            inv_eps,
+            flush_log,
+            weights,
+            cumulative,
+            expected,
+            work,
+            ..
+        } = step;
+        // Working space: the product tables and the code histogram (each group's padded to
+        // `PAD` entries for three groups, so that a code byte indexes them unchecked), the
+        // factors and the count histogram.
+        let stride = if groups.n_groups == 3 {
+            PAD
+        } else {
+            groups.span
+        };
+        let codes_len = groups.n_groups * stride;
+        work.clear();
+        work.resize(2 * (codes_len + p * width), 0.0);
+        let (products, rest) = work.split_at_mut(codes_len);
+        let (by_code, rest) = rest.split_at_mut(codes_len);
+        let (factors, hist) = rest.split_at_mut(p * width);
+        for (part, x) in factors.chunks_exact_mut(width).enumerate() {
+            let high = part_max(part);
+            for (xc, &tc) in x.iter_mut().zip(&state.table[part * width..]) {
+                *xc = ((tc - high) * inv_eps).exp();
+            }
+        }
+        groups.combine(factors, p, width, products, stride, 1.0, |a, b| a * b);
+        let run = Run {
+            weights: &mut *weights,
+            cumulative: &mut *cumulative,
+        };
+        let three = <&[f64; 3 * PAD]>::try_from(&*products);
+        let top = match three {
+            Ok(products) => groups.weights3(products, items, run),
+            Err(_) => groups.weights_any(products, items, run),
+        };
+        // Flush against the largest weight; the histogram of the kept ones.
+        let threshold = top * flush_log.exp();
+        match <&mut [f64; 3 * PAD]>::try_from(&mut *by_code) {
+            Ok(by_code) => groups.keep3(items, weights, threshold, by_code),
+            Err(_) => {
+                for (w, &item) in weights.iter_mut().zip(items) {
+                    if *w < threshold {
+                        *w = 0.0;
+                    } else {
+                        groups.scatter(item, stride, *w, by_code);
+                    }
+                }
+            }
+        }
+        groups.sum_out(by_code, stride, p, width, hist);
+        self.add_from_histogram(state, hist, width, basis_by_count, expected);
+        cumulative.last().copied().unwrap_or(0.0)
     }
 
     /// Dense and lookup layouts: `out += γ^ψ ⊙ Σ_t scales[t] · g(c_{items[t]})`, with the sum

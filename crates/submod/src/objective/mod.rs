@@ -133,6 +133,18 @@ pub trait LinearObjective: Objective {
         }
     }
 
+    /// One entropy step of the smoothed greedy at this state, for the candidates `items`: fills
+    /// the weights, their running sums and the expectation; see [`SoftmaxStep`]. Returns the sum
+    /// of the weights (the last running sum).
+    ///
+    /// The default computes the gains ([`gains`](Objective::gains)), one `exp` per kept item
+    /// and [`add_gain_features_sum`](LinearObjective::add_gain_features_sum), pass by pass. An
+    /// objective overrides it where the passes fuse or the exponentials factor (the decay family
+    /// does both); its weights must stay within about `10⁻¹²` (relative) of the default's.
+    fn softmax_step(&self, state: &Self::State, items: &[usize], step: SoftmaxStep<'_>) -> f64 {
+        plain_softmax_step(self, state, items, step)
+    }
+
     /// The feature vector `φ(selection)`, so that `f(selection, w) = w · φ(selection)`.
     ///
     /// # Errors
@@ -147,4 +159,94 @@ pub trait LinearObjective: Objective {
         }
         Ok(phi)
     }
+}
+
+/// The parameters and outputs of [`LinearObjective::softmax_step`] for `n` candidates `u` with
+/// gains `m_u` (the largest `m`).
+#[derive(Debug)]
+pub struct SoftmaxStep<'a> {
+    /// `1/ε`.
+    pub inv_eps: f64,
+    /// A weight whose exponent `(m_u − m)/ε` is below this is flushed to 0. Objectives may
+    /// take their fast path only for `flush_log ≥ −50` (the sampler's value).
+    pub flush_log: f64,
+    /// Out (length `n`): `c · e^{(m_u − m)/ε}`, or 0 if flushed, for a scale `c > 0` common to
+    /// the step (1 in the default; the sampler uses only ratios of weights).
+    pub weights: &'a mut [f64],
+    /// Out (length `n`): the running sums of the weights, added in order, so that the step can
+    /// be sampled by bisection. They may also hold flushed weights (each below `e^{flush_log}`
+    /// of the largest, so below an ulp of the sums they reach); the sampler then takes the next
+    /// positive weight.
+    pub cumulative: &'a mut [f64],
+    /// In-out (length `weights().len()`): `Σ_u weights[u] Δ(items[u] | S)` is added to it.
+    pub expected: &'a mut [f64],
+    /// Working space the objective may resize and use freely.
+    pub work: &'a mut Vec<f64>,
+    /// Working space for positions or items, likewise.
+    pub work_items: &'a mut Vec<usize>,
+}
+
+/// The default [`LinearObjective::softmax_step`]: the gains and the largest; the positions that
+/// pass the flush test, gathered without branches (which pass is unpredictable); `exp` over them
+/// alone; the running sums; and the weighted gain features of the kept items.
+pub(crate) fn plain_softmax_step<O: LinearObjective + ?Sized>(
+    obj: &O,
+    state: &O::State,
+    items: &[usize],
+    step: SoftmaxStep<'_>,
+) -> f64 {
+    let n = items.len();
+    let work = step.work;
+    work.clear();
+    work.resize(2 * n, 0.0);
+    let (gains, kept_weights) = work.split_at_mut(n);
+    obj.gains(state, items, gains);
+    let max_gain = max_of(gains);
+    let kept = step.work_items;
+    kept.clear();
+    kept.resize(n, 0);
+    let slots = kept.as_mut_slice();
+    let mut len = 0;
+    for (i, &m) in gains.iter().enumerate() {
+        slots[len] = i;
+        len += usize::from((m - max_gain) * step.inv_eps >= step.flush_log);
+    }
+    kept.truncate(len);
+    // The weights and running sums, the flushed stretches between kept positions filled at once.
+    step.weights.fill(0.0);
+    let (mut total, mut next) = (0.0, 0);
+    for (&i, k) in kept.iter().zip(kept_weights.iter_mut()) {
+        let e = ((gains[i] - max_gain) * step.inv_eps).exp();
+        step.weights[i] = e;
+        *k = e;
+        step.cumulative[next..i].fill(total);
+        total += e;
+        step.cumulative[i] = total;
+        next = i + 1;
+    }
+    step.cumulative[next..].fill(total);
+    // The kept positions become the kept items.
+    for i in kept.iter_mut() {
+        *i = items[*i];
+    }
+    obj.add_gain_features_sum(state, kept, &kept_weights[..len], step.expected);
+    total
+}
+
+/// The largest entry (NaNs ignored, like `f64::max`), with four independent running maxima so that
+/// the reduction is not one long dependency chain.
+pub(crate) fn max_of(values: &[f64]) -> f64 {
+    let mut m = [f64::NEG_INFINITY; 4];
+    let mut chunks = values.chunks_exact(4);
+    for c in &mut chunks {
+        for l in 0..4 {
+            m[l] = m[l].max(c[l]);
+        }
+    }
+    let tail = chunks
+        .remainder()
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    m[0].max(m[1]).max(m[2].max(m[3])).max(tail)
 }
