@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::config::RechargeMode;
 use crate::error::Result;
-use crate::uav::{Context, Fate, Landing, Model, fly};
+use crate::uav::{Context, Fate, Landing, fly};
 use crate::world::World;
 
 /// The landings of `n_rollouts` independent rollouts of one context (rollout-major:
@@ -43,34 +43,33 @@ pub fn simulate(
     context_index: u64,
 ) -> Result<Rollouts> {
     context.validate()?;
-    let model = Model::new(
-        world.config().energy.model,
-        world.config().energy.payload_kg,
-    );
-    let landings: Vec<Vec<Landing>> = (0..n_rollouts)
-        .into_par_iter()
-        .map(|r| {
+    let model = world.model();
+    let wind_unit = context.wind.unit();
+    // Each rollout writes its UAVs' landings into its own stretch of one buffer.
+    let n_uavs = context.circles.len();
+    let mut landings = vec![Landing::UNSET; n_rollouts * n_uavs];
+    landings
+        .par_chunks_mut(n_uavs.max(1))
+        .enumerate()
+        .try_for_each(|(r, out)| {
             let mut rng = rollout_rng(seed, context_index, r as u64);
-            context
-                .circles
-                .iter()
-                .map(|c| {
-                    fly(
-                        c,
-                        &context.wind,
-                        &world.config().uav,
-                        &model,
-                        world.road(),
-                        &mut rng,
-                    )
-                })
-                .collect::<Result<Vec<Landing>>>()
-        })
-        .collect::<Result<_>>()?;
+            for (slot, c) in out.iter_mut().zip(&context.circles) {
+                *slot = fly(
+                    c,
+                    &context.wind,
+                    wind_unit,
+                    &world.config().uav,
+                    model,
+                    world.road(),
+                    &mut rng,
+                )?;
+            }
+            Ok::<(), crate::SimError>(())
+        })?;
     Ok(Rollouts {
         n_rollouts,
-        n_uavs: context.circles.len(),
-        landings: landings.into_iter().flatten().collect(),
+        n_uavs,
+        landings,
     })
 }
 

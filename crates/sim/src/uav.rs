@@ -2,12 +2,13 @@
 
 use std::f64::consts::TAU;
 
+use rand::distr::OpenClosed01;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal, Weibull};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{EnergyModelKind, UavConfig};
-use crate::energy::{EnergyModel, Polynomial, Sorbelli};
+use crate::energy::{EnergyModel, Polynomial, Sorbelli, SorbelliAtSpeed};
 use crate::error::SimError;
 use crate::road::{RoadNetwork, distance};
 use crate::world::World;
@@ -37,6 +38,38 @@ impl Wind {
     /// [`Context::validate`]). `rand_distr::Weibull::new` takes the scale first.
     fn speeds(&self) -> Option<Weibull<f64>> {
         Weibull::new(self.scale_mps, self.shape).ok()
+    }
+
+    /// The unit vector `(cos ω_o, sin ω_o)` of the direction the wind blows toward.
+    pub(crate) fn unit(&self) -> [f64; 2] {
+        let (s, c) = self.direction_rad.sin_cos();
+        [c, s]
+    }
+}
+
+/// Per-leg wind speeds: Weibull(shape, scale) by its inverse CDF, `scale · (−ln u)^{1/shape}` for
+/// `u` uniform on (0, 1], as `rand_distr::Weibull` draws it (the same uniform from the stream),
+/// with the power written `exp(ln(−ln u) / shape)`: one `ln` and one `exp` in place of glibc's
+/// `pow`, the simulator's costliest call per leg. The speeds agree with the crate's to a few ulps
+/// (tested).
+#[derive(Debug, Clone, Copy)]
+struct LegWinds {
+    scale: f64,
+    inv_shape: f64,
+}
+
+impl LegWinds {
+    /// `None` where [`Wind::speeds`] is `None`.
+    fn new(wind: &Wind) -> Option<Self> {
+        wind.speeds().map(|_| Self {
+            scale: wind.scale_mps,
+            inv_shape: 1.0 / wind.shape,
+        })
+    }
+
+    fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        let u: f64 = rng.sample(OpenClosed01);
+        self.scale * ((-u.ln()).ln() * self.inv_shape).exp()
     }
 }
 
@@ -157,6 +190,26 @@ impl Context {
     }
 }
 
+/// Sorts angles in `[0, 2π)` ascending. Up to 16 (the usual handful of task points) by odd–even
+/// transposition, `n` rounds of compare-exchanges as `min`/`max` with no branch to mispredict
+/// (the same order as `total_cmp` for these finite, non-negative values); more by the library sort.
+fn sort_angles(angles: &mut [f64]) {
+    let n = angles.len();
+    if n > 16 {
+        angles.sort_unstable_by(f64::total_cmp);
+        return;
+    }
+    for round in 0..n {
+        let mut i = round % 2;
+        while i + 1 < n {
+            let (a, b) = (angles[i], angles[i + 1]);
+            angles[i] = a.min(b);
+            angles[i + 1] = a.max(b);
+            i += 2;
+        }
+    }
+}
+
 fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
     if hi > lo {
         rng.random_range(lo..hi)
@@ -196,22 +249,40 @@ pub struct Landing {
     pub legs: usize,
 }
 
+impl Landing {
+    /// A slot's content before its flight is simulated.
+    pub(crate) const UNSET: Self = Self {
+        fate: Fate::NeverTriggered,
+        time_s: 0.0,
+        trigger_m: [0.0; 2],
+        vertex: None,
+        soc: 0.0,
+        energy_used_j: 0.0,
+        legs: 0,
+    };
+}
+
 /// Longest flight simulated, in legs.
 pub const MAX_LEGS: usize = 1_000_000;
 
-/// The energy model of a config (the polynomial model's mass drawn per flight).
+/// The energy model of a config (the polynomial model's mass drawn per flight; Sorbelli's
+/// tabulated at the UAVs' speed).
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) enum Model {
-    Sorbelli(Sorbelli),
+    Sorbelli(SorbelliAtSpeed),
     Polynomial(Polynomial),
 }
 
 impl Model {
-    pub(crate) fn new(kind: EnergyModelKind, payload_kg: f64) -> Self {
+    pub(crate) fn new(kind: EnergyModelKind, payload_kg: f64, speed_mps: f64) -> Self {
         match kind {
-            EnergyModelKind::Sorbelli => Self::Sorbelli(Sorbelli {
-                payload_kg,
-                ..Sorbelli::default()
-            }),
+            EnergyModelKind::Sorbelli => Self::Sorbelli(SorbelliAtSpeed::new(
+                Sorbelli {
+                    payload_kg,
+                    ..Sorbelli::default()
+                },
+                speed_mps,
+            )),
             EnergyModelKind::Polynomial => Self::Polynomial(Polynomial::default()),
         }
     }
@@ -222,63 +293,122 @@ impl Model {
 /// counter-clockwise from the first, repeatedly; each leg draws a wind speed. When the state of
 /// charge reaches `soc_trigger` — at the exact point along the leg — the UAV flies straight to the
 /// nearest road vertex in the same leg's wind, paying for it, and lands.
+///
+/// `wind_unit` is [`Wind::unit`] of `wind` (computed once per context by the caller).
 pub(crate) fn fly<R: Rng + ?Sized>(
     circle: &Circle,
     wind: &Wind,
+    wind_unit: [f64; 2],
     uav: &UavConfig,
     model: &Model,
     road: &RoadNetwork,
     rng: &mut R,
 ) -> crate::error::Result<Landing> {
-    let mut angles: Vec<f64> = if uav.random_angles {
-        (0..uav.task_points)
-            .map(|_| rng.random_range(0.0..TAU))
-            .collect()
+    // The angles, on the stack for the usual handful of task points.
+    const ON_STACK: usize = 32;
+    let n_points = uav.task_points;
+    let mut angles_stack = [0.0; ON_STACK];
+    let mut angles_heap = Vec::new();
+    let angles: &mut [f64] = if n_points <= ON_STACK {
+        &mut angles_stack[..n_points]
     } else {
-        (0..uav.task_points)
-            .map(|i| TAU * i as f64 / uav.task_points as f64)
-            .collect()
+        angles_heap.resize(n_points, 0.0);
+        &mut angles_heap
     };
-    angles.sort_by(f64::total_cmp);
-    let points: Vec<[f64; 2]> = angles
-        .iter()
-        .map(|&a| {
-            [
-                circle.centre_m[0] + circle.radius_m * a.cos(),
-                circle.centre_m[1] + circle.radius_m * a.sin(),
-            ]
-        })
-        .collect();
-    let polynomial;
-    let energy: &dyn EnergyModel = match model {
-        Model::Sorbelli(m) => m,
+    for (i, a) in angles.iter_mut().enumerate() {
+        *a = if uav.random_angles {
+            rng.random_range(0.0..TAU)
+        } else {
+            TAU * i as f64 / n_points as f64
+        };
+    }
+    sort_angles(angles);
+    let angles = &*angles;
+    match model {
+        Model::Sorbelli(m) => flight(m, angles, circle, wind, wind_unit, uav, road, rng),
         Model::Polynomial(m) => {
             let mass = Normal::new(Polynomial::MASS_MEAN_KG, Polynomial::MASS_SD_KG)
                 .map(|n| n.sample(rng))
                 .unwrap_or(Polynomial::MASS_MEAN_KG);
-            polynomial = m.with_mass(mass);
-            &polynomial
+            let energy = m.with_mass(mass);
+            flight(&energy, angles, circle, wind, wind_unit, uav, road, rng)
         }
+    }
+}
+
+/// The flight of [`fly`] once its sorted task angles are drawn, for one energy model (a type
+/// parameter, so that the model's power is inlined into the leg loop).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "fly's arguments, with the drawn angles and the model in place of the config's kind"
+)]
+fn flight<E: EnergyModel, R: Rng + ?Sized>(
+    energy: &E,
+    angles: &[f64],
+    circle: &Circle,
+    wind: &Wind,
+    wind_unit: [f64; 2],
+    uav: &UavConfig,
+    road: &RoadNetwork,
+    rng: &mut R,
+) -> crate::error::Result<Landing> {
+    const ON_STACK: usize = 32;
+    let n_points = angles.len();
+    let mut points_stack = [None; ON_STACK];
+    let mut points_heap = Vec::new();
+    let points: &mut [Option<[f64; 2]>] = if n_points <= ON_STACK {
+        &mut points_stack[..n_points]
+    } else {
+        points_heap.resize(n_points, None);
+        &mut points_heap
     };
-    let speeds = wind.speeds();
+    // A task point's position, computed when the flight first reaches it (a flight often ends
+    // within its first lap).
+    let position = |a: f64| {
+        [
+            circle.centre_m[0] + circle.radius_m * a.cos(),
+            circle.centre_m[1] + circle.radius_m * a.sin(),
+        ]
+    };
+    let mut point = |i: usize| *points[i].get_or_insert_with(|| position(angles[i]));
+    let speeds = LegWinds::new(wind);
     let battery = energy.battery_j();
     let trigger = uav.soc_trigger * battery;
     let v = uav.speed_mps;
     let mut left = battery;
     let mut time = 0.0;
-    let m = points.len();
-    let lap_m: f64 = (0..m)
-        .map(|i| distance(points[i], points[(i + 1) % m]))
-        .sum();
+    let m = angles.len();
     // A lap of zero length (every task point the same `f64`) never drains the battery: no flight
     // to simulate. The config's limits keep this from happening; a library caller may still ask.
+    // (A first leg of positive length settles it without computing the lap.)
+    let first = distance(point(0), point(1 % m));
+    let lap_m: f64 = if first > 0.0 {
+        first
+    } else {
+        (0..m).map(|i| distance(point(i), point((i + 1) % m))).sum()
+    };
     let legs = if lap_m > 0.0 { MAX_LEGS } else { 0 };
+    // The wind's direction as a unit vector: a leg's relative angle comes from its direction
+    // vector by a dot and a cross product, without `atan2` and `sin_cos`.
+    let [wind_cos, wind_sin] = wind_unit;
+    let relative = |d: [f64; 2], length: f64| {
+        (
+            (d[0] * wind_cos + d[1] * wind_sin) / length,
+            (d[1] * wind_cos - d[0] * wind_sin) / length,
+        )
+    };
     for leg in 0..legs {
-        let (p, q) = (points[leg % m], points[(leg + 1) % m]);
-        let length = distance(p, q);
+        let (p, q) = (point(leg % m), point((leg + 1) % m));
+        let d = [q[0] - p[0], q[1] - p[1]];
+        let length = (d[0] * d[0] + d[1] * d[1]).sqrt();
         let w = speeds.as_ref().map_or(0.0, |d| d.sample(rng));
-        let heading = (q[1] - p[1]).atan2(q[0] - p[0]);
-        let per_m = energy.energy_per_m_j(v, w, heading - wind.direction_rad);
+        // A zero-length leg costs nothing whatever its direction: any unit vector does.
+        let (c, s) = if length > 0.0 {
+            relative(d, length)
+        } else {
+            (1.0, 0.0)
+        };
+        let per_m = energy.energy_per_m_j_cs(v, w, c, s);
         if !(per_m.is_finite() && per_m > 0.0) {
             return Err(SimError::Physics(format!(
                 "the energy model gives {per_m} J/m at {v} m/s in a {w:.3} m/s wind; check uav.speed_mps, energy.payload_kg and the wind ranges"
@@ -299,8 +429,8 @@ pub(crate) fn fly<R: Rng + ?Sized>(
         let (vertex, to_vertex) = road.nearest(at);
         let target = road.xy()[vertex];
         let cost = if to_vertex > 0.0 {
-            let h = (target[1] - at[1]).atan2(target[0] - at[0]);
-            energy.energy_per_m_j(v, w, h - wind.direction_rad).max(0.0) * to_vertex
+            let (c, s) = relative([target[0] - at[0], target[1] - at[1]], to_vertex);
+            energy.energy_per_m_j_cs(v, w, c, s).max(0.0) * to_vertex
         } else {
             0.0
         };
@@ -330,7 +460,7 @@ pub(crate) fn fly<R: Rng + ?Sized>(
     Ok(Landing {
         fate: Fate::NeverTriggered,
         time_s: time,
-        trigger_m: points[0],
+        trigger_m: point(0),
         vertex: None,
         soc: left / battery,
         energy_used_j: battery - left,

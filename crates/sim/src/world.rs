@@ -9,6 +9,7 @@ use crate::error::{Result, config_err};
 use crate::partition::{Partition, partition};
 use crate::road::{RoadNetwork, ShortestPaths};
 use crate::tsp;
+use crate::uav::Model;
 
 /// Networks up to this size get all-pairs shortest paths (`V²` distances); larger ones get
 /// shortest-path trees from the tour stops only.
@@ -47,6 +48,8 @@ pub struct World {
     partition: Partition,
     tours: Vec<Tour>,
     area_m: [f64; 4],
+    /// The UAVs' energy model, built once (its table) for every rollout.
+    model: Model,
 }
 
 impl World {
@@ -142,7 +145,17 @@ impl World {
             partition,
             tours,
             area_m,
+            model: Model::new(
+                config.energy.model,
+                config.energy.payload_kg,
+                config.uav.speed_mps,
+            ),
         })
+    }
+
+    /// The UAVs' energy model.
+    pub(crate) fn model(&self) -> &Model {
+        &self.model
     }
 
     /// The configuration it was built from.
