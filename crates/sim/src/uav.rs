@@ -467,3 +467,51 @@ fn flight<E: EnergyModel, R: Rng + ?Sized>(
         legs,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    #[test]
+    fn leg_winds_are_the_crates_weibull_draws_to_a_few_ulps() {
+        for (shape, scale) in [(0.5, 0.001), (1.0, 1.0), (2.0, 3.5), (7.3, 12.0), (20.0, 50.0)] {
+            let wind = Wind {
+                shape,
+                scale_mps: scale,
+                direction_rad: 0.0,
+            };
+            let (ours, crate_) = (LegWinds::new(&wind).unwrap(), wind.speeds().unwrap());
+            let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
+            let mut worst: f64 = 0.0;
+            for _ in 0..20_000 {
+                let (x, y) = (ours.sample(&mut a), crate_.sample(&mut b));
+                let rel = if y == 0.0 { x.abs() } else { (x - y).abs() / y };
+                worst = worst.max(rel);
+            }
+            // The same uniform each time (the streams stay in step), and the same value to a few
+            // ulps: ln(−ln u)/k carries an absolute rounding of a few ulps of its size.
+            assert!(worst < 1e-13, "shape {shape} scale {scale}: {worst:e}");
+            assert_eq!(a.random::<u64>(), b.random::<u64>());
+        }
+    }
+
+    #[test]
+    fn the_angle_sort_is_the_library_sort() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for n in 0..=20 {
+            for _ in 0..50 {
+                let mut a: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..TAU)).collect();
+                if n > 3 {
+                    a[1] = a[3]; // a tie
+                }
+                let mut b = a.clone();
+                sort_angles(&mut a);
+                b.sort_by(f64::total_cmp);
+                assert_eq!(a, b);
+            }
+        }
+    }
+}
