@@ -30,8 +30,9 @@ pub enum BenchCommand {
     /// Monte Carlo rollouts of one scenario: rollouts per second.
     Simulate(crate::simulate::BenchSimArgs),
     /// The weight fit of one context on the decay family's rows (single tours and random
-    /// `k`-subsets): the normal-equations active set against the `nnls` crate on the augmented
-    /// system, in the same command.
+    /// `k`-subsets): the fit `dol` uses (the normal-equations active set, or the dual Newton
+    /// method for more weights than rows) against the `nnls` crate on the augmented system, in the
+    /// same command, with the optimality (KKT) residual of the answer.
     Fit(FitArgs),
 }
 
@@ -50,6 +51,15 @@ pub struct FitArgs {
     /// Tours per selection.
     #[arg(long, default_value_t = 10)]
     k: usize,
+    /// Probability that a tour touches a part.
+    #[arg(long, default_value_t = 0.2)]
+    density: f64,
+    /// Largest count of a touched part (1: a per-vertex family, one part per vertex).
+    #[arg(long, default_value_t = 6)]
+    max_count: u32,
+    /// The method timed: the one `dol` picks (auto), or one forced.
+    #[arg(long, value_enum, default_value_t = FitMethod::Auto)]
+    method: FitMethod,
     /// Contexts (other values each).
     #[arg(long, default_value_t = 5)]
     reps: usize,
@@ -63,10 +73,50 @@ struct FitReport {
     bench: &'static str,
     rows: usize,
     params: usize,
-    normal_equations_ms: f64,
-    nnls_crate_ms: f64,
-    speedup: f64,
-    max_relative_objective_gap: f64,
+    method: &'static str,
+    fit_ms: f64,
+    /// `None` above 2000 weights, where the `nnls` crate is too slow to run (a 560 × 7200 fit was
+    /// still running after 10 minutes).
+    nnls_crate_ms: Option<f64>,
+    speedup: Option<f64>,
+    max_relative_objective_gap: Option<f64>,
+    /// The largest violation of the optimality conditions, relative to `‖Φᵀf‖∞`.
+    max_relative_kkt_residual: f64,
+}
+
+/// The largest violation of `g_j ≥ 0` and `g_j w_j = 0` for `g = Φᵀ(Φw − f) + ξ w` (half the
+/// gradient of the fit's objective), relative to `‖Φᵀ f‖∞`.
+fn kkt_residual(rows: &[Vec<f64>], values: &[f64], xi: f64, w: &[f64]) -> f64 {
+    let d = w.len();
+    let mut g: Vec<f64> = w.iter().map(|x| xi * x).collect();
+    let mut scale = vec![0.0; d];
+    for (r, &f) in rows.iter().zip(values) {
+        let res = r.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() - f;
+        for ((gj, sj), &a) in g.iter_mut().zip(scale.iter_mut()).zip(r) {
+            *gj += a * res;
+            *sj += a * f;
+        }
+    }
+    let norm = scale
+        .iter()
+        .map(|x: &f64| x.abs())
+        .fold(f64::MIN_POSITIVE, f64::max);
+    g.iter()
+        .zip(w)
+        .map(|(&gj, &wj)| if wj > 0.0 { gj.abs() } else { (-gj).max(0.0) })
+        .fold(0.0, f64::max)
+        / norm
+}
+
+/// The fits of `dol bench fit --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FitMethod {
+    /// What `dol` uses at this size.
+    Auto,
+    /// The active set on the normal equations.
+    Normal,
+    /// Semismooth Newton on the dual.
+    Dual,
 }
 
 /// `dol bench fit`.
@@ -74,14 +124,20 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
     if args.items == 0 || args.parts == 0 || args.k == 0 || args.k > args.items || args.reps == 0 {
         bail!("--items, --parts, --k (at most --items) and --reps must be at least 1");
     }
+    if !(args.density > 0.0 && args.density <= 1.0) || args.max_count == 0 {
+        bail!("--density must lie in (0, 1] and --max-count be at least 1");
+    }
+    if args.items.saturating_mul(args.parts) > 50_000_000 {
+        bail!("--items × --parts above 5·10⁷: the bench's dense rows would not fit in memory");
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    // A tour touches a few parts: about one in five, with 1–6 vertices in each.
+    // A tour touches a few parts (one in five by default), with 1–6 vertices in each.
     let counts: Vec<Vec<u32>> = (0..args.items)
         .map(|_| {
             (0..args.parts)
                 .map(|_| {
-                    if rng.random_range(0..10) < 2 {
-                        rng.random_range(1..=6)
+                    if rng.random_range(0.0..1.0) < args.density {
+                        rng.random_range(1..=args.max_count)
                     } else {
                         0
                     }
@@ -100,7 +156,18 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
         .iter()
         .map(|s| phi.features(s))
         .collect::<Result<_, _>>()?;
-    let (mut new_t, mut old_t, mut gap) = (Vec::new(), Vec::new(), 0.0f64);
+    let (m, d) = (rows.len(), family.n_params());
+    // Lawson–Hanson takes one least-squares solve per weight that enters: at thousands of weights
+    // it does not finish in a bench's time.
+    let reference = d <= 2000;
+    let method = match args.method {
+        FitMethod::Normal => "normal equations",
+        FitMethod::Dual => "dual Newton",
+        FitMethod::Auto if d < dol_learn::NORMAL_EQUATIONS_FROM => "nnls crate",
+        FitMethod::Auto if d > m => "dual Newton",
+        FitMethod::Auto => "normal equations",
+    };
+    let (mut new_t, mut old_t, mut gap, mut kkt) = (Vec::new(), Vec::new(), 0.0f64, 0.0f64);
     for _ in 0..args.reps {
         let w_true: Vec<f64> = (0..family.n_params())
             .map(|_| rng.random_range(0.0..0.2))
@@ -112,8 +179,16 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
             })
             .collect();
         let t = Instant::now();
-        let a = dol_learn::fit_weights_normal(&rows, &values, 0.01)?;
+        let a = match args.method {
+            FitMethod::Auto => dol_learn::fit_weights(&rows, &values, 0.01)?,
+            FitMethod::Normal => dol_learn::fit_weights_normal(&rows, &values, 0.01)?,
+            FitMethod::Dual => dol_learn::fit_weights_dual(&rows, &values, 0.01)?,
+        };
         new_t.push(t.elapsed().as_secs_f64());
+        kkt = kkt.max(kkt_residual(&rows, &values, 0.01, &a.w));
+        if !reference {
+            continue;
+        }
         let t = Instant::now();
         let b = dol_learn::fit_weights_augmented(&rows, &values, 0.01)?;
         old_t.push(t.elapsed().as_secs_f64());
@@ -127,22 +202,32 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
         let (oa, ob) = (objective(&a.w), objective(&b.w));
         gap = gap.max((oa - ob).abs() / ob.max(1.0));
     }
-    let (n, o) = (median(&mut new_t) * 1e3, median(&mut old_t) * 1e3);
+    let n = median(&mut new_t) * 1e3;
+    let o = reference.then(|| median(&mut old_t) * 1e3);
     let report = FitReport {
         bench: "fit",
-        rows: rows.len(),
-        params: family.n_params(),
-        normal_equations_ms: n,
+        rows: m,
+        params: d,
+        method,
+        fit_ms: n,
         nnls_crate_ms: o,
-        speedup: o / n,
-        max_relative_objective_gap: gap,
+        speedup: o.map(|o| o / n),
+        max_relative_objective_gap: reference.then_some(gap),
+        max_relative_kkt_residual: kkt,
     };
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
+        let against = match o {
+            Some(o) => format!(
+                "nnls crate {o:.2} ms: {:.1}× faster; largest relative objective gap {gap:.1e}",
+                o / n
+            ),
+            None => "nnls crate not run (above 2000 weights: a 560 × 7200 fit of it was still running after 10 minutes)".into(),
+        };
         println!(
-            "fit of {} rows × {} params (median of {}): normal equations {n:.2} ms, nnls crate {o:.2} ms: {:.1}× faster; largest relative objective gap {gap:.1e}",
-            report.rows, report.params, args.reps, report.speedup
+            "fit of {m} rows × {d} params (median of {}): {method} {n:.2} ms, {against}; largest relative KKT residual {kkt:.1e}",
+            args.reps
         );
     }
     Ok(())

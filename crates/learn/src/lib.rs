@@ -17,8 +17,8 @@ pub mod train;
 
 pub use error::{LearnError, Result};
 pub use fit::{
-    Fit, NORMAL_EQUATIONS_FROM, fit_weights, fit_weights_augmented, fit_weights_normal,
-    fit_weights_projected_gradient,
+    Fit, NORMAL_EQUATIONS_FROM, fit_weights, fit_weights_augmented, fit_weights_dual,
+    fit_weights_normal, fit_weights_projected_gradient,
 };
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};

@@ -7,7 +7,7 @@
 
 use dol_learn::{
     Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights, fit_weights_augmented,
-    fit_weights_normal, fit_weights_projected_gradient, train,
+    fit_weights_dual, fit_weights_normal, fit_weights_projected_gradient, train,
 };
 use dol_submod::{DecayFamily, LinearObjective, Objective};
 use rand::{RngExt, SeedableRng};
@@ -267,6 +267,76 @@ fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
         assert!(
             (a - b).abs() <= 1e-8 * b.max(1.0),
             "case {k}: normal equations {a} vs nnls {b}"
+        );
+    }
+}
+
+#[test]
+fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
+    // More weights than rows: random sparse designs, and per-vertex decay families (one part per
+    // vertex, so that a tour's count vector has a handful of ones among many zeros).
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut cases: Vec<(Vec<Vec<f64>>, Vec<f64>, f64)> = Vec::new();
+    for _ in 0..30 {
+        let m = rng.random_range(5..120);
+        let d = m + rng.random_range(1..300);
+        let density = rng.random_range(0.02..0.5);
+        let rows: Vec<Vec<f64>> = (0..m)
+            .map(|_| {
+                (0..d)
+                    .map(|_| {
+                        if rng.random_range(0.0..1.0) < density {
+                            rng.random_range(0.0..3.0)
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let values: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..5.0)).collect();
+        cases.push((rows, values, [1e-4, 0.01, 1.0][rng.random_range(0..3)]));
+    }
+    for (tours, vertices, extra) in [(40, 150, 20), (60, 300, 40)] {
+        let counts: Vec<Vec<u32>> = (0..tours)
+            .map(|_| {
+                (0..vertices)
+                    .map(|_| u32::from(rng.random_range(0..20) == 0))
+                    .collect()
+            })
+            .collect();
+        let fam = DecayFamily::new(&counts, &[0.001, 0.5, 1.0]).unwrap();
+        let w_true: Vec<f64> = (0..fam.n_params())
+            .map(|_| rng.random_range(0.0..0.5))
+            .collect();
+        let rows = design(&fam, &mut rng, &w_true, extra);
+        let values: Vec<f64> = rows
+            .iter()
+            .map(|r| {
+                r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
+            })
+            .collect();
+        assert!(rows[0].len() > rows.len());
+        cases.push((rows, values, 0.01));
+    }
+    for (k, (rows, values, xi)) in cases.iter().enumerate() {
+        let objective = |w: &[f64]| {
+            rows.iter()
+                .zip(values)
+                .map(|(r, f)| (r.iter().zip(w).map(|(x, y)| x * y).sum::<f64>() - f).powi(2))
+                .sum::<f64>()
+                + xi * w.iter().map(|x| x * x).sum::<f64>()
+        };
+        let dual = fit_weights_dual(rows, values, *xi).unwrap();
+        let old = fit_weights_augmented(rows, values, *xi).unwrap();
+        assert!(
+            dual.w.iter().all(|&v| v >= 0.0),
+            "case {k}: negative weight"
+        );
+        let (a, b) = (objective(&dual.w), objective(&old.w));
+        assert!(
+            (a - b).abs() <= 1e-8 * b.max(1.0),
+            "case {k}: dual {a} vs nnls {b}"
         );
     }
 }

@@ -469,6 +469,10 @@ fn flight<E: EnergyModel, R: Rng + ?Sized>(
 }
 
 #[cfg(test)]
+#[expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
 mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -477,7 +481,13 @@ mod tests {
 
     #[test]
     fn leg_winds_are_the_crates_weibull_draws_to_a_few_ulps() {
-        for (shape, scale) in [(0.5, 0.001), (1.0, 1.0), (2.0, 3.5), (7.3, 12.0), (20.0, 50.0)] {
+        for (shape, scale) in [
+            (0.5, 0.001),
+            (1.0, 1.0),
+            (2.0, 3.5),
+            (7.3, 12.0),
+            (20.0, 50.0),
+        ] {
             let wind = Wind {
                 shape,
                 scale_mps: scale,

@@ -102,7 +102,67 @@ enum Storage {
         max_count: usize,
         basis_by_count: Vec<f64>,
         groups: Option<Groups>,
+        lanes: Option<Lanes>,
     },
+}
+
+/// The nonzero counts' offsets of each item, split by the partial sum of [`lookup_sum`] they
+/// fall in (part `i` in lane `i mod 4`, the parts past the last whole four in lane 0), each lane in
+/// part order: a gain is then a look-up per nonzero count instead of one per part, and equals
+/// `lookup_sum` over every part to the bit (a zero count's entry is `+0.0`, and each lane adds
+/// the same terms in the same order). Kept when at most 3/4 of the counts are nonzero.
+#[derive(Debug, Clone)]
+struct Lanes {
+    /// `starts[4 u + l]..starts[4 u + l + 1]`: item `u`'s lane `l` in `at`.
+    starts: Vec<u32>,
+    at: Vec<u32>,
+}
+
+impl Lanes {
+    fn new(offsets: &[u32], n_items: usize, n_parts: usize, width: usize) -> Option<Self> {
+        let nonzero = offsets
+            .iter()
+            .enumerate()
+            .filter(|&(k, &at)| at as usize != (k % n_parts) * width)
+            .count();
+        if 4 * nonzero > 3 * n_items * n_parts {
+            return None;
+        }
+        let whole = n_parts - n_parts % 4;
+        let lane = |part: usize| if part < whole { part % 4 } else { 0 };
+        let mut starts = Vec::with_capacity(4 * n_items + 1);
+        let mut at = Vec::with_capacity(nonzero);
+        starts.push(0);
+        for row in offsets.chunks_exact(n_parts) {
+            for l in 0..4 {
+                for (part, &o) in row.iter().enumerate() {
+                    if lane(part) == l && o as usize != part * width {
+                        at.push(o);
+                    }
+                }
+                starts.push(u32::try_from(at.len()).ok()?);
+            }
+        }
+        Some(Self { starts, at })
+    }
+
+    /// `lookup_sum` of the item's whole row.
+    #[inline]
+    fn sum(&self, item: usize, table: &[f64]) -> f64 {
+        let s = &self.starts[4 * item..4 * item + 5];
+        let lane = |l: usize| -> f64 {
+            self.at[s[l] as usize..s[l + 1] as usize]
+                .iter()
+                .fold(0.0, |acc, &o| acc + table[o as usize])
+        };
+        (lane(0) + lane(2)) + (lane(1) + lane(3))
+    }
+
+    /// The item's nonzero offsets, in any order.
+    #[inline]
+    fn row(&self, item: usize) -> &[u32] {
+        &self.at[self.starts[4 * item] as usize..self.starts[4 * item + 4] as usize]
+    }
 }
 
 /// Counts of consecutive parts packed into one byte per group, for [`Objective::gains`]: a batch
@@ -515,11 +575,13 @@ impl DecayFamily {
                     .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
                     .collect();
                 let groups = Groups::pack(&offsets, n_items, n_parts, width);
+                let lanes = Lanes::new(&offsets, n_items, n_parts, width);
                 Storage::Lookup {
                     offsets,
                     max_count,
                     basis_by_count,
                     groups,
+                    lanes,
                 }
             }
             Layout::Sparse | Layout::Auto => Storage::Sparse,
@@ -691,7 +753,10 @@ impl Objective for DecayObjective<'_> {
     fn gain(&self, state: &DecayState, item: usize) -> f64 {
         let fam = self.family;
         match &fam.storage {
-            Storage::Lookup { offsets, .. } => {
+            Storage::Lookup { offsets, lanes, .. } => {
+                if let Some(lanes) = lanes {
+                    return lanes.sum(item, &state.table);
+                }
                 let p = fam.n_parts;
                 return lookup_sum(&offsets[item * p..(item + 1) * p], &state.table);
             }
@@ -933,6 +998,7 @@ impl LinearObjective for DecayObjective<'_> {
                 max_count,
                 basis_by_count,
                 groups,
+                lanes,
             } => {
                 let (p, width) = (fam.n_parts, max_count + 1);
                 let size = p * width;
@@ -954,7 +1020,13 @@ impl LinearObjective for DecayObjective<'_> {
                         }
                         let h: &mut [f64] = if flip { odd } else { even };
                         flip = !flip;
-                        for &at in &offsets[item * p..(item + 1) * p] {
+                        // The zero counts' cells are never read (g(0) = 0): the nonzero ones
+                        // suffice, and each cell gets the same additions in the same order.
+                        let row = match lanes {
+                            Some(lanes) => lanes.row(item),
+                            None => &offsets[item * p..(item + 1) * p],
+                        };
+                        for &at in row {
                             h[at as usize] += scale;
                         }
                     }
@@ -1037,4 +1109,79 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
         total += x * y;
     }
     total
+}
+
+#[cfg(test)]
+#[expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// The same family with its lanes dropped: every part's offset read, as before them.
+    fn without_lanes(family: &DecayFamily) -> DecayFamily {
+        let mut plain = family.clone();
+        if let Storage::Lookup { lanes, .. } = &mut plain.storage {
+            *lanes = None;
+        }
+        plain
+    }
+
+    #[test]
+    fn lanes_give_the_full_rows_sums_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for (n, p) in [(40, 5), (60, 9), (200, 100), (150, 103)] {
+            // Mostly zero counts, as a tour's over many parts.
+            let counts: Vec<Vec<u32>> = (0..n)
+                .map(|_| {
+                    (0..p)
+                        .map(|_| {
+                            if rng.random_range(0..4) == 0 {
+                                rng.random_range(1..=7)
+                            } else {
+                                0
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            let fam =
+                DecayFamily::with_layout(&counts, &[0.001, 0.5, 1.0], Layout::Lookup).unwrap();
+            assert!(
+                matches!(&fam.storage, Storage::Lookup { lanes: Some(_), .. }),
+                "n {n} p {p}"
+            );
+            let plain = without_lanes(&fam);
+            let w: Vec<f64> = (0..fam.n_params())
+                .map(|_| rng.random_range(0.0..2.0))
+                .collect();
+            let (f, g) = (
+                fam.with_weights(&w).unwrap(),
+                plain.with_weights(&w).unwrap(),
+            );
+            let mut state = f.empty_state();
+            let items: Vec<usize> = (0..n).collect();
+            let scales: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..1.0)).collect();
+            for step in 0..4 {
+                for u in 0..n {
+                    assert_eq!(f.gain(&state, u).to_bits(), g.gain(&state, u).to_bits());
+                }
+                let (mut a, mut b) = (vec![0.0; w.len()], vec![0.0; w.len()]);
+                f.add_gain_features_sum(&state, &items, &scales, &mut a);
+                g.add_gain_features_sum(&state, &items, &scales, &mut b);
+                assert_eq!(a, b, "n {n} p {p} step {step}");
+                f.insert(&mut state, step * 7 % n);
+            }
+        }
+        // Dense counts keep the full rows.
+        let dense: Vec<Vec<u32>> = (0..30)
+            .map(|u| (0..9).map(|i| 1 + (u + i) as u32 % 5).collect())
+            .collect();
+        let fam = DecayFamily::with_layout(&dense, &[0.5], Layout::Lookup).unwrap();
+        assert!(matches!(&fam.storage, Storage::Lookup { lanes: None, .. }));
+    }
 }
