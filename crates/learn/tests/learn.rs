@@ -252,6 +252,16 @@ fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
             .collect();
         cases.push((rows, values, 0.01));
     }
+    agrees_with_the_nnls_crate(&cases, "normal equations", fit_weights_normal);
+}
+
+/// Each case's fit by `fit` is nonnegative and within 1e-8 (relative) of the `nnls` crate's
+/// objective.
+fn agrees_with_the_nnls_crate(
+    cases: &[(Vec<Vec<f64>>, Vec<f64>, f64)],
+    name: &str,
+    fit: impl Fn(&[Vec<f64>], &[f64], f64) -> dol_learn::Result<dol_learn::Fit>,
+) {
     for (k, (rows, values, xi)) in cases.iter().enumerate() {
         let objective = |w: &[f64]| {
             rows.iter()
@@ -260,13 +270,13 @@ fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
                 .sum::<f64>()
                 + xi * w.iter().map(|x| x * x).sum::<f64>()
         };
-        let new = fit_weights_normal(rows, values, *xi).unwrap();
+        let new = fit(rows, values, *xi).unwrap();
         let old = fit_weights_augmented(rows, values, *xi).unwrap();
         assert!(new.w.iter().all(|&v| v >= 0.0), "case {k}: negative weight");
         let (a, b) = (objective(&new.w), objective(&old.w));
         assert!(
             (a - b).abs() <= 1e-8 * b.max(1.0),
-            "case {k}: normal equations {a} vs nnls {b}"
+            "case {k}: {name} {a} vs nnls {b}"
         );
     }
 }
@@ -319,24 +329,6 @@ fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
         assert!(rows[0].len() > rows.len());
         cases.push((rows, values, 0.01));
     }
-    for (k, (rows, values, xi)) in cases.iter().enumerate() {
-        let objective = |w: &[f64]| {
-            rows.iter()
-                .zip(values)
-                .map(|(r, f)| (r.iter().zip(w).map(|(x, y)| x * y).sum::<f64>() - f).powi(2))
-                .sum::<f64>()
-                + xi * w.iter().map(|x| x * x).sum::<f64>()
-        };
-        let dual = fit_weights_dual(rows, values, *xi).unwrap();
-        let old = fit_weights_augmented(rows, values, *xi).unwrap();
-        assert!(
-            dual.w.iter().all(|&v| v >= 0.0),
-            "case {k}: negative weight"
-        );
-        let (a, b) = (objective(&dual.w), objective(&old.w));
-        assert!(
-            (a - b).abs() <= 1e-8 * b.max(1.0),
-            "case {k}: dual {a} vs nnls {b}"
-        );
-    }
+    // `fit_weights_dual` itself: no fallback on the primal.
+    agrees_with_the_nnls_crate(&cases, "dual", fit_weights_dual);
 }

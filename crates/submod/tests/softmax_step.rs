@@ -54,6 +54,20 @@ impl LinearObjective for Plain<'_> {
     }
 }
 
+/// A lookup-layout family of `n` items over `parts` parts (counts 0–5) and weights in [0, 1).
+fn lookup_instance(
+    r: &mut rand_chacha::ChaCha8Rng,
+    n: usize,
+    parts: usize,
+) -> (DecayFamily, Vec<f64>) {
+    let family =
+        DecayFamily::with_layout(&counts(r, n, parts, 5), &paper_gammas(), Layout::Lookup).unwrap();
+    let w = (0..family.n_params())
+        .map(|_| rand::RngExt::random_range(r, 0.0..1.0))
+        .collect();
+    (family, w)
+}
+
 /// One step's outputs, normalised: probabilities, running sums over the total, expectation.
 struct Step {
     probs: Vec<f64>,
@@ -100,15 +114,7 @@ fn factored_step_agrees_with_the_default_within_1e_12() {
     let mut r = rng(41);
     let mut fast_steps = 0;
     for (n, parts) in [(1000, 9), (700, 9), (400, 20)] {
-        let family = DecayFamily::with_layout(
-            &counts(&mut r, n, parts, 5),
-            &paper_gammas(),
-            Layout::Lookup,
-        )
-        .unwrap();
-        let w: Vec<f64> = (0..family.n_params())
-            .map(|_| rand::RngExt::random_range(&mut r, 0.0..1.0))
-            .collect();
+        let (family, w) = lookup_instance(&mut r, n, parts);
         let fast = family.with_weights(&w).unwrap();
         let plain = Plain(fast);
         for epsilon in [0.002, 0.05, 0.2, 1.0, 20.0] {
@@ -153,13 +159,7 @@ fn factored_step_agrees_with_the_default_within_1e_12() {
 /// stream, `ln p` and `∇ ln p` within 1e-12 of the default path, the same features.
 #[test]
 fn sample_many_draws_the_same_items_on_both_paths() {
-    let mut r = rng(42);
-    let family =
-        DecayFamily::with_layout(&counts(&mut r, 1000, 9, 5), &paper_gammas(), Layout::Lookup)
-            .unwrap();
-    let w: Vec<f64> = (0..family.n_params())
-        .map(|_| rand::RngExt::random_range(&mut r, 0.0..1.0))
-        .collect();
+    let (family, w) = lookup_instance(&mut rng(42), 1000, 9);
     let fast = family.with_weights(&w).unwrap();
     let plain = Plain(fast);
     let card = Cardinality::new(1000, 10).unwrap();

@@ -324,44 +324,22 @@ impl Groups {
     /// (the product of its three entries) and the running sum. Returns the largest weight.
     fn weights3(&self, products: &[f64; 3 * PAD], items: &[usize], run: Run<'_>) -> f64 {
         let (codes, _) = self.codes.as_chunks::<3>();
-        let (mut total, mut top) = (0.0, 0.0_f64);
-        for ((w, cum), &item) in run
-            .weights
-            .iter_mut()
-            .zip(run.cumulative.iter_mut())
-            .zip(items)
-        {
+        run.fill(items, |item| {
             let [a, b, d] = codes[item].map(usize::from);
-            let v = (products[a] * products[PAD + b]) * products[2 * PAD + d];
-            top = top.max(v);
-            *w = v;
-            total += v;
-            *cum = total;
-        }
-        top
+            (products[a] * products[PAD + b]) * products[2 * PAD + d]
+        })
     }
 
     /// [`weights3`](Self::weights3) for any number of groups (product tables of stride `span`).
     fn weights_any(&self, products: &[f64], items: &[usize], run: Run<'_>) -> f64 {
         let g = self.n_groups;
-        let (mut total, mut top) = (0.0, 0.0_f64);
-        for ((w, cum), &item) in run
-            .weights
-            .iter_mut()
-            .zip(run.cumulative.iter_mut())
-            .zip(items)
-        {
-            let codes = &self.codes[item * g..(item + 1) * g];
+        run.fill(items, |item| {
             let mut v = 1.0;
-            for (j, &c) in codes.iter().enumerate() {
+            for (j, &c) in self.codes[item * g..(item + 1) * g].iter().enumerate() {
                 v *= products[j * self.span + usize::from(c)];
             }
-            top = top.max(v);
-            *w = v;
-            total += v;
-            *cum = total;
-        }
-        top
+            v
+        })
     }
 
     /// Zeroes the weights below `threshold` and adds the others to the code histogram of three
@@ -459,6 +437,27 @@ const PAD: usize = 256;
 struct Run<'a> {
     weights: &'a mut [f64],
     cumulative: &'a mut [f64],
+}
+
+impl Run<'_> {
+    /// Each item's weight from `weight`, and the running sums; returns the largest weight.
+    #[inline(always)]
+    fn fill(self, items: &[usize], weight: impl Fn(usize) -> f64) -> f64 {
+        let (mut total, mut top) = (0.0, 0.0_f64);
+        for ((w, cum), &item) in self
+            .weights
+            .iter_mut()
+            .zip(self.cumulative.iter_mut())
+            .zip(items)
+        {
+            let v = weight(item);
+            top = top.max(v);
+            *w = v;
+            total += v;
+            *cum = total;
+        }
+        top
+    }
 }
 
 /// Dense tables above this many entries are never built.
