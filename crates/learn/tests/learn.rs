@@ -220,7 +220,7 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
 fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     // Random nonnegative designs of every shape and density, and the decay family's real rows.
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let mut cases: Vec<(Vec<Vec<f64>>, Vec<f64>, f64)> = Vec::new();
+    let mut cases: Vec<Case> = Vec::new();
     for _ in 0..40 {
         let (m, d) = (rng.random_range(5..250), rng.random_range(1..120));
         let density = rng.random_range(0.05..1.0);
@@ -255,10 +255,13 @@ fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     agrees_with_the_nnls_crate(&cases, "normal equations", fit_weights_normal);
 }
 
+/// A fit problem: rows, values and the ridge ξ.
+type Case = (Vec<Vec<f64>>, Vec<f64>, f64);
+
 /// Each case's fit by `fit` is nonnegative and within 1e-8 (relative) of the `nnls` crate's
 /// objective.
 fn agrees_with_the_nnls_crate(
-    cases: &[(Vec<Vec<f64>>, Vec<f64>, f64)],
+    cases: &[Case],
     name: &str,
     fit: impl Fn(&[Vec<f64>], &[f64], f64) -> dol_learn::Result<dol_learn::Fit>,
 ) {
@@ -286,7 +289,7 @@ fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     // More weights than rows: random sparse designs, and per-vertex decay families (one part per
     // vertex, so that a tour's count vector has a handful of ones among many zeros).
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let mut cases: Vec<(Vec<Vec<f64>>, Vec<f64>, f64)> = Vec::new();
+    let mut cases: Vec<Case> = Vec::new();
     for _ in 0..30 {
         let m = rng.random_range(5..120);
         let d = m + rng.random_range(1..300);
