@@ -499,7 +499,8 @@ fn assert_manifest_matches(dir: &Path) {
     }
 }
 
-/// The cell files under `dir/cells`, with their bytes.
+/// The finished cells under `dir/cells`, name and bytes. A cell being written is a hidden
+/// temporary file (`.seed-S.json.tmpXXXX.json`) until it is renamed into place: not a cell yet.
 fn cells(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
     let root = dir.join("cells");
@@ -512,7 +513,11 @@ fn cells(dir: &Path) -> Vec<(String, Vec<u8>)> {
             let p = e.unwrap().path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "json") {
+            } else if p.extension().is_some_and(|x| x == "json")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+            {
                 let rel = p
                     .strip_prefix(&root)
                     .unwrap()

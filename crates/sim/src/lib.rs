@@ -48,7 +48,7 @@ pub mod world;
 pub use config::{EnergyModelKind, RechargeMode, WorldConfig};
 pub use energy::{EnergyModel, Polynomial, Sorbelli};
 pub use error::{Result, SimError};
-pub use montecarlo::{RechargeTable, Rollouts, rollout_rng, simulate};
+pub use montecarlo::{RechargeTable, Rollouts, next_arrival, rollout_rng, simulate};
 pub use partition::Partition;
 pub use road::{RoadNetwork, ShortestPaths};
 pub use uav::{Circle, Context, Fate, Landing, Wind};

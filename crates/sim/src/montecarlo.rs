@@ -119,32 +119,34 @@ impl RechargeTable {
     pub fn new(world: &World, rollouts: &Rollouts, mode: RechargeMode, max_wait_s: f64) -> Self {
         let n_landings = rollouts.landings.len();
         let words = n_landings.div_ceil(64).max(1);
-        let n_tours = world.tours().len();
-        let mut bits = vec![0u64; n_tours * words];
-        let n = world.road().n_vertices();
-        for (t, tour) in world.tours().iter().enumerate() {
-            // Occurrence times of each vertex along one loop of the tour.
-            let mut on_tour = vec![false; n];
-            let mut times: Vec<Vec<f64>> = vec![Vec::new(); n];
+        let tours = world.tours();
+        let mut bits = vec![0u64; tours.len() * words];
+        // Per vertex, its visits `(tour, time of the visit along one loop)`, tour by tour in
+        // order: a landing then looks at the few tours through its vertex instead of every tour.
+        let mut visits: Vec<Vec<(u32, f64)>> = vec![Vec::new(); world.road().n_vertices()];
+        for (t, tour) in tours.iter().enumerate() {
             for (&v, &time) in tour.path.iter().zip(&tour.times_s) {
-                on_tour[v] = true;
-                times[v].push(time);
+                visits[v].push((t as u32, time));
             }
-            let row = &mut bits[t * words..(t + 1) * words];
-            for (l, landing) in rollouts.landings.iter().enumerate() {
-                let Some(v) = landing.vertex else { continue };
-                if !on_tour[v] {
-                    continue;
-                }
+        }
+        for (l, landing) in rollouts.landings.iter().enumerate() {
+            let Some(v) = landing.vertex else { continue };
+            let mut rest = visits[v].as_slice();
+            while let Some(&(t, _)) = rest.first() {
+                // This tour's visits of v.
+                let same = rest.iter().take_while(|&&(u, _)| u == t).count();
+                let (here, after) = rest.split_at(same);
+                rest = after;
+                let tour = &tours[t as usize];
                 let hit = match mode {
                     RechargeMode::Coverage => true,
-                    RechargeMode::Timed => times[v].iter().any(|&tau| {
+                    RechargeMode::Timed => here.iter().any(|&(_, tau)| {
                         let arrival = next_arrival(tau, tour.duration_s, landing.time_s);
                         arrival - landing.time_s <= max_wait_s
                     }),
                 };
                 if hit {
-                    row[l / 64] |= 1 << (l % 64);
+                    bits[t as usize * words + l / 64] |= 1 << (l % 64);
                 }
             }
         }

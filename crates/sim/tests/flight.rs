@@ -9,7 +9,7 @@ use std::f64::consts::TAU;
 use dol_sim::config::RechargeMode;
 use dol_sim::{
     Circle, Context, EnergyModel, Fate, RechargeTable, Sorbelli, Wind, World, WorldConfig,
-    rollout_rng, simulate,
+    next_arrival, rollout_rng, simulate,
 };
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Weibull};
@@ -188,6 +188,30 @@ fn recharge_table_counts_like_brute_force_and_timed_is_stricter() {
     }
     let all: Vec<usize> = (0..30).collect();
     assert!(cover.expected(&all) <= ctx.circles.len() as f64);
+    // Each tour's landings, by brute force over its path: on it (coverage), or reached within
+    // the wait by a UGV looping it from t = 0 (timed).
+    for (t, tour) in world.tours().iter().enumerate() {
+        let brute = |wait: Option<f64>| -> Vec<u32> {
+            (0..rollouts.landings.len())
+                .filter(|&l| {
+                    let landing = &rollouts.landings[l];
+                    let Some(v) = landing.vertex else {
+                        return false;
+                    };
+                    tour.path.iter().zip(&tour.times_s).any(|(&u, &tau)| {
+                        u == v
+                            && wait.is_none_or(|w| {
+                                next_arrival(tau, tour.duration_s, landing.time_s) - landing.time_s
+                                    <= w
+                            })
+                    })
+                })
+                .map(|l| l as u32)
+                .collect()
+        };
+        assert_eq!(cover.landings_of(t), brute(None), "tour {t}");
+        assert_eq!(timed.landings_of(t), brute(Some(600.0)), "tour {t}");
+    }
 }
 
 #[test]
