@@ -458,6 +458,8 @@ impl SmoothedGreedy {
         let empty = obj.empty_state();
         let cempty = cons.empty_state();
         let root = self.expand(obj, cons, &empty, &cempty, scratch, dim);
+        // One state for every sample, reset from the empty one (its buffers reused).
+        let mut state = empty.clone();
 
         for s in out.iter_mut() {
             s.items.clear();
@@ -467,7 +469,7 @@ impl SmoothedGreedy {
             s.features.clear();
             s.features.resize(dim, 0.0);
             scratch.chosen.iter_mut().for_each(|c| *c = false);
-            let mut state = empty.clone();
+            state.clone_from(&empty);
             let mut cstate = cempty.clone();
             let mut node = root;
             // `Π p_k`, moved into `ln_prob` before it could underflow: one `ln` per sample.

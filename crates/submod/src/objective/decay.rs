@@ -679,7 +679,7 @@ pub struct DecayObjective<'a> {
 }
 
 /// Incremental state of a [`DecayObjective`]: part totals `ψ`, `γ_j^{ψ_i}` and `w_ij γ_j^{ψ_i}`.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct DecayState {
     /// `ψ_i(S)` for each part.
     pub psi: Vec<u64>,
@@ -689,6 +689,25 @@ pub struct DecayState {
     wpow: Vec<f64>,
     /// Lookup layout: `T_i[c] = Σ_j w_ij γ_j^{ψ_i} g_{γ_j}(c)`, `P × (c_max + 1)`; else empty.
     table: Vec<f64>,
+}
+
+impl Clone for DecayState {
+    fn clone(&self) -> Self {
+        Self {
+            psi: self.psi.clone(),
+            pow: self.pow.clone(),
+            wpow: self.wpow.clone(),
+            table: self.table.clone(),
+        }
+    }
+
+    /// Copies into the buffers already held: the sampler resets one state per sample this way.
+    fn clone_from(&mut self, source: &Self) {
+        self.psi.clone_from(&source.psi);
+        self.pow.clone_from(&source.pow);
+        self.wpow.clone_from(&source.wpow);
+        self.table.clone_from(&source.table);
+    }
 }
 
 impl<'a> DecayObjective<'a> {
@@ -712,6 +731,15 @@ impl<'a> DecayObjective<'a> {
         let g = self.family.gammas.len();
         let wp = &state.wpow[part * g..(part + 1) * g];
         let t = &mut state.table[part * width..(part + 1) * width];
+        if let [w0, w1, w2] = wp {
+            let [b0, b1, b2] = [0, 1, 2].map(|j| &basis_by_count[j * width..(j + 1) * width]);
+            // The paper's |Γ| = 3 in one pass: ((0 + w₀b₀) + w₁b₁) + w₂b₂, as the loop below
+            // adds them (0 + x is x exactly).
+            for (((tc, x0), x1), x2) in t.iter_mut().zip(b0).zip(b1).zip(b2) {
+                *tc = (w0 * x0 + w1 * x1) + w2 * x2;
+            }
+            return;
+        }
         t.fill(0.0);
         for (j, &w) in wp.iter().enumerate() {
             for (tc, b) in t
@@ -855,6 +883,25 @@ impl DecayObjective<'_> {
 impl LinearObjective for DecayObjective<'_> {
     fn weights(&self) -> &[f64] {
         self.weights
+    }
+
+    /// As the default (the gain features added item by item), on a state without the lookup
+    /// layout's tables: the features read only `γ^ψ`, so the tables' refresh at every insertion
+    /// is skipped and the sums are the default's to the bit.
+    fn features(&self, selection: &[usize]) -> Result<Vec<f64>> {
+        crate::error::check_selection(selection, self.family.n_items)?;
+        let mut phi = vec![0.0; self.weights.len()];
+        let mut state = DecayState {
+            psi: vec![0; self.family.n_parts],
+            pow: vec![1.0; self.weights.len()],
+            wpow: self.weights.to_vec(),
+            table: Vec::new(),
+        };
+        for &item in selection {
+            self.add_gain_features(&state, item, 1.0, &mut phi);
+            self.insert(&mut state, item);
+        }
+        Ok(phi)
     }
 
     /// Lookup layout with packed groups: one pass over the candidates, with no `exp` per item.
@@ -1175,6 +1222,24 @@ mod tests {
                 assert_eq!(a, b, "n {n} p {p} step {step}");
                 f.insert(&mut state, step * 7 % n);
             }
+        }
+        // Features on a state without tables are the features on a full state, to the bit.
+        for layout in [Layout::Sparse, Layout::Dense, Layout::Lookup] {
+            let counts: Vec<Vec<u32>> = (0..20)
+                .map(|_| (0..7).map(|_| rng.random_range(0..4)).collect())
+                .collect();
+            let fam = DecayFamily::with_layout(&counts, &[0.001, 0.5, 1.0], layout).unwrap();
+            let w: Vec<f64> = (0..fam.n_params())
+                .map(|_| rng.random_range(0.0..2.0))
+                .collect();
+            let f = fam.with_weights(&w).unwrap();
+            let selection = [3, 17, 0, 9, 12];
+            let (mut state, mut phi) = (f.empty_state(), vec![0.0; w.len()]);
+            for &u in &selection {
+                f.add_gain_features(&state, u, 1.0, &mut phi);
+                f.insert(&mut state, u);
+            }
+            assert_eq!(f.features(&selection).unwrap(), phi, "{layout:?}");
         }
         // Dense counts keep the full rows.
         let dense: Vec<Vec<u32>> = (0..30)
