@@ -219,7 +219,7 @@ pub fn run(args: &AblationArgs) -> Result<()> {
     let staged = Staged::begin(&args.out, "ablation", &config_text, false)?;
     let variants = variants();
     let e = &config.experiment;
-    let mut bar = progress((e.settings.len() * e.seeds) as u64, "cells");
+    let bar = progress((e.settings.len() * e.seeds) as u64, "cells");
     let mut rows = Vec::new();
     let mut support_lines = Vec::new();
     pool.install(|| -> Result<()> {

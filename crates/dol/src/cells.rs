@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use anyhow::{Context as _, Result, bail};
+use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -204,6 +205,58 @@ impl CellRunner {
         store.store(key, &cell)?;
         self.log.computed.push(store.logged(key));
         Ok(Some(cell))
+    }
+
+    /// The cells `keys` of `store`, in order, as [`cell`](Self::cell) gives them one by one, but
+    /// with those to compute run concurrently on the current rayon pool (each stored as it
+    /// finishes, and `done` called): a cell's serial stretches then overlap another's work.
+    /// The results, the log and the stored files are those of the one-by-one calls.
+    ///
+    /// # Errors
+    /// As [`cell`](Self::cell).
+    pub fn batch<T, F>(
+        &mut self,
+        store: &CellStore,
+        keys: &[String],
+        compute: F,
+        done: impl Fn(&T) + Sync,
+    ) -> Result<Vec<Option<T>>>
+    where
+        T: Serialize + DeserializeOwned + Send,
+        F: Fn(usize) -> Result<T> + Sync,
+    {
+        let mut out: Vec<Option<T>> = Vec::with_capacity(keys.len());
+        let mut todo = Vec::new();
+        for (i, key) in keys.iter().enumerate() {
+            let k = self.next;
+            self.next += 1;
+            if let Some(cell) = store.load(key)? {
+                self.log.reused.push(store.logged(key));
+                done(&cell);
+                out.push(Some(cell));
+            } else {
+                if self.shard.is_some_and(|s| !s.owns(k)) {
+                    self.log.skipped.push(store.logged(key));
+                } else {
+                    todo.push(i);
+                }
+                out.push(None);
+            }
+        }
+        let computed: Vec<T> = todo
+            .par_iter()
+            .map(|&i| {
+                let cell = compute(i)?;
+                store.store(&keys[i], &cell)?;
+                done(&cell);
+                Ok(cell)
+            })
+            .collect::<Result<_>>()?;
+        for (&i, cell) in todo.iter().zip(computed) {
+            self.log.computed.push(store.logged(&keys[i]));
+            out[i] = Some(cell);
+        }
+        Ok(out)
     }
 
     /// A line for the terminal: how many cells were reused, computed and left to other shards.

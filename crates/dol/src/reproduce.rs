@@ -155,8 +155,9 @@ fn store(cells: &Path, scenario: &Scenario, resolved: &str) -> CellStore {
     CellStore::new(cells.join(&scenario.name), &scenario.name, resolved)
 }
 
-/// Every (setting, seed) cell of a scenario, one after the other, each parallel inside: read
-/// back if finished, computed if this run's. Returns the settings whose cells are all present.
+/// Every (setting, seed) cell of a scenario: read back if finished, computed if this run's, a
+/// setting's seeds concurrently (each parallel inside too, on the same pool). Returns the
+/// settings whose cells are all present.
 fn run_cells(
     scenario: &Scenario,
     store: &CellStore,
@@ -168,19 +169,27 @@ fn run_cells(
     let mut runs = Vec::new();
     for setting in config.settings() {
         let world = setting.world(config)?;
-        let mut cells = Vec::new();
-        for k in 0..e.seeds {
-            let seed = e.first_seed + k as u64;
-            bar.set_message(format!("{}: {setting}, seed {seed}", scenario.name));
-            let key = format!("{}x{}/seed-{seed}", setting.n_a, setting.n_g);
-            if let Some(cell) = runner.cell(store, &key, || {
-                pipeline::run_cell(config, &world, setting, seed, &Method::ALL)
-            })? {
-                crate::runtime::detail(cell_line(&scenario.name, &cell));
-                cells.push(cell);
-            }
-            bar.inc(1);
-        }
+        let seeds: Vec<u64> = (0..e.seeds).map(|k| e.first_seed + k as u64).collect();
+        let keys: Vec<String> = seeds
+            .iter()
+            .map(|seed| format!("{}x{}/seed-{seed}", setting.n_a, setting.n_g))
+            .collect();
+        let progress = &*bar;
+        let found = runner.batch(
+            store,
+            &keys,
+            |i| {
+                progress.set_message(format!("{}: {setting}, seed {}", scenario.name, seeds[i]));
+                pipeline::run_cell(config, &world, setting, seeds[i], &Method::ALL)
+            },
+            |cell: &CellResult| {
+                crate::runtime::detail(cell_line(&scenario.name, cell));
+                progress.inc(1);
+            },
+        )?;
+        // Another shard's cells are not done here, but they are passed.
+        bar.inc(found.iter().filter(|c| c.is_none()).count() as u64);
+        let cells = found.into_iter().flatten().collect();
         runs.push(SettingRuns { world, cells });
     }
     Ok(runs)

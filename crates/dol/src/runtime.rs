@@ -2,7 +2,7 @@
 //! much it says (`--quiet`, `--verbose`).
 
 use std::io::IsTerminal as _;
-use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
@@ -76,7 +76,7 @@ pub struct Progress {
     plain: bool,
     unit: String,
     len: u64,
-    done: u64,
+    done: AtomicU64,
     start: Instant,
 }
 
@@ -100,7 +100,7 @@ pub fn progress(len: u64, unit: &str) -> Progress {
         plain: !terminal && !quiet(),
         unit: unit.into(),
         len,
-        done: 0,
+        done: AtomicU64::new(0),
         start: Instant::now(),
     }
 }
@@ -112,7 +112,7 @@ impl Progress {
             eprintln!(
                 "[{:7.1} s] {}/{} {}: {message}",
                 self.start.elapsed().as_secs_f64(),
-                self.done + 1,
+                self.done.load(Ordering::Relaxed) + 1,
                 self.len,
                 self.unit
             );
@@ -120,9 +120,9 @@ impl Progress {
         self.bar.set_message(message);
     }
 
-    /// `n` more units done.
-    pub fn inc(&mut self, n: u64) {
-        self.done += n;
+    /// `n` more units done (from any thread).
+    pub fn inc(&self, n: u64) {
+        self.done.fetch_add(n, Ordering::Relaxed);
         self.bar.inc(n);
     }
 
@@ -133,7 +133,7 @@ impl Progress {
             eprintln!(
                 "[{:7.1} s] {} {} done",
                 self.start.elapsed().as_secs_f64(),
-                self.done,
+                self.done.load(Ordering::Relaxed),
                 self.unit
             );
         }

@@ -140,7 +140,7 @@ fn run_sizes(
 ) -> Result<(Vec<Point>, Vec<Difference>)> {
     let world = setting.world(config)?;
     let seeds = config.experiment.seeds;
-    let mut bar = progress((sizes.len() * seeds) as u64, "cells");
+    let bar = progress((sizes.len() * seeds) as u64, "cells");
     let mut points = Vec::new();
     let mut diffs = Vec::new();
     for &size in sizes {
