@@ -224,39 +224,52 @@ fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     for _ in 0..40 {
         let (m, d) = (rng.random_range(5..250), rng.random_range(1..120));
         let density = rng.random_range(0.05..1.0);
-        let rows: Vec<Vec<f64>> = (0..m)
-            .map(|_| {
-                (0..d)
-                    .map(|_| {
-                        if rng.random_range(0.0..1.0) < density {
-                            rng.random_range(0.0..3.0)
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let values: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..5.0)).collect();
-        cases.push((rows, values, [1e-4, 0.01, 1.0][rng.random_range(0..3)]));
+        cases.push(random_case(&mut rng, m, d, density));
     }
     for (n, p, extra) in [(40, 3, 120), (40, 9, 120), (120, 30, 200), (300, 100, 60)] {
         let fam = family(&mut rng, n, p);
-        let w_true: Vec<f64> = (0..3 * p).map(|_| rng.random_range(0.0..0.5)).collect();
-        let rows = design(&fam, &mut rng, &w_true, extra);
-        let values: Vec<f64> = rows
-            .iter()
-            .map(|r| {
-                r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
-            })
-            .collect();
-        cases.push((rows, values, 0.01));
+        cases.push(family_case(&mut rng, &fam, extra));
     }
     agrees_with_the_nnls_crate(&cases, "normal equations", fit_weights_normal);
 }
 
 /// A fit problem: rows, values and the ridge ξ.
 type Case = (Vec<Vec<f64>>, Vec<f64>, f64);
+
+/// `m` random rows of `d` entries, each nonzero (uniform on [0, 3)) with probability `density`;
+/// values uniform on [−1, 5); ξ one of 10⁻⁴, 0.01, 1.
+fn random_case(rng: &mut ChaCha8Rng, m: usize, d: usize, density: f64) -> Case {
+    let rows: Vec<Vec<f64>> = (0..m)
+        .map(|_| {
+            (0..d)
+                .map(|_| {
+                    if rng.random_range(0.0..1.0) < density {
+                        rng.random_range(0.0..3.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let values: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..5.0)).collect();
+    (rows, values, [1e-4, 0.01, 1.0][rng.random_range(0..3)])
+}
+
+/// The family's rows ([`design`]) with values from random true weights plus noise, ξ = 0.01.
+fn family_case(rng: &mut ChaCha8Rng, fam: &DecayFamily, extra: usize) -> Case {
+    let w_true: Vec<f64> = (0..fam.n_params())
+        .map(|_| rng.random_range(0.0..0.5))
+        .collect();
+    let rows = design(fam, rng, &w_true, extra);
+    let values: Vec<f64> = rows
+        .iter()
+        .map(|r| {
+            r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
+        })
+        .collect();
+    (rows, values, 0.01)
+}
 
 /// Each case's fit by `fit` is nonnegative and within 1e-8 (relative) of the `nnls` crate's
 /// objective.
@@ -294,21 +307,7 @@ fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
         let m = rng.random_range(5..120);
         let d = m + rng.random_range(1..300);
         let density = rng.random_range(0.02..0.5);
-        let rows: Vec<Vec<f64>> = (0..m)
-            .map(|_| {
-                (0..d)
-                    .map(|_| {
-                        if rng.random_range(0.0..1.0) < density {
-                            rng.random_range(0.0..3.0)
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let values: Vec<f64> = (0..m).map(|_| rng.random_range(-1.0..5.0)).collect();
-        cases.push((rows, values, [1e-4, 0.01, 1.0][rng.random_range(0..3)]));
+        cases.push(random_case(&mut rng, m, d, density));
     }
     for (tours, vertices, extra) in [(40, 150, 20), (60, 300, 40)] {
         let counts: Vec<Vec<u32>> = (0..tours)
@@ -319,18 +318,9 @@ fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
             })
             .collect();
         let fam = DecayFamily::new(&counts, &[0.001, 0.5, 1.0]).unwrap();
-        let w_true: Vec<f64> = (0..fam.n_params())
-            .map(|_| rng.random_range(0.0..0.5))
-            .collect();
-        let rows = design(&fam, &mut rng, &w_true, extra);
-        let values: Vec<f64> = rows
-            .iter()
-            .map(|r| {
-                r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.5..0.5)
-            })
-            .collect();
-        assert!(rows[0].len() > rows.len());
-        cases.push((rows, values, 0.01));
+        let case = family_case(&mut rng, &fam, extra);
+        assert!(case.0[0].len() > case.0.len());
+        cases.push(case);
     }
     // `fit_weights_dual` itself: no fallback on the primal.
     agrees_with_the_nnls_crate(&cases, "dual", fit_weights_dual);

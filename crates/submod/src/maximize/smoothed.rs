@@ -149,9 +149,10 @@ struct Node {
     probs: Vec<f64>,
     /// The running sums of the weights, for drawing by bisection.
     cumulative: Vec<f64>,
-    /// The positions of positive weight, increasing.
+    /// The positions of positive weight, increasing (quadratic; empty for entropy, whose draws
+    /// use the running sums).
     support: Vec<usize>,
-    /// Normaliser and log-normaliser of the weights.
+    /// Normaliser of the weights (the gradient paths leave the rest of it unset).
     dist: StepDist,
     /// `Σ_u c_u Δ(u)`: `p_u` (entropy) or `1/|A|` on the support (quadratic).
     expected: Vec<f64>,
