@@ -248,6 +248,14 @@ pub struct SmoothedArgs {
     /// Instances (contexts) per training step.
     #[arg(long, default_value_t = 40)]
     batch: usize,
+    /// Probability that an item touches a part, its count then drawn from `1..=max-count` (the
+    /// large world's tours touch 41 % of its 100 parts, with counts up to 21). Without it, every
+    /// count is drawn from `0..=5`.
+    #[arg(long)]
+    density: Option<f64>,
+    /// Largest count of a touched part, with `--density`.
+    #[arg(long, default_value_t = 10, requires = "density")]
+    max_count: u32,
     /// Smoothed-greedy samples per instance.
     #[arg(long, default_value_t = 10)]
     samples: usize,
@@ -416,6 +424,9 @@ impl<'a> SmoothedBench<'a> {
         if args.threads == 0 {
             bail!("--threads must be at least 1");
         }
+        if args.density.is_some_and(|d| !(d > 0.0 && d <= 1.0)) || args.max_count == 0 {
+            bail!("--density must lie in (0, 1] and --max-count be at least 1");
+        }
         let layout = match args.layout {
             LayoutArg::Auto => Layout::Auto,
             LayoutArg::Sparse => Layout::Sparse,
@@ -426,7 +437,17 @@ impl<'a> SmoothedBench<'a> {
         let instances = (0..args.batch)
             .map(|_| {
                 let counts: Vec<Vec<u32>> = (0..args.items)
-                    .map(|_| (0..args.parts).map(|_| rng.random_range(0..=5)).collect())
+                    .map(|_| {
+                        (0..args.parts)
+                            .map(|_| match args.density {
+                                None => rng.random_range(0..=5),
+                                Some(density) if rng.random_range(0.0..1.0) < density => {
+                                    rng.random_range(1..=args.max_count)
+                                }
+                                Some(_) => 0,
+                            })
+                            .collect()
+                    })
                     .collect();
                 let family = DecayFamily::with_layout(&counts, &GAMMAS, layout)?;
                 let n_params = family.n_params();

@@ -109,13 +109,20 @@ enum Storage {
 /// The nonzero counts' offsets of each item, split by the partial sum of [`lookup_sum`] they
 /// fall in (part `i` in lane `i mod 4`, the parts past the last whole four in lane 0), each lane in
 /// part order: a gain is then a look-up per nonzero count instead of one per part, and equals
-/// `lookup_sum` over every part to the bit (a zero count's entry is `+0.0`, and each lane adds
+/// `lookup_sum` over every part to the bit (a zero count's entry is `±0.0`, and each lane adds
 /// the same terms in the same order). Kept when at most 3/4 of the counts are nonzero.
+///
+/// For the gains, the four lanes are interleaved and padded to the longest with the offset of a
+/// zero count (part 0's), so that one loop carries four independent sums: a lane's running sum
+/// starts at `+0.0` and adding `±0.0` to it leaves it unchanged, so the padding changes no bit.
 #[derive(Debug, Clone)]
 struct Lanes {
-    /// `starts[4 u + l]..starts[4 u + l + 1]`: item `u`'s lane `l` in `at`.
+    /// `starts[u]..starts[u + 1]`: item `u`'s nonzero offsets in `at`, lane after lane.
     starts: Vec<u32>,
     at: Vec<u32>,
+    /// `rows[u]..rows[u + 1]`: item `u`'s rows of four offsets (one per lane) in `padded`.
+    rows: Vec<u32>,
+    padded: Vec<[u32; 4]>,
 }
 
 impl Lanes {
@@ -130,38 +137,54 @@ impl Lanes {
         }
         let whole = n_parts - n_parts % 4;
         let lane = |part: usize| if part < whole { part % 4 } else { 0 };
-        let mut starts = Vec::with_capacity(4 * n_items + 1);
-        let mut at = Vec::with_capacity(nonzero);
-        starts.push(0);
+        let mut lanes = Self {
+            starts: Vec::with_capacity(n_items + 1),
+            at: Vec::with_capacity(nonzero),
+            rows: Vec::with_capacity(n_items + 1),
+            padded: Vec::with_capacity(nonzero / 3),
+        };
+        lanes.starts.push(0);
+        lanes.rows.push(0);
+        let mut split: [Vec<u32>; 4] = Default::default();
         for row in offsets.chunks_exact(n_parts) {
-            for l in 0..4 {
-                for (part, &o) in row.iter().enumerate() {
-                    if lane(part) == l && o as usize != part * width {
-                        at.push(o);
-                    }
+            split.iter_mut().for_each(Vec::clear);
+            for (part, &o) in row.iter().enumerate() {
+                if o as usize != part * width {
+                    split[lane(part)].push(o);
                 }
-                starts.push(u32::try_from(at.len()).ok()?);
             }
+            let longest = split.iter().map(Vec::len).max().unwrap_or(0);
+            for j in 0..longest {
+                // Offset 0 is part 0's zero count.
+                lanes
+                    .padded
+                    .push([0, 1, 2, 3].map(|l| split[l].get(j).copied().unwrap_or(0)));
+            }
+            split.iter().for_each(|l| lanes.at.extend_from_slice(l));
+            lanes.starts.push(u32::try_from(lanes.at.len()).ok()?);
+            lanes.rows.push(u32::try_from(lanes.padded.len()).ok()?);
         }
-        Some(Self { starts, at })
+        Some(lanes)
     }
 
     /// `lookup_sum` of the item's whole row.
     #[inline]
     fn sum(&self, item: usize, table: &[f64]) -> f64 {
-        let s = &self.starts[4 * item..4 * item + 5];
-        let lane = |l: usize| -> f64 {
-            self.at[s[l] as usize..s[l + 1] as usize]
-                .iter()
-                .fold(0.0, |acc, &o| acc + table[o as usize])
-        };
-        (lane(0) + lane(2)) + (lane(1) + lane(3))
+        let rows = &self.padded[self.rows[item] as usize..self.rows[item + 1] as usize];
+        let (mut a0, mut a1, mut a2, mut a3) = (0.0, 0.0, 0.0, 0.0);
+        for r in rows {
+            a0 += table[r[0] as usize];
+            a1 += table[r[1] as usize];
+            a2 += table[r[2] as usize];
+            a3 += table[r[3] as usize];
+        }
+        (a0 + a2) + (a1 + a3)
     }
 
     /// The item's nonzero offsets, in any order.
     #[inline]
     fn row(&self, item: usize) -> &[u32] {
-        &self.at[self.starts[4 * item] as usize..self.starts[4 * item + 4] as usize]
+        &self.at[self.starts[item] as usize..self.starts[item + 1] as usize]
     }
 }
 
