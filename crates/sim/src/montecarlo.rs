@@ -182,10 +182,16 @@ impl RechargeTable {
     #[must_use]
     pub fn landings_of(&self, tour: usize) -> Vec<u32> {
         let row = &self.bits[tour * self.words..(tour + 1) * self.words];
-        (0..self.n_landings)
-            .filter(|&l| row[l / 64] >> (l % 64) & 1 == 1)
-            .map(|l| l as u32)
-            .collect()
+        let mut out = Vec::with_capacity(row.iter().map(|w| w.count_ones() as usize).sum());
+        // The set bits of each word, lowest first (bits past `n_landings` are never set).
+        for (k, &word) in row.iter().enumerate() {
+            let mut rest = word;
+            while rest != 0 {
+                out.push((64 * k) as u32 + rest.trailing_zeros());
+                rest &= rest - 1;
+            }
+        }
+        out
     }
 
     /// Number of landings (rollouts × UAVs).
