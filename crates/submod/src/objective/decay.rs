@@ -892,6 +892,27 @@ impl DecayObjective<'_> {
         out: &mut [f64],
     ) {
         let g = self.family.gammas.len();
+        if g == 3 {
+            // The paper's |Γ| = 3: the three sums of a part in one pass, each in the order of the
+            // loop below (from `-0.0`, as `Iterator::sum`), so that they do not wait on each other.
+            let [b0, b1, b2] = [0, 1, 2].map(|j| &basis_by_count[j * width + 1..(j + 1) * width]);
+            for ((h, o), pw) in hist
+                .chunks_exact(width)
+                .zip(out.chunks_exact_mut(3))
+                .zip(state.pow.chunks_exact(3))
+            {
+                let (mut s0, mut s1, mut s2) = (-0.0, -0.0, -0.0);
+                for (((x, y0), y1), y2) in h[1..].iter().zip(b0).zip(b1).zip(b2) {
+                    s0 += x * y0;
+                    s1 += x * y1;
+                    s2 += x * y2;
+                }
+                o[0] += pw[0] * s0;
+                o[1] += pw[1] * s1;
+                o[2] += pw[2] * s2;
+            }
+            return;
+        }
         for (i, h) in hist.chunks_exact(width).enumerate() {
             for j in 0..g {
                 let b = &basis_by_count[j * width..(j + 1) * width];
