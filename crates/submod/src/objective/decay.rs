@@ -375,15 +375,15 @@ impl Groups {
         by_code: &mut [f64; 3 * PAD],
     ) {
         let (codes, _) = self.codes.as_chunks::<3>();
+        // Without a branch (which items fall below is unpredictable): a flushed weight adds
+        // `+0.0`, which leaves a sum of nonnegative terms from `+0.0` unchanged.
         for (w, &item) in weights.iter_mut().zip(items) {
-            if *w < threshold {
-                *w = 0.0;
-            } else {
-                let [a, b, d] = codes[item].map(usize::from);
-                by_code[a] += *w;
-                by_code[PAD + b] += *w;
-                by_code[2 * PAD + d] += *w;
-            }
+            let kept = if *w < threshold { 0.0 } else { *w };
+            *w = kept;
+            let [a, b, d] = codes[item].map(usize::from);
+            by_code[a] += kept;
+            by_code[PAD + b] += kept;
+            by_code[2 * PAD + d] += kept;
         }
     }
 
