@@ -203,3 +203,49 @@ fn sample_many_draws_the_same_items_on_both_paths() {
         );
     }
 }
+
+/// A cardinality bound that hides `uniform_insert`, so that the sampler asks item by item.
+struct ItemWise(Cardinality);
+
+impl dol_submod::Constraint for ItemWise {
+    type State = usize;
+    fn n_items(&self) -> usize {
+        self.0.n_items()
+    }
+    fn max_size(&self) -> usize {
+        self.0.max_size()
+    }
+    fn empty_state(&self) -> usize {
+        self.0.empty_state()
+    }
+    fn can_insert(&self, state: &usize, item: usize) -> bool {
+        self.0.can_insert(state, item)
+    }
+    fn insert(&self, state: &mut usize, item: usize) {
+        self.0.insert(state, item);
+    }
+}
+
+#[test]
+fn candidates_copied_by_ranges_are_those_asked_item_by_item() {
+    // 130 items: blocks of 64 with and without chosen items, and a partial last block.
+    for (n, k) in [(130, 12), (64, 64), (1000, 10), (7, 7)] {
+        let (family, w) = lookup_instance(&mut rng(n as u64), n, 9);
+        let obj = family.with_weights(&w).unwrap();
+        let card = Cardinality::new(n, k).unwrap();
+        let item_wise = ItemWise(Cardinality::new(n, k).unwrap());
+        let sg = SmoothedGreedy::new(Regularizer::Entropy, 0.2).unwrap();
+        let mut a = vec![GradSample::default(); 20];
+        let mut b = a.clone();
+        sg.sample_many_with_gradient(&obj, &card, &mut rng(3), &mut Scratch::new(), &mut a)
+            .unwrap();
+        sg.sample_many_with_gradient(&obj, &item_wise, &mut rng(3), &mut Scratch::new(), &mut b)
+            .unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.items.len(), k.min(n), "n {n} k {k}");
+            assert_eq!(x.items, y.items, "n {n} k {k}");
+            assert_eq!(x.ln_prob.to_bits(), y.ln_prob.to_bits());
+            assert_eq!(x.grad_ln_prob, y.grad_ln_prob);
+        }
+    }
+}

@@ -61,4 +61,9 @@ impl Constraint for Cardinality {
     fn insert(&self, size: &mut usize, _item: usize) {
         *size += 1;
     }
+
+    #[inline]
+    fn uniform_insert(&self, size: &usize) -> Option<bool> {
+        Some(*size < self.k)
+    }
 }

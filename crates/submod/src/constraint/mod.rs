@@ -34,4 +34,12 @@ pub trait Constraint {
 
     /// Moves the state from `S` to `S ∪ {item}`.
     fn insert(&self, state: &mut Self::State, item: usize);
+
+    /// `Some(b)` when [`can_insert`](Self::can_insert) answers `b` for every item (as a
+    /// cardinality bound does), so that a step's candidates are every item not yet selected, or
+    /// none; `None` (the default) when the answer depends on the item.
+    fn uniform_insert(&self, state: &Self::State) -> Option<bool> {
+        let _ = state;
+        None
+    }
 }

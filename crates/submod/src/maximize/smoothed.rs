@@ -357,14 +357,36 @@ impl SmoothedGreedy {
         cstate: &C::State,
         scratch: &mut Scratch,
     ) -> bool {
-        // Gathered without branches: every item is written, the count advances for candidates.
         let Scratch {
             candidates, chosen, ..
         } = scratch;
+        if let Some(insertable) = cons.uniform_insert(cstate) {
+            // Every item not chosen (a few), copied range by range.
+            candidates.clear();
+            if insertable {
+                // Blocks without a chosen item (an OR over 64 flags, which vectorises) whole.
+                for (block, flags) in chosen.chunks(64).enumerate() {
+                    let first = 64 * block;
+                    let mut start = first;
+                    if flags.iter().fold(false, |any, &c| any | c) {
+                        // The ranges between the chosen items of the block.
+                        for (k, _) in flags.iter().enumerate().filter(|&(_, &c)| c) {
+                            candidates.extend(start..first + k);
+                            start = first + k + 1;
+                        }
+                    }
+                    candidates.extend(start..first + flags.len());
+                }
+            }
+            return !candidates.is_empty();
+        }
+        // Gathered without branches: every item is written, the count advances for candidates.
         candidates.resize(chosen.len(), 0);
+        // A slice, not the vector, so that its length stays in a register across the stores.
+        let slots = candidates.as_mut_slice();
         let mut len = 0;
         for (item, &chosen) in chosen.iter().enumerate() {
-            if let Some(slot) = candidates.get_mut(len) {
+            if let Some(slot) = slots.get_mut(len) {
                 *slot = item;
             }
             len += usize::from(!chosen && cons.can_insert(cstate, item));

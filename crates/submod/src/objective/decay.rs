@@ -345,6 +345,7 @@ impl Groups {
     /// The factored pass of [`DecayObjective::softmax_step`] for three groups (the paper's 9
     /// parts), from the groups' product tables padded to [`PAD`] entries: per item its weight
     /// (the product of its three entries) and the running sum. Returns the largest weight.
+    #[inline(never)]
     fn weights3(&self, products: &[f64; 3 * PAD], items: &[usize], run: Run<'_>) -> f64 {
         let (codes, _) = self.codes.as_chunks::<3>();
         run.fill(items, |item| {
@@ -367,6 +368,7 @@ impl Groups {
 
     /// Zeroes the weights below `threshold` and adds the others to the code histogram of three
     /// groups padded to [`PAD`] entries.
+    #[inline(never)]
     fn keep3(
         &self,
         items: &[usize],
@@ -474,7 +476,9 @@ impl Run<'_> {
             .zip(items)
         {
             let v = weight(item);
-            top = top.max(v);
+            // Not `f64::max`, whose NaN handling lengthens the loop-carried chain (the weights
+            // are never NaN).
+            top = if v > top { v } else { top };
             *w = v;
             total += v;
             *cum = total;
