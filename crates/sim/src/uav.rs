@@ -295,6 +295,7 @@ impl Model {
 /// nearest road vertex in the same leg's wind, paying for it, and lands.
 ///
 /// `wind_unit` is [`Wind::unit`] of `wind` (computed once per context by the caller).
+#[inline]
 pub(crate) fn fly<R: Rng + ?Sized>(
     circle: &Circle,
     wind: &Wind,
@@ -342,6 +343,7 @@ pub(crate) fn fly<R: Rng + ?Sized>(
     clippy::too_many_arguments,
     reason = "fly's arguments, with the drawn angles and the model in place of the config's kind"
 )]
+#[inline]
 fn flight<E: EnergyModel, R: Rng + ?Sized>(
     energy: &E,
     angles: &[f64],
