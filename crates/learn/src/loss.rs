@@ -13,6 +13,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::Result;
+
+thread_local! {
+    /// [`Loss`]'s smoothed-greedy scratch and samples, one set per thread.
+    static SAMPLER_BUFFERS: std::cell::RefCell<(Scratch, Vec<GradSample>)> =
+        std::cell::RefCell::new((Scratch::new(), Vec::new()));
+}
 use crate::train::{Example, GradientKind, LinearFamily, Method, TrainConfig};
 
 /// The per-example loss of one method: everything [`Loss::gradient`] needs besides `ŵ` and the
@@ -150,19 +156,23 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(stream);
-        let mut samples = vec![GradSample::default(); self.samples];
-        self.sampler.sample_many_with_gradient(
-            &objective,
-            &self.constraint,
-            &mut rng,
-            &mut Scratch::new(),
-            &mut samples,
-        )?;
-        let values: Vec<f64> = samples.iter().map(|s| q(&s.items, &s.features)).collect();
-        let scores: Vec<&[f64]> = samples.iter().map(|s| s.grad_ln_prob.as_slice()).collect();
-        let mut g = vec![0.0; w_hat.len()];
-        score_function(&values, &scores, Baseline::LeaveOneOut, &mut g)?;
-        Ok(g.iter().map(|v| -v).collect())
+        // The sampler's buffers are the thread's, kept from call to call (the sampler resets what
+        // it reads): at thousands of weights, fresh ones cost page faults at every example.
+        SAMPLER_BUFFERS.with_borrow_mut(|(scratch, samples)| {
+            samples.resize(self.samples, GradSample::default());
+            self.sampler.sample_many_with_gradient(
+                &objective,
+                &self.constraint,
+                &mut rng,
+                scratch,
+                samples,
+            )?;
+            let values: Vec<f64> = samples.iter().map(|s| q(&s.items, &s.features)).collect();
+            let scores: Vec<&[f64]> = samples.iter().map(|s| s.grad_ln_prob.as_slice()).collect();
+            let mut g = vec![0.0; w_hat.len()];
+            score_function(&values, &scores, Baseline::LeaveOneOut, &mut g)?;
+            Ok(g.iter().map(|v| -v).collect())
+        })
     }
 
     /// `φ(greedy(w))`: the features of the decision under weights `w`.

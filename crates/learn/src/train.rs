@@ -418,15 +418,21 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
         targets,
     } = data;
     let n_params = model.params().len();
+    // One gradient buffer per example of a batch and the batch's sum, reused across the epoch's
+    // batches: at a per-vertex family's 7200 outputs a network has ~470k parameters, and fresh
+    // buffers of that size cost page faults at every example.
+    let mut grads = vec![vec![0.0; n_params]; config.batch.min(order.len())];
+    let mut total = vec![0.0; n_params];
     for (b, batch) in order.chunks(config.batch).enumerate() {
         let scale = 1.0 / batch.len() as f64;
         let current = &*model;
         // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer splits of
         // a few-µs items cost more in stealing than they gain).
-        let grads: Vec<Vec<f64>> = batch
-            .par_iter()
+        grads[..batch.len()]
+            .par_iter_mut()
+            .zip(batch.par_iter())
             .with_min_len(batch.len().div_ceil(4 * rayon::current_num_threads()))
-            .map(|&i| {
+            .try_for_each(|(grad, &i)| -> Result<()> {
                 let ex = &train[i];
                 let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
                 let upstream: Vec<f64> = loss
@@ -434,13 +440,12 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
                     .iter()
                     .map(|g| g * scale)
                     .collect();
-                let mut grad = vec![0.0; n_params];
-                current.accumulate_gradient(&ex.z, &upstream, &mut grad);
-                Ok(grad)
-            })
-            .collect::<Result<_>>()?;
-        let mut total = vec![0.0; n_params];
-        for g in &grads {
+                grad.fill(0.0);
+                current.accumulate_gradient(&ex.z, &upstream, grad);
+                Ok(())
+            })?;
+        total.fill(0.0);
+        for g in &grads[..batch.len()] {
             for (t, v) in total.iter_mut().zip(g) {
                 *t += v;
             }
