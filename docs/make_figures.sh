@@ -17,4 +17,7 @@ cp "$tmp/reproduce/clustered/results.png" docs/results_clustered.png
 cp "$tmp/reproduce/paper/curves.png" docs/curves_paper.png
 $dol sweep --scenario clustered --sizes 50,200,1000 --seeds 3 --out "$tmp/sweep"
 cp "$tmp/sweep/sweep.png" docs/sweep_clustered.png
+# The large world's results are longer runs, not made here (about 4.5 and 36 minutes):
+#   dol reproduce --config configs/large.toml → its results.png as docs/results_large.png
+#   dol reproduce --config configs/large_pervertex.toml → its results.png as docs/results_large_pervertex.png
 echo "figures written to docs/ (runs kept in $tmp)"
