@@ -13,13 +13,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::Result;
+use crate::train::{Example, GradientKind, LinearFamily, Method, TrainConfig};
 
 thread_local! {
     /// [`Loss`]'s smoothed-greedy scratch and samples, one set per thread.
     static SAMPLER_BUFFERS: std::cell::RefCell<(Scratch, Vec<GradSample>)> =
         std::cell::RefCell::new((Scratch::new(), Vec::new()));
 }
-use crate::train::{Example, GradientKind, LinearFamily, Method, TrainConfig};
 
 /// The per-example loss of one method: everything [`Loss::gradient`] needs besides `ŵ` and the
 /// example.
