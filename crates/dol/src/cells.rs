@@ -15,7 +15,10 @@ use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::folder::sha256_hex;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use crate::folder::{self, sha256_hex};
 use crate::output::write_json;
 
 /// `--shard I/N`: this process computes the cells whose index `k` (0-based, in the run's order)
@@ -74,6 +77,9 @@ pub struct CellStore {
     dir: PathBuf,
     label: String,
     config_sha256: String,
+    /// The SHA-256 the results folder's manifest lists for each finished cell (by resolved
+    /// path): a listed cell must still have it.
+    listed: Arc<BTreeMap<PathBuf, String>>,
 }
 
 impl CellStore {
@@ -85,7 +91,19 @@ impl CellStore {
             dir,
             label: label.into(),
             config_sha256: sha256_hex(config_text.as_bytes()),
+            listed: Arc::default(),
         }
+    }
+
+    /// The same store, checking each finished cell that the manifest of the results folder
+    /// `out` lists against the SHA-256 it lists (a cell edited after the run that wrote it is
+    /// an error, not a silent change of the tables).
+    ///
+    /// # Errors
+    /// A malformed manifest.
+    pub fn verified_by(mut self, out: &Path) -> Result<Self> {
+        self.listed = Arc::new(folder::listed_cells(out)?);
+        Ok(self)
     }
 
     fn logged(&self, key: &str) -> String {
@@ -111,6 +129,21 @@ impl CellStore {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
         };
+        if !self.listed.is_empty() {
+            let resolved = folder::resolve(&path, "--out")?;
+            if let Some(sha) = self.listed.get(&resolved) {
+                let now = sha256_hex(&bytes);
+                if &now != sha {
+                    bail!(
+                        "the finished cell {} was changed after the run that wrote it (SHA-256 {}…, the folder's {} lists {}…); remove it to compute it again",
+                        path.display(),
+                        &now[..12],
+                        folder::MANIFEST,
+                        &sha[..12]
+                    );
+                }
+            }
+        }
         let stored: Stored<T> = serde_json::from_slice(&bytes).with_context(|| {
             format!(
                 "parsing the finished cell {} (remove it to compute it again)",

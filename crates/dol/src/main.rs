@@ -6,6 +6,7 @@ mod bench;
 mod cells;
 mod example;
 mod folder;
+mod npy;
 mod output;
 mod plot;
 mod report;

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::cells::{CellLog, CellRunner, CellStore, Shard};
 use crate::config::{self, ReproConfig};
-use crate::folder::{self, Staged, sha256_hex};
+use crate::folder::{self, Staged};
 use crate::output::{ensure_dir, write_atomic, write_csv, write_json};
 use crate::pipeline::{self, CellResult};
 use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
@@ -151,8 +151,13 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
 }
 
 /// The finished cells of a scenario: `OUT/cells/{scenario}/`.
-fn store(cells: &Path, scenario: &Scenario, resolved: &str) -> CellStore {
-    CellStore::new(cells.join(&scenario.name), &scenario.name, resolved)
+fn store(out: &Path, scenario: &Scenario, resolved: &str) -> Result<CellStore> {
+    CellStore::new(
+        out.join(folder::CELLS).join(&scenario.name),
+        &scenario.name,
+        resolved,
+    )
+    .verified_by(out)
 }
 
 /// Every (setting, seed) cell of a scenario: read back if finished, computed if this run's, a
@@ -231,8 +236,8 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     let (pool, threads) = thread_pool(args.threads)?;
     let resolved: Vec<String> = scenarios
         .iter()
-        .map(|s| toml::to_string_pretty(&s.config))
-        .collect::<Result<_, _>>()?;
+        .map(|s| folder::with_road_hashes(toml::to_string_pretty(&s.config)?, &s.config.world.road))
+        .collect::<Result<_>>()?;
     let text = folder_config(&scenarios, &resolved);
     let cells = args.out.join(folder::CELLS);
     let total: usize = scenarios
@@ -240,13 +245,17 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)
         .sum();
     if let Some(shard) = args.shard {
-        let _lock = folder::lock(&args.out, true)?;
-        folder::check_destination(&args.out, "reproduce", &sha256_hex(text.as_bytes()), true)?;
+        let _lock = folder::lock_shard(&args.out, "reproduce", &text)?;
         let mut runner = CellRunner::new(Some(shard));
         let mut bar = progress(total as u64, "cells");
         for (scenario, r) in scenarios.iter().zip(&resolved) {
             pool.install(|| {
-                run_cells(scenario, &store(&cells, scenario, r), &mut runner, &mut bar)
+                run_cells(
+                    scenario,
+                    &store(&args.out, scenario, r)?,
+                    &mut runner,
+                    &mut bar,
+                )
             })?;
         }
         bar.finish_and_clear();
@@ -263,8 +272,14 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
     let mut all_runs = Vec::new();
     for (scenario, r) in scenarios.iter().zip(&resolved) {
         let began = Instant::now();
-        let runs = pool
-            .install(|| run_cells(scenario, &store(&cells, scenario, r), &mut runner, &mut bar))?;
+        let runs = pool.install(|| {
+            run_cells(
+                scenario,
+                &store(&args.out, scenario, r)?,
+                &mut runner,
+                &mut bar,
+            )
+        })?;
         all_runs.push((runs, began.elapsed().as_secs_f64()));
     }
     bar.finish_and_clear();

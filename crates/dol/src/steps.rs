@@ -23,7 +23,7 @@ use clap::{Args, ValueEnum};
 use dol_learn::Method;
 use dol_sim::{Fate, Landing, RechargeTable, Rollouts, World};
 use ndarray::{Array1, Array2, Array3};
-use ndarray_npy::{read_npy, write_npy};
+use ndarray_npy::write_npy;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{self, ReproConfig, Setting};
@@ -143,6 +143,9 @@ pub struct TrainArgs {
     method: MethodArg,
 }
 
+/// Reads the folder's `config.toml`, rebuilds its world, and checks the world against the
+/// folder's `counts.npy` (a config edited with its hash, or another version's tours, would
+/// otherwise score one world's data on another).
 fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
     let path = data.join("config.toml");
     let text = std::fs::read_to_string(&path).with_context(|| {
@@ -155,18 +158,133 @@ fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
     let cfg: DataConfig =
         toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     cfg.config.validate()?;
+    cfg.config
+        .check_setting(cfg.setting())
+        .with_context(|| format!("{}", path.display()))?;
     let world = cfg.setting().world(&cfg.config)?;
+    let counts: Array2<i64> = npy(data, "counts.npy")?;
+    let expected = world.count_vectors();
+    let same = counts.nrows() == expected.len()
+        && counts.outer_iter().zip(&expected).all(|(row, e)| {
+            row.len() == e.len() && row.iter().zip(e).all(|(&a, &b)| a == i64::from(b))
+        });
+    if !same {
+        bail!(
+            "{} (shape {:?}) is not the tours × parts counts of the world that {} builds ({} × {}): the folder's data were simulated on another world; rerun `dol generate --data {} --overwrite`",
+            data.join("counts.npy").display(),
+            counts.dim(),
+            path.display(),
+            expected.len(),
+            expected.first().map_or(0, Vec::len),
+            data.display()
+        );
+    }
+    Shapes::of(&cfg, &world).check_folder(data, family_of(&world)?.n_params())?;
     Ok((cfg, world))
 }
 
-/// Reads `name` from the data folder. The error names the file once, with its cause once
-/// (`ReadNpyError` repeats its I/O cause as its source).
+/// The shapes that a data folder's config implies for its arrays.
+struct Shapes {
+    n_a: usize,
+    n_g: usize,
+    n_tours: usize,
+    candidates: usize,
+    fit_rollouts: usize,
+    eval_rollouts: usize,
+    contexts: [usize; 3],
+}
+
+impl Shapes {
+    fn of(cfg: &DataConfig, world: &World) -> Self {
+        let e = &cfg.config.experiment;
+        Self {
+            n_a: cfg.n_a,
+            n_g: cfg.n_g,
+            n_tours: world.tours().len(),
+            candidates: world.tours().len() + e.fit_selections,
+            fit_rollouts: e.fit_rollouts,
+            eval_rollouts: e.eval_rollouts,
+            contexts: [e.train_contexts, e.val_contexts, e.test_contexts],
+        }
+    }
+
+    /// Checks the header of every array in the folder against the shapes the config implies
+    /// (`n_params`: the family's parameters, for the fitted weights), before a step reads any.
+    fn check_folder(&self, data: &Path, n_params: usize) -> Result<()> {
+        let mut expected: Vec<(String, Vec<usize>)> = Vec::new();
+        for split in Split::ALL {
+            let (name, n) = (split.name(), self.contexts(split));
+            let (f, r, u) = (self.candidates, self.fit_rollouts, self.n_a);
+            expected.extend([
+                (format!("{name}_z.npy"), vec![n, self.dz()]),
+                (format!("{name}_selections.npy"), vec![n, f, self.n_g]),
+                (format!("{name}_values.npy"), vec![n, f]),
+                (format!("{name}_landing_vertex.npy"), vec![n, r, u]),
+                (format!("{name}_landing_time_s.npy"), vec![n, r, u]),
+                (format!("{name}_w.npy"), vec![n, n_params]),
+                (format!("{name}_r2.npy"), vec![n]),
+            ]);
+        }
+        let test = [self.contexts(Split::Test), self.eval_rollouts, self.n_a];
+        expected.push(("test_eval_landing_vertex.npy".into(), test.to_vec()));
+        expected.push(("test_eval_landing_time_s.npy".into(), test.to_vec()));
+        for (name, shape) in expected {
+            let path = data.join(&name);
+            if path.exists() {
+                let what = path.display().to_string();
+                let found = crate::npy::shape_of(&path, &what)?;
+                let want: Vec<Option<usize>> = shape.into_iter().map(Some).collect();
+                crate::npy::expect_dims(&found, &want, &what, FROM_CONFIG)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn contexts(&self, split: Split) -> usize {
+        match split {
+            Split::Train => self.contexts[0],
+            Split::Val => self.contexts[1],
+            Split::Test => self.contexts[2],
+        }
+    }
+
+    /// The length of `z`: a circle (x, y, r) per UAV and the wind's three numbers.
+    fn dz(&self) -> usize {
+        3 * self.n_a + 3
+    }
+}
+
+/// Why a shape is expected, for messages.
+const FROM_CONFIG: &str = "the folder's config.toml";
+
+/// Reads `name` from the data folder, its header checked against its size before reading
+/// ([`crate::npy::read`]). The error names the file.
 fn npy<T: ndarray_npy::ReadNpyExt>(data: &Path, name: &str) -> Result<T> {
     let path = data.join(name);
-    if !path.is_file() {
+    if !path.exists() {
         bail!("{} does not exist", path.display());
     }
-    read_npy(&path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))
+    crate::npy::read(&path, &path.display().to_string())
+}
+
+/// Reads `name` from the data folder and checks its shape against `expected`.
+fn npy_shaped<A, D>(
+    data: &Path,
+    name: &str,
+    expected: &[Option<usize>],
+) -> Result<ndarray::Array<A, D>>
+where
+    ndarray::Array<A, D>: ndarray_npy::ReadNpyExt,
+    D: ndarray::Dimension,
+{
+    let a: ndarray::Array<A, D> = npy(data, name)?;
+    crate::npy::expect_shape(
+        &a,
+        expected,
+        &data.join(name).display().to_string(),
+        FROM_CONFIG,
+    )?;
+    Ok(a)
 }
 
 /// Writes `name` into the folder and notes it for the manifest.
@@ -287,7 +405,21 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         seed: args.seed,
         config,
     };
-    let folder = DataFolder::create(&args.data, &toml::to_string_pretty(&dc)?, args.overwrite)?;
+    let inputs: Vec<PathBuf> = [
+        &dc.config.world.road.nodes_csv,
+        &dc.config.world.road.edges_csv,
+    ]
+    .into_iter()
+    .flatten()
+    .cloned()
+    .collect();
+    let folder = DataFolder::create(
+        &args.data,
+        &toml::to_string_pretty(&dc)?,
+        args.overwrite,
+        &inputs,
+    )?;
+    let out = folder.out().to_path_buf();
     let e = &dc.config.experiment;
     stage(format!(
         "generate {setting}, seed {}: {} contexts × ({} fit rollouts, {} selections), {} test contexts × {} fresh rollouts",
@@ -305,24 +437,19 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         args.data.display()
     ));
+    let data = out.as_path();
     let mut written = Vec::new();
     let counts = world.count_vectors();
     let parts = counts.first().map_or(0, Vec::len);
     let counts_arr = Array2::from_shape_fn((counts.len(), parts), |(t, p)| i64::from(counts[t][p]));
-    save(&args.data, "counts.npy", &counts_arr, &mut written)?;
+    save(data, "counts.npy", &counts_arr, &mut written)?;
     for split in Split::ALL {
-        save_split(
-            &args.data,
-            split,
-            raw.split(split),
-            setting.n_g,
-            &mut written,
-        )?;
+        save_split(data, split, raw.split(split), setting.n_g, &mut written)?;
     }
-    write_toml(&args.data.join("config.toml"), &dc)?;
+    write_toml(&data.join("config.toml"), &dc)?;
     written.push("config.toml".into());
-    written.extend(export_world(&args.data, &world, &dc)?);
-    folder.finish(&written)?;
+    written.extend(export_world(data, &world, &dc)?);
+    report_dropped(&args.data, &folder.finish(&written)?);
     let e = &dc.config.experiment;
     println!(
         "generated {} / {} / {} contexts for {setting}, seed {} in {}",
@@ -433,32 +560,27 @@ fn export_world(data: &Path, world: &World, dc: &DataConfig) -> Result<Vec<Strin
     ])
 }
 
-/// A split's evaluated selections and values, read back.
-fn read_evaluated(data: &Path, split: Split, n_tours: usize) -> Result<Vec<Evaluated>> {
+/// A split's evaluated selections and values, read back: every row is distinct tour indices
+/// followed by `-1` padding, and every value finite.
+fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Result<Vec<Evaluated>> {
     let name = split.name();
-    let sel: Array3<i64> = npy(data, &format!("{name}_selections.npy"))?;
-    let vals: Array2<f64> = npy(data, &format!("{name}_values.npy"))?;
-    let (n, f, _) = sel.dim();
-    if vals.dim() != (n, f) {
-        bail!(
-            "{name}_values.npy has shape {:?}, expected ({n}, {f})",
-            vals.dim()
-        );
-    }
+    let (n, f) = (shapes.contexts(split), shapes.candidates);
+    let sel_file = format!("{name}_selections.npy");
+    let sel: Array3<i64> = npy_shaped(data, &sel_file, &[Some(n), Some(f), Some(shapes.n_g)])?;
+    let val_file = format!("{name}_values.npy");
+    let vals: Array2<f64> = npy_shaped(data, &val_file, &[Some(n), Some(f)])?;
+    finite(data, &val_file, &vals)?;
     (0..n)
         .map(|i| {
             let selections = (0..f)
                 .map(|k| {
-                    (0..sel.dim().2)
-                        .map(|j| &sel[[i, k, j]])
-                        .filter(|&&x| x >= 0)
-                        .map(|&x| {
-                            if x as u64 >= n_tours as u64 {
-                                bail!("{name}_selections.npy: tour {x} out of range (context {i})");
-                            }
-                            Ok(x as usize)
-                        })
-                        .collect::<Result<Vec<usize>>>()
+                    let row: Vec<i64> = (0..shapes.n_g).map(|j| sel[[i, k, j]]).collect();
+                    selection_of(&row, shapes.n_tours).map_err(|why| {
+                        anyhow::anyhow!(
+                            "{}: selection [{i}, {k}] = {row:?} {why}",
+                            data.join(&sel_file).display()
+                        )
+                    })
                 })
                 .collect::<Result<_>>()?;
             Ok(Evaluated {
@@ -469,16 +591,58 @@ fn read_evaluated(data: &Path, split: Split, n_tours: usize) -> Result<Vec<Evalu
         .collect()
 }
 
+/// The tours of one saved selection: distinct indices in `0..n_tours`, at least one, followed
+/// only by `-1` padding.
+fn selection_of(row: &[i64], n_tours: usize) -> Result<Vec<usize>, String> {
+    let used = row.iter().take_while(|&&x| x != -1).count();
+    if used == 0 {
+        return Err("holds no tour".into());
+    }
+    if row[used..].iter().any(|&x| x != -1) {
+        return Err("has a tour after its -1 padding".into());
+    }
+    let mut out = Vec::with_capacity(used);
+    for &x in &row[..used] {
+        if x < 0 || x as u64 >= n_tours as u64 {
+            return Err(format!(
+                "holds {x}, which is neither a tour index in 0..{n_tours} nor the padding -1"
+            ));
+        }
+        if out.contains(&(x as usize)) {
+            return Err(format!("holds tour {x} twice"));
+        }
+        out.push(x as usize);
+    }
+    Ok(out)
+}
+
+/// Tells the user which files of later steps a step dropped as stale.
+fn report_dropped(data: &Path, dropped: &[String]) {
+    if !dropped.is_empty() {
+        stage(format!(
+            "  {}: removed {} made from the old data ({})",
+            data.display(),
+            if dropped.len() == 1 {
+                "one file"
+            } else {
+                "the files"
+            },
+            dropped.join(", ")
+        ));
+    }
+}
+
 /// Runs `dol fit`: [`fit_all`] on every split's saved selections and values.
 pub fn fit(args: &DataArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "fit")?;
     let (cfg, world) = read_data_config(&args.data)?;
+    let shapes = Shapes::of(&cfg, &world);
     let mut written = Vec::new();
     let family = family_of(&world)?;
     let mut summary = String::new();
     for split in Split::ALL {
         let name = split.name();
-        let evaluated = read_evaluated(&args.data, split, world.tours().len())?;
+        let evaluated = read_evaluated(&args.data, split, &shapes)?;
         stage(format!("fit {name}: {} contexts", evaluated.len()));
         let fits = fit_all(
             &family,
@@ -488,21 +652,34 @@ pub fn fit(args: &DataArgs) -> Result<()> {
         let (n, d) = (fits.len(), family.n_params());
         let w = Array2::from_shape_fn((n, d), |(i, j)| fits[i].w[j]);
         let r2 = Array1::from_iter(fits.iter().map(|x| x.r2));
-        save(&args.data, &format!("{name}_w.npy"), &w, &mut written)?;
-        save(&args.data, &format!("{name}_r2.npy"), &r2, &mut written)?;
+        save(folder.out(), &format!("{name}_w.npy"), &w, &mut written)?;
+        save(folder.out(), &format!("{name}_r2.npy"), &r2, &mut written)?;
         let (m, sd) = mean_sd(&r2.to_vec());
         let _ = writeln!(summary, "{name}: {n} fits, R² {m:.3} ± {sd:.3}");
     }
-    folder.finish(&written)?;
+    report_dropped(&args.data, &folder.finish(&written)?);
     print!("{summary}");
     Ok(())
 }
 
-fn tables(data: &Path, world: &World, prefix: &str) -> Result<Vec<RechargeTable>> {
-    let v: Array3<i64> = npy(data, &format!("{prefix}_landing_vertex.npy"))?;
-    let t: Array3<f64> = npy(data, &format!("{prefix}_landing_time_s.npy"))?;
-    if v.dim() != t.dim() {
-        bail!("{prefix}_landing_vertex.npy and {prefix}_landing_time_s.npy differ in shape");
+/// The recharge tables of the saved landings `{prefix}_landing_{vertex,time_s}.npy`, of shape
+/// `shape` (contexts × rollouts × UAVs).
+fn tables(
+    data: &Path,
+    world: &World,
+    prefix: &str,
+    shape: [usize; 3],
+) -> Result<Vec<RechargeTable>> {
+    let expected = shape.map(Some);
+    let v: Array3<i64> = npy_shaped(data, &format!("{prefix}_landing_vertex.npy"), &expected)?;
+    let time_file = format!("{prefix}_landing_time_s.npy");
+    let t: Array3<f64> = npy_shaped(data, &time_file, &expected)?;
+    if let Some(((c, r, u), x)) = t.indexed_iter().find(|(_, x)| !x.is_finite() || **x < 0.0) {
+        bail!(
+            "{}: entry [{c}, {r}, {u}] = {num} is not a landing time (finite, non-negative seconds)",
+            data.join(&time_file).display(),
+            num = crate::npy::number(*x),
+        );
     }
     let (mode, wait) = (
         world.config().recharge.mode,
@@ -521,8 +698,9 @@ fn tables(data: &Path, world: &World, prefix: &str) -> Result<Vec<RechargeTable>
 fn finite(data: &Path, name: &str, a: &Array2<f64>) -> Result<()> {
     if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
         bail!(
-            "{}: entry [{i}, {j}] = {v} is not a finite number",
-            data.join(name).display()
+            "{}: entry [{i}, {j}] = {num} is not a finite number",
+            data.join(name).display(),
+            num = crate::npy::number(*v),
         );
     }
     Ok(())
@@ -534,41 +712,50 @@ fn rows(a: &Array2<f64>) -> Vec<Vec<f64>> {
 
 /// A split's prepared contexts, read back: `z`, the fitted `w` and R², the fit rollouts' tables
 /// and, for the test split, the evaluation rollouts' tables.
-fn read_prepared(data: &Path, world: &World, split: Split) -> Result<Vec<Prepared>> {
+fn read_prepared(
+    data: &Path,
+    world: &World,
+    shapes: &Shapes,
+    split: Split,
+) -> Result<Vec<Prepared>> {
     let name = split.name();
+    let n = shapes.contexts(split);
     let z_file = format!("{name}_z.npy");
-    let z_arr: Array2<f64> = npy(data, &z_file)?;
+    let z_arr: Array2<f64> = npy_shaped(data, &z_file, &[Some(n), Some(shapes.dz())])?;
     finite(data, &z_file, &z_arr)?;
     let w_file = format!("{name}_w.npy");
-    let w_arr: Array2<f64> = npy(data, &w_file).context("run `dol fit` first")?;
-    finite(data, &w_file, &w_arr)?;
-    let params = family_of(world)?.n_params();
-    if w_arr.ncols() != params {
+    if !data.join(&w_file).exists() {
         bail!(
-            "{} has {} columns, but the world of {} has {params} parameters; rerun `dol fit`",
+            "{} does not exist: run `dol fit` first",
+            data.join(&w_file).display()
+        );
+    }
+    let params = family_of(world)?.n_params();
+    let w_arr: Array2<f64> = npy_shaped(data, &w_file, &[Some(n), Some(params)])?;
+    finite(data, &w_file, &w_arr)?;
+    if let Some(((i, j), x)) = w_arr.indexed_iter().find(|(_, x)| **x < 0.0) {
+        bail!(
+            "{}: entry [{i}, {j}] = {num} is negative (fitted weights are non-negative)",
             data.join(&w_file).display(),
-            w_arr.ncols(),
-            data.join("config.toml").display()
+            num = crate::npy::number(*x),
         );
     }
     let (z, w) = (rows(&z_arr), rows(&w_arr));
-    let r2: Array1<f64> = npy(data, &format!("{name}_r2.npy"))?;
-    let fit_tables = tables(data, world, name)?;
+    let r2: Array1<f64> = npy_shaped(data, &format!("{name}_r2.npy"), &[Some(n)])?;
+    let fit_tables = tables(data, world, name, [n, shapes.fit_rollouts, shapes.n_a])?;
     let eval_tables: Vec<Option<RechargeTable>> = if split == Split::Test {
-        tables(data, world, "test_eval")?
-            .into_iter()
-            .map(Some)
-            .collect()
+        tables(
+            data,
+            world,
+            "test_eval",
+            [n, shapes.eval_rollouts, shapes.n_a],
+        )?
+        .into_iter()
+        .map(Some)
+        .collect()
     } else {
         vec![None; z.len()]
     };
-    let n = z.len();
-    if [w.len(), r2.len(), fit_tables.len(), eval_tables.len()] != [n; 4] {
-        bail!(
-            "the {name} arrays of {} disagree in their number of contexts; rerun `dol generate` and `dol fit`",
-            data.display()
-        );
-    }
     Ok(z.into_iter()
         .zip(w)
         .zip(r2)
@@ -588,11 +775,12 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "train")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
-    let train = read_prepared(&args.data, &world, Split::Train)?;
-    let val = read_prepared(&args.data, &world, Split::Val)?;
+    let shapes = Shapes::of(&cfg, &world);
+    let train = read_prepared(&args.data, &world, &shapes, Split::Train)?;
+    let val = read_prepared(&args.data, &world, &shapes, Split::Val)?;
     let method = args.method.method();
     let warm = if cfg.config.train.warm_start && method.is_decision_focused() {
-        let model = read_model(&args.data, Method::TwoStage).context(
+        let model = read_model(&args.data, Method::TwoStage, &shapes, family.n_params()).context(
             "`train.warm_start` starts from two-stage's network: run `dol train --method two-stage` first",
         )?;
         Some(model)
@@ -627,11 +815,14 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
     )?;
     let name = method.key();
     write_atomic(
-        &args.data.join(format!("model_{name}.json")),
+        &folder.out().join(format!("model_{name}.json")),
         serde_json::to_string(&model)?.as_bytes(),
     )?;
-    write_csv(&args.data.join(format!("log_{name}.csv")), &log)?;
-    folder.finish(&[format!("model_{name}.json"), format!("log_{name}.csv")])?;
+    write_csv(&folder.out().join(format!("log_{name}.csv")), &log)?;
+    report_dropped(
+        &args.data,
+        &folder.finish(&[format!("model_{name}.json"), format!("log_{name}.csv")])?,
+    );
     println!(
         "trained {name}: {} epochs, kept epoch {}",
         log.len(),
@@ -648,8 +839,10 @@ struct EvalRow {
     sd: f64,
 }
 
-/// Reads `model_{method}.json`.
-fn read_model(data: &Path, method: Method) -> Result<Model> {
+/// Reads `model_{method}.json` and checks it against the folder: its inputs are the contexts'
+/// `z`, its outputs the family's parameters, its standardiser one finite mean and one positive
+/// standard deviation per input.
+fn read_model(data: &Path, method: Method, shapes: &Shapes, n_params: usize) -> Result<Model> {
     let path = data.join(format!("model_{}.json", method.key()));
     let model: Model = serde_json::from_slice(
         &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
@@ -658,15 +851,57 @@ fn read_model(data: &Path, method: Method) -> Result<Model> {
     if model.method != method {
         bail!("{} holds a {} model", path.display(), model.method.label());
     }
+    let dz = shapes.dz();
+    let retrain = || format!("retrain it (`dol train --method {}`)", method.key());
+    if model.mlp.inputs() != dz || model.mlp.outputs() != n_params {
+        bail!(
+            "{} maps {} inputs to {} outputs, but the contexts of this folder have {dz} numbers and its family {n_params} parameters; {}",
+            path.display(),
+            model.mlp.inputs(),
+            model.mlp.outputs(),
+            retrain()
+        );
+    }
+    let st = &model.standardizer;
+    if st.mean.len() != dz || st.sd.len() != dz {
+        bail!(
+            "{}: the standardizer has {} means and {} standard deviations for {dz} inputs; {}",
+            path.display(),
+            st.mean.len(),
+            st.sd.len(),
+            retrain()
+        );
+    }
+    if let Some((j, v)) = st.mean.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        bail!(
+            "{}: standardizer.mean[{j}] = {num} is not finite; {}",
+            path.display(),
+            retrain(),
+            num = crate::npy::number(*v),
+        );
+    }
+    if let Some((j, v)) = st
+        .sd
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 1e-12))
+    {
+        bail!(
+            "{}: standardizer.sd[{j}] = {num} is not a standard deviation dol writes (finite, at least 1e-12); {}",
+            path.display(),
+            retrain(),
+            num = crate::npy::number(*v),
+        );
+    }
     Ok(model)
 }
 
 /// Reads the trained models present in `data`, in table order.
-fn read_models(data: &Path) -> Result<Vec<Model>> {
+fn read_models(data: &Path, shapes: &Shapes, n_params: usize) -> Result<Vec<Model>> {
     let mut models = Vec::new();
     for method in Method::ALL {
         if data.join(format!("model_{}.json", method.key())).exists() {
-            models.push(read_model(data, method)?);
+            models.push(read_model(data, method, shapes, n_params)?);
         }
     }
     Ok(models)
@@ -683,14 +918,12 @@ fn user_row(
 ) -> Result<Vec<f64>> {
     let what = if weights { "weights" } else { "selections" };
     let a: Array2<f64> = if weights {
-        read_npy(path).map_err(|e| anyhow::anyhow!("reading --weights {}: {e}", path.display()))?
+        crate::npy::read(path, &format!("--weights {}", path.display()))?
     } else {
-        let raw: Array2<i64> = read_npy(path).map_err(|e| {
-            anyhow::anyhow!(
-                "reading --selections {} (int64 expected): {e}",
-                path.display()
-            )
-        })?;
+        let raw: Array2<i64> = crate::npy::read(
+            path,
+            &format!("--selections {} (int64 expected)", path.display()),
+        )?;
         raw.mapv(|v| v as f64)
     };
     let cols = if weights { family.n_params() } else { n_g };
@@ -707,9 +940,10 @@ fn user_row(
         .find(|(_, v)| !v.is_finite() || (weights && **v < 0.0))
     {
         bail!(
-            "--{what} {}: entry [{i}, {j}] = {v} is not a finite{} number",
+            "--{what} {}: entry [{i}, {j}] = {num} is not a finite{} number",
             path.display(),
-            if weights { " non-negative" } else { "" }
+            if weights { " non-negative" } else { "" },
+            num = crate::npy::number(*v),
         );
     }
     test.iter()
@@ -740,9 +974,19 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
     stage(format!("evaluate: reading {}", args.data.display()));
-    let test = read_prepared(&args.data, &world, Split::Test)?;
-    let train_tables = tables(&args.data, &world, Split::Train.name())?;
-    let models = read_models(&args.data)?;
+    let shapes = Shapes::of(&cfg, &world);
+    let test = read_prepared(&args.data, &world, &shapes, Split::Test)?;
+    let train_tables = tables(
+        &args.data,
+        &world,
+        Split::Train.name(),
+        [
+            shapes.contexts(Split::Train),
+            shapes.fit_rollouts,
+            shapes.n_a,
+        ],
+    )?;
+    let models = read_models(&args.data, &shapes, family.n_params())?;
     if models.is_empty() && args.weights.is_none() && args.selections.is_none() {
         bail!(
             "no model_*.json in {}: run `dol train --method …` first, or score your own with --weights or --selections",
@@ -812,14 +1056,17 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     for r in &out_rows {
         let _ = writeln!(md, "| {} | {:.3} ± {:.3} |", r.row, r.mean, r.sd);
     }
-    write_atomic(&args.data.join("evaluation.md"), md.as_bytes())?;
-    write_csv(&args.data.join("evaluation.csv"), &out_rows)?;
-    write_json(&args.data.join("evaluation.json"), &out_rows)?;
-    folder.finish(&[
-        "evaluation.md".into(),
-        "evaluation.csv".into(),
-        "evaluation.json".into(),
-    ])?;
+    write_atomic(&folder.out().join("evaluation.md"), md.as_bytes())?;
+    write_csv(&folder.out().join("evaluation.csv"), &out_rows)?;
+    write_json(&folder.out().join("evaluation.json"), &out_rows)?;
+    report_dropped(
+        &args.data,
+        &folder.finish(&[
+            "evaluation.md".into(),
+            "evaluation.csv".into(),
+            "evaluation.json".into(),
+        ])?,
+    );
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out_rows)?);
     } else {

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::cells::{CellRunner, CellStore, Shard};
 use crate::config::{self, ReproConfig, Scenario, Setting};
-use crate::folder::{self, Staged, sha256_hex};
+use crate::folder::{self, Staged};
 use crate::output::{write_atomic, write_csv, write_json};
 use crate::pipeline::{Row, run_cell};
 use crate::plot::{
@@ -229,20 +229,16 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let (name, config, sizes, seeds) = load(args)?;
     let (pool, _) = thread_pool(args.threads)?;
     let setting = args.setting;
-    let config_text = toml::to_string_pretty(&config)?;
+    let config_text =
+        folder::with_road_hashes(toml::to_string_pretty(&config)?, &config.world.road)?;
     // The folder's config: the sizes and the setting as well; a cell's: its own config and setting
     // (the size is in its key), so that adding a size to a sweep reuses the others.
     let folder_text = format!("sizes = {sizes:?}\nsetting = \"{setting}\"\n{config_text}");
     let cell_text = format!("setting = \"{setting}\"\n{config_text}");
-    let store = CellStore::new(args.out.join(folder::CELLS), "", &cell_text);
+    let store =
+        CellStore::new(args.out.join(folder::CELLS), "", &cell_text).verified_by(&args.out)?;
     if let Some(shard) = args.shard {
-        let _lock = folder::lock(&args.out, true)?;
-        folder::check_destination(
-            &args.out,
-            "sweep",
-            &sha256_hex(folder_text.as_bytes()),
-            true,
-        )?;
+        let _lock = folder::lock_shard(&args.out, "sweep", &folder_text)?;
         let mut runner = CellRunner::new(Some(shard));
         pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
         println!("{}", runner.summary(&args.out.join(folder::CELLS)));
