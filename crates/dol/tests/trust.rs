@@ -701,3 +701,43 @@ fn consistent_edits_of_a_file_and_its_hash_are_caught_by_their_content() {
     );
     assert!(!err.contains("0000000000"), "{err}");
 }
+
+/// The SHA-256 of `reproduce --quick`'s tables: pinned, so that a change of any number the
+/// default job prints shows here, whether the tests run serially or in parallel, and whatever
+/// the number of threads. A deliberate change of the method or the simulator updates these
+/// (and says so in its commit).
+const QUICK_TABLES: [(&str, &str); 2] = [
+    (
+        "paper",
+        "c0e32fdb1beb73da6cde5e218fa5cfbfa0617f80671718bc65610677a17c0635",
+    ),
+    (
+        "clustered",
+        "3204c8d1f48601873f0c88d0ef28e652e11afdd4feb5e3b1754d94fe5b40e428",
+    ),
+];
+
+#[test]
+fn the_quick_tables_are_pinned_whatever_the_threads() {
+    let dir = temp_dir("trust-pinned");
+    for threads in ["1", "2"] {
+        let out = dir.join(format!("threads-{threads}"));
+        dol_ok(&[
+            "reproduce",
+            "--quick",
+            "--quiet",
+            "--threads",
+            threads,
+            "--out",
+            s(&out),
+        ]);
+        for (scenario, pinned) in QUICK_TABLES {
+            let bytes = std::fs::read(out.join(scenario).join("table.json")).unwrap();
+            assert_eq!(
+                sha256(&bytes),
+                pinned,
+                "{scenario}/table.json with {threads} thread(s)"
+            );
+        }
+    }
+}

@@ -25,6 +25,11 @@ pub struct Partition {
 /// METIS runs per partition (seeds `seed, seed + 1, …`).
 const ATTEMPTS: u64 = 16;
 
+/// METIS (through GKlib) keeps its random generator in one process-wide state, reseeded at the
+/// start of each call: two calls at once draw from each other's stream, so a partition would
+/// depend on what else runs in the process. Every call holds this lock.
+static METIS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Partitions `road` into `n_parts` parts with METIS's multilevel k-way algorithm (contiguous parts
 /// requested; the most balanced of several seeded runs), and measures edge cut, balance and
 /// contiguity.
@@ -49,6 +54,10 @@ pub fn partition(road: &RoadNetwork, n_parts: usize, seed: u64) -> Result<Partit
     }
     let (xadj, adjncy) = csr(road);
     {
+        // A panic elsewhere while holding the lock leaves METIS's state as good as any other.
+        let _metis = METIS
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         // METIS is run from several seeds (each with a few internal cuts), and the most balanced
         // contiguous result kept (ties: smaller edge cut, then earlier seed): on small sparse
         // networks a single run can leave parts of 4 and 8 vertices where 5–7 are possible.

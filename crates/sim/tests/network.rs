@@ -124,10 +124,14 @@ fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
         assert!(p.part.iter().all(|&x| x < 9));
         assert_eq!(p.sizes.iter().sum::<usize>(), road.n_vertices());
         assert!(p.sizes.iter().all(|&s| s > 0), "{:?}", p.sizes);
-        // 51 vertices in 9 parts: mean 5.67; METIS keeps parts within a few vertices of it.
+        // 51 vertices in 9 parts: mean 5.67. With contiguity required, METIS's balance target
+        // (3 %) is out of reach on these sparse grids; the best of our 16 seeded runs keeps
+        // every part within 1.5 × the mean. (This test once asked for a spread of at most 3,
+        // which held only when other tests' METIS calls ran at the same time and disturbed
+        // METIS's process-wide random state: alone, seed 0 gives sizes 4 to 8.)
+        assert!(p.imbalance <= 1.5, "seed {seed}: imbalance {}", p.imbalance);
         let (lo, hi) = (p.sizes.iter().min().unwrap(), p.sizes.iter().max().unwrap());
-        assert!(hi - lo <= 3, "sizes {:?}", p.sizes);
-        assert!(p.imbalance <= 1.5, "imbalance {}", p.imbalance);
+        assert!(hi - lo <= 4, "seed {seed}: sizes {:?}", p.sizes);
         assert!(
             p.contiguous,
             "seed {seed}: parts not contiguous: {:?}",
@@ -139,6 +143,52 @@ fn partitions_cover_every_vertex_once_and_are_balanced_and_contiguous() {
         partition(&road, 52, 0),
         Err(SimError::Config { .. })
     ));
+}
+
+/// A fingerprint of a partition: FNV-1a over the part of every vertex.
+fn fingerprint(part: &[usize]) -> u64 {
+    part.iter().fold(0xcbf2_9ce4_8422_2325, |h, &p| {
+        (h ^ p as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+#[test]
+fn the_default_worlds_partition_is_pinned_and_the_same_whatever_runs_beside_it() {
+    // What the default world's partition is: pinned, so that a change of METIS, of its
+    // options or of the road generator shows here, wherever and however the tests run.
+    let world = World::new(&WorldConfig::default()).unwrap();
+    let p = world.partition();
+    assert_eq!(p.sizes, [5, 7, 5, 6, 4, 8, 5, 4, 7]);
+    assert_eq!(p.edge_cut, 8);
+    let pinned = fingerprint(&p.part);
+    assert_eq!(pinned, 0x03ba_522c_3b5c_5cf4, "fingerprint {pinned:#x}");
+    // The same from eight threads at once, each partitioning every seed's grid: METIS's random
+    // state is process-wide, and concurrent calls once drew from each other's stream.
+    let serial: Vec<Vec<usize>> = (0..5)
+        .map(|seed| partition(&default_grid(seed), 9, 0).unwrap().part)
+        .collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..8)
+            .map(|t| {
+                scope.spawn(move || {
+                    (0..5)
+                        .map(|k| {
+                            let seed = (k + t) % 5;
+                            (
+                                seed,
+                                partition(&default_grid(seed as u64), 9, 0).unwrap().part,
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for h in handles {
+            for (seed, part) in h.join().unwrap() {
+                assert_eq!(part, serial[seed], "seed {seed} differs under concurrency");
+            }
+        }
+    });
 }
 
 /// Asserts that consecutive vertices of `path` are joined by road edges.
