@@ -4,6 +4,8 @@
 //!   squares (the paper's §Generate Training Data), with R²;
 //! - [`mlp`]: the predictor `g_θ(z)` (one hidden layer of 64 ReLU units, softplus output), Adam, input
 //!   standardisation;
+//! - [`landing`]: the landing model, one network shared by the UAVs predicting where each lands,
+//!   trained by cross-entropy on raw landings or by any decision loss;
 //! - [`loss`]: each method's per-example gradient `∂L/∂ŵ`;
 //! - [`train`]: the loop shared by the DOL, model-free DOL and two-stage trainers (one epoch, the
 //!   early-stopping rule), generic over any objective family linear in its weights
@@ -11,6 +13,7 @@
 
 mod error;
 pub mod fit;
+pub mod landing;
 pub mod loss;
 pub mod mlp;
 pub mod train;
@@ -20,9 +23,12 @@ pub use fit::{
     Fit, NORMAL_EQUATIONS_FROM, fit_weights, fit_weights_augmented, fit_weights_dual,
     fit_weights_normal, fit_weights_projected_gradient,
 };
+pub use landing::{
+    LandingExample, LandingModel, Landings, UAV_FEATURES, train_landing_model, uav_rows,
+};
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use train::{
     EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, SelectionValue,
-    TrainConfig, Trained, TrainingSet, decide, run_epoch, train, train_observed,
+    TrainConfig, Trained, TrainingSet, decide, decide_with, run_epoch, train, train_observed,
 };

@@ -3,7 +3,9 @@
 
 use std::time::Instant;
 
-use dol_submod::{Cardinality, DecayFamily, LinearObjective, Objective, lazy_greedy};
+use dol_submod::{
+    Cardinality, CoverageFamily, DecayFamily, LinearObjective, Maximizer, Objective, maximize,
+};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -39,6 +41,19 @@ impl LinearFamily for DecayFamily {
     }
     fn n_params(&self) -> usize {
         DecayFamily::n_params(self)
+    }
+    fn objective<'a>(&'a self, w: &'a [f64]) -> Result<Self::Objective<'a>> {
+        Ok(self.with_weights(w)?)
+    }
+}
+
+impl LinearFamily for CoverageFamily {
+    type Objective<'a> = dol_submod::CoverageObjective<'a>;
+    fn n_items(&self) -> usize {
+        CoverageFamily::n_items(self)
+    }
+    fn n_params(&self) -> usize {
+        self.n_elements()
     }
     fn objective<'a>(&'a self, w: &'a [f64]) -> Result<Self::Objective<'a>> {
         Ok(self.with_weights(w)?)
@@ -174,6 +189,11 @@ pub struct TrainConfig {
     /// PFYL's perturbation scale σ, relative to the mean fitted weight of the training contexts
     /// (`samples` perturbations per context and step).
     pub pfyl_sigma: f64,
+    /// How the validation decisions of early stopping (and the regret's reference) are made: the
+    /// paper's greedy unless the experiment decides otherwise. Not a config field: the experiment
+    /// sets it from its own `decide`.
+    #[serde(skip)]
+    pub maximizer: Maximizer,
 }
 
 impl Default for TrainConfig {
@@ -193,6 +213,7 @@ impl Default for TrainConfig {
             exact_max_outcomes: 4096,
             epsilon_final: None,
             pfyl_sigma: 0.5,
+            maximizer: Maximizer::Greedy,
         }
     }
 }
@@ -306,14 +327,27 @@ pub struct Trained<P> {
 /// # Errors
 /// If `w` is invalid for the family.
 pub fn decide<F: LinearFamily>(family: &F, k: usize, w: &[f64]) -> Result<Vec<usize>> {
-    let obj = family.objective(w)?;
-    Ok(lazy_greedy(&obj, &Cardinality::new(family.n_items(), k)?)?.items)
+    decide_with(family, k, w, Maximizer::Greedy)
 }
 
-struct Metrics {
-    regret: f64,
-    mse: f64,
-    value: f64,
+/// The decision under weights `w` by the maximiser `how` (greedy, local search or exact).
+///
+/// # Errors
+/// If `w` is invalid for the family, or an exact enumeration is beyond its limit.
+pub fn decide_with<F: LinearFamily>(
+    family: &F,
+    k: usize,
+    w: &[f64],
+    how: Maximizer,
+) -> Result<Vec<usize>> {
+    let obj = family.objective(w)?;
+    Ok(maximize(&obj, &Cardinality::new(family.n_items(), k)?, how)?.items)
+}
+
+pub(crate) struct Metrics {
+    pub(crate) regret: f64,
+    pub(crate) mse: f64,
+    pub(crate) value: f64,
 }
 
 fn evaluate<F: LinearFamily, P: Predictor>(
@@ -322,13 +356,28 @@ fn evaluate<F: LinearFamily, P: Predictor>(
     model: &P,
     examples: &[Example<'_>],
     optimum: &[f64],
+    how: Maximizer,
+) -> Result<Metrics> {
+    let refs: Vec<&Example<'_>> = examples.iter().collect();
+    metrics_of(family, k, model, &refs, optimum, how)
+}
+
+/// Mean regret, weight MSE and simulated value of `model`'s decisions (by `how`) on `examples`,
+/// against each example's `optimum`.
+pub(crate) fn metrics_of<F: LinearFamily, P: Predictor>(
+    family: &F,
+    k: usize,
+    model: &P,
+    examples: &[&Example<'_>],
+    optimum: &[f64],
+    how: Maximizer,
 ) -> Result<Metrics> {
     let per: Vec<(f64, f64, f64)> = examples
         .par_iter()
         .zip(optimum)
         .map(|(ex, &opt)| {
             let w_hat = model.predict(&ex.z);
-            let sel = decide(family, k, &w_hat)?;
+            let sel = decide_with(family, k, &w_hat, how)?;
             let truth = family.objective(&ex.w_true)?;
             let regret = opt - truth.value(&sel)?;
             let mse = w_hat
@@ -504,7 +553,8 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
             "training and validation sets must be nonempty".into(),
         ));
     }
-    let (opt_train, opt_val) = (optima(family, k, train)?, optima(family, k, val)?);
+    let how = config.maximizer;
+    let (opt_train, opt_val) = (optima(family, k, train, how)?, optima(family, k, val, how)?);
     let weights = train.iter().flat_map(|ex| &ex.w_true);
     let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
     let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
@@ -516,7 +566,7 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
         .collect::<Result<_>>()?;
     let mut model = init;
     let mut adam = Adam::new(model.params().len(), config.lr);
-    let initial = evaluate(family, k, &model, val, &opt_val)?.value;
+    let initial = evaluate(family, k, &model, val, &opt_val, how)?.value;
     let mut stopping = EarlyStopping::new(config.patience, initial, &model);
     let mut log = Vec::with_capacity(config.epochs);
     let mut order: Vec<usize> = (0..train.len()).collect();
@@ -539,8 +589,8 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
         )?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
-            evaluate(family, k, &model, train, &opt_train)?,
-            evaluate(family, k, &model, val, &opt_val)?,
+            evaluate(family, k, &model, train, &opt_train, how)?,
+            evaluate(family, k, &model, val, &opt_val, how)?,
         );
         log.push(EpochLog {
             epoch,
@@ -567,13 +617,29 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
     })
 }
 
-/// `f(greedy(w), w)` for each example's true weights: the reference of the regret.
-fn optima<F: LinearFamily>(family: &F, k: usize, examples: &[Example<'_>]) -> Result<Vec<f64>> {
+/// `f(decision(w), w)` for each example's true weights: the reference of the regret.
+fn optima<F: LinearFamily>(
+    family: &F,
+    k: usize,
+    examples: &[Example<'_>],
+    how: Maximizer,
+) -> Result<Vec<f64>> {
+    let refs: Vec<&Example<'_>> = examples.iter().collect();
+    optima_of(family, k, &refs, how)
+}
+
+/// [`optima`] over borrowed examples.
+pub(crate) fn optima_of<F: LinearFamily>(
+    family: &F,
+    k: usize,
+    examples: &[&Example<'_>],
+    how: Maximizer,
+) -> Result<Vec<f64>> {
     examples
         .par_iter()
         .map(|ex| {
             let truth = family.objective(&ex.w_true)?;
-            let sel = decide(family, k, &ex.w_true)?;
+            let sel = decide_with(family, k, &ex.w_true, how)?;
             Ok(truth.value(&sel)?)
         })
         .collect()

@@ -79,11 +79,12 @@ pub use constraint::{
 pub use error::{Error, Result};
 pub use estimator::{Baseline, exact_gradient, score_function};
 pub use maximize::{
-    Expectation, GradSample, Outcome, Regularizer, Sample, Scratch, Selection, SmoothedGreedy,
-    exhaustive, greedy, lazy_greedy, stochastic_greedy,
+    Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
+    SmoothedGreedy, binomial, exhaustive, greedy, lazy_greedy, local_search, maximize,
+    stochastic_greedy,
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{
-    Concave, DecayFamily, DecayObjective, DecayState, FeatureBased, Layout, LinearObjective,
-    Objective, SoftmaxStep, WeightedCoverage,
+    Concave, CoverageFamily, CoverageObjective, DecayFamily, DecayObjective, DecayState,
+    FeatureBased, Layout, LinearObjective, Objective, SoftmaxStep, WeightedCoverage,
 };

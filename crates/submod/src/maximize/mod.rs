@@ -1,12 +1,15 @@
-//! Maximisers: greedy, lazy greedy, stochastic greedy, exhaustive search and smoothed greedy.
+//! Maximisers: greedy, lazy greedy, swap local search, stochastic greedy, exhaustive search and
+//! smoothed greedy.
 
 mod exhaustive;
 mod greedy;
+mod local_search;
 mod smoothed;
 mod stochastic;
 
 pub use exhaustive::{EXHAUSTIVE_LIMIT, exhaustive};
 pub use greedy::{greedy, lazy_greedy};
+pub use local_search::{LOCAL_SEARCH_MAX_SWAPS, Maximizer, binomial, local_search, maximize};
 pub use smoothed::{
     DISTRIBUTION_LIMIT, Expectation, GradSample, Outcome, Regularizer, Sample, Scratch,
     SmoothedGreedy,

@@ -42,26 +42,7 @@ impl WeightedCoverage {
             return Err(Error::Empty { what: "items" });
         }
         check_nonnegative("weights", &weights)?;
-        let mut seen = vec![usize::MAX; weights.len()];
-        for (item, cover) in covers.iter().enumerate() {
-            for &e in cover {
-                let element = e as usize;
-                if element >= weights.len() {
-                    return Err(Error::Element {
-                        item,
-                        element,
-                        reason: "out of range of the element weights",
-                    });
-                }
-                if std::mem::replace(&mut seen[element], item) == item {
-                    return Err(Error::Element {
-                        item,
-                        element,
-                        reason: "listed twice",
-                    });
-                }
-            }
-        }
+        check_covers(&covers, weights.len())?;
         Ok(Self { covers, weights })
     }
 
@@ -81,6 +62,80 @@ impl WeightedCoverage {
     }
 }
 
+/// Checks that every cover lists elements below `n_elements`, each once.
+fn check_covers(covers: &[Vec<u32>], n_elements: usize) -> Result<()> {
+    if covers.is_empty() {
+        return Err(Error::Empty { what: "items" });
+    }
+    let mut seen = vec![usize::MAX; n_elements];
+    for (item, cover) in covers.iter().enumerate() {
+        for &e in cover {
+            let element = e as usize;
+            if element >= n_elements {
+                return Err(Error::Element {
+                    item,
+                    element,
+                    reason: "out of range of the element weights",
+                });
+            }
+            if std::mem::replace(&mut seen[element], item) == item {
+                return Err(Error::Element {
+                    item,
+                    element,
+                    reason: "listed twice",
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The incremental evaluation every weighted coverage shares, over borrowed covers and weights.
+#[derive(Clone, Copy)]
+struct Cover<'a> {
+    covers: &'a [Vec<u32>],
+    weights: &'a [f64],
+}
+
+impl Cover<'_> {
+    fn empty_state(self) -> CoverageState {
+        CoverageState {
+            covered: vec![false; self.weights.len()],
+        }
+    }
+
+    fn gain(self, state: &CoverageState, item: usize) -> f64 {
+        self.covers[item]
+            .iter()
+            .filter(|&&e| !state.covered[e as usize])
+            .map(|&e| self.weights[e as usize])
+            .sum()
+    }
+
+    fn insert(self, state: &mut CoverageState, item: usize) {
+        for &e in &self.covers[item] {
+            state.covered[e as usize] = true;
+        }
+    }
+
+    fn add_gain_features(self, state: &CoverageState, item: usize, scale: f64, out: &mut [f64]) {
+        for &e in &self.covers[item] {
+            if !state.covered[e as usize] {
+                out[e as usize] += scale;
+            }
+        }
+    }
+}
+
+impl WeightedCoverage {
+    fn shared(&self) -> Cover<'_> {
+        Cover {
+            covers: &self.covers,
+            weights: &self.weights,
+        }
+    }
+}
+
 impl Objective for WeightedCoverage {
     type State = CoverageState;
 
@@ -89,23 +144,15 @@ impl Objective for WeightedCoverage {
     }
 
     fn empty_state(&self) -> CoverageState {
-        CoverageState {
-            covered: vec![false; self.weights.len()],
-        }
+        self.shared().empty_state()
     }
 
     fn gain(&self, state: &CoverageState, item: usize) -> f64 {
-        self.covers[item]
-            .iter()
-            .filter(|&&e| !state.covered[e as usize])
-            .map(|&e| self.weights[e as usize])
-            .sum()
+        self.shared().gain(state, item)
     }
 
     fn insert(&self, state: &mut CoverageState, item: usize) {
-        for &e in &self.covers[item] {
-            state.covered[e as usize] = true;
-        }
+        self.shared().insert(state, item);
     }
 }
 
@@ -115,10 +162,115 @@ impl LinearObjective for WeightedCoverage {
     }
 
     fn add_gain_features(&self, state: &CoverageState, item: usize, scale: f64, out: &mut [f64]) {
-        for &e in &self.covers[item] {
-            if !state.covered[e as usize] {
-                out[e as usize] += scale;
-            }
+        self.shared().add_gain_features(state, item, scale, out);
+    }
+}
+
+/// The weighted coverages over fixed covers, one per weight vector: `f(S, w) = w · φ(S)` with
+/// `φ_e(S) = 1[e covered by S]`. Built once (the covers are checked once), it lends each weight
+/// vector an objective ([`CoverageFamily::with_weights`]) without copying the covers: what a
+/// predictor of element weights needs, one objective per context.
+///
+/// In `dol` the elements are road vertices, the items tours (each covering the vertices it
+/// visits) and the weights a context's expected landings per vertex: `f(S, w)` is then the
+/// expected number of UAVs whose landing vertex a selected tour visits.
+#[derive(Debug, Clone)]
+pub struct CoverageFamily {
+    covers: Vec<Vec<u32>>,
+    n_elements: usize,
+}
+
+impl CoverageFamily {
+    /// The family over `n_elements` elements in which item `u` covers `covers[u]`.
+    ///
+    /// # Errors
+    /// As [`WeightedCoverage::new`]: no items, an element out of range or listed twice.
+    pub fn new(covers: Vec<Vec<u32>>, n_elements: usize) -> Result<Self> {
+        check_covers(&covers, n_elements)?;
+        Ok(Self { covers, n_elements })
+    }
+
+    /// Number of items.
+    #[must_use]
+    pub fn n_items(&self) -> usize {
+        self.covers.len()
+    }
+
+    /// Number of elements: the length of a weight vector.
+    #[must_use]
+    pub fn n_elements(&self) -> usize {
+        self.n_elements
+    }
+
+    /// The elements item `item` covers.
+    ///
+    /// # Panics
+    /// If `item` is out of range.
+    #[must_use]
+    pub fn cover(&self, item: usize) -> &[u32] {
+        &self.covers[item]
+    }
+
+    /// The objective with element weights `weights`.
+    ///
+    /// # Errors
+    /// [`Error::Length`] for a weight vector of another length, [`Error::NotFinite`] or
+    /// [`Error::Negative`] naming `weights`.
+    pub fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<CoverageObjective<'a>> {
+        if weights.len() != self.n_elements {
+            return Err(Error::Length {
+                what: "weights",
+                expected: self.n_elements,
+                got: weights.len(),
+            });
         }
+        check_nonnegative("weights", weights)?;
+        Ok(CoverageObjective(Cover {
+            covers: &self.covers,
+            weights,
+        }))
+    }
+}
+
+/// One objective of a [`CoverageFamily`]: its covers and a borrowed weight vector.
+#[derive(Clone, Copy)]
+pub struct CoverageObjective<'a>(Cover<'a>);
+
+impl std::fmt::Debug for CoverageObjective<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CoverageObjective")
+            .field("items", &self.0.covers.len())
+            .field("elements", &self.0.weights.len())
+            .finish()
+    }
+}
+
+impl Objective for CoverageObjective<'_> {
+    type State = CoverageState;
+
+    fn n_items(&self) -> usize {
+        self.0.covers.len()
+    }
+
+    fn empty_state(&self) -> CoverageState {
+        self.0.empty_state()
+    }
+
+    fn gain(&self, state: &CoverageState, item: usize) -> f64 {
+        self.0.gain(state, item)
+    }
+
+    fn insert(&self, state: &mut CoverageState, item: usize) {
+        self.0.insert(state, item);
+    }
+}
+
+impl LinearObjective for CoverageObjective<'_> {
+    fn weights(&self) -> &[f64] {
+        self.0.weights
+    }
+
+    fn add_gain_features(&self, state: &CoverageState, item: usize, scale: f64, out: &mut [f64]) {
+        self.0.add_gain_features(state, item, scale, out);
     }
 }

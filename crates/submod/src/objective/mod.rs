@@ -19,7 +19,7 @@ mod decay;
 pub use decay::geometric_basis;
 mod feature;
 
-pub use coverage::{CoverageState, WeightedCoverage};
+pub use coverage::{CoverageFamily, CoverageObjective, CoverageState, WeightedCoverage};
 pub use decay::{DecayFamily, DecayObjective, DecayState, Layout};
 pub use feature::{Concave, FeatureBased, FeatureState};
 

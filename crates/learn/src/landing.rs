@@ -1,0 +1,495 @@
+//! The landing model: one small network shared by every UAV maps that UAV's circle and the wind
+//! to a distribution over where it lands (each road vertex, or stranded); a context's predicted
+//! weight of a vertex is the sum over its UAVs of their probabilities of landing there.
+//!
+//! The prediction is a set function of the UAVs (the same whatever their order, for any number
+//! of them), and it is exactly the weight vector of a [`CoverageFamily`] over the road vertices:
+//! `f(S, ŵ)` is then the predicted expected number of UAVs whose landing vertex a selected tour
+//! visits. Trained two ways: by cross-entropy on the raw landings ([`train_landing_model`], the
+//! two-stage way) and, as any [`Predictor`], on a decision loss through the smoothed greedy
+//! ([`crate::train`]).
+//!
+//! [`CoverageFamily`]: dol_submod::CoverageFamily
+
+use std::time::Instant;
+
+use ndarray::{Array2, ArrayView2, Axis};
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{LearnError, Result};
+use crate::mlp::{Adam, Predictor, Standardizer};
+use crate::train::{EarlyStopping, EpochLog, Example, LinearFamily, TrainConfig, Trained};
+
+/// Numbers describing one UAV in its context: its circle's centre and radius, and the wind's
+/// shape, scale, and direction as cosine and sine.
+pub const UAV_FEATURES: usize = 7;
+
+/// The per-UAV rows of a context vector `z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω]`:
+/// `[C_x, C_y, r, a, b, cos ω, sin ω]` for each UAV.
+///
+/// # Errors
+/// A `z` whose length is not `3 n + 3` for some `n ≥ 1`.
+pub fn uav_rows(z: &[f64]) -> Result<Vec<[f64; UAV_FEATURES]>> {
+    if z.len() < 6 || !z.len().is_multiple_of(3) {
+        return Err(LearnError::Data(format!(
+            "a context vector of {} numbers is not 3 per UAV and 3 for the wind",
+            z.len()
+        )));
+    }
+    let n = z.len() / 3 - 1;
+    let (a, b, omega) = (z[3 * n], z[3 * n + 1], z[3 * n + 2]);
+    Ok((0..n)
+        .map(|u| {
+            [
+                z[3 * u],
+                z[3 * u + 1],
+                z[3 * u + 2],
+                a,
+                b,
+                omega.cos(),
+                omega.sin(),
+            ]
+        })
+        .collect())
+}
+
+/// Where the UAVs of one training context landed: for each UAV, the share of rollouts ending at
+/// each outcome (vertex index, or `n_vertices` for stranded), as sparse `(outcome, share)` pairs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Landings {
+    /// Per UAV, `(outcome, share)` with shares summing to 1.
+    pub per_uav: Vec<Vec<(usize, f64)>>,
+}
+
+impl Landings {
+    /// From the landing vertex of every (rollout, UAV), rollout-major (`None`: stranded).
+    ///
+    /// # Errors
+    /// No rollouts, a length that is not a multiple of `n_uavs`, or a vertex out of range.
+    pub fn from_rollouts(
+        vertices: &[Option<usize>],
+        n_uavs: usize,
+        n_vertices: usize,
+    ) -> Result<Self> {
+        if n_uavs == 0 || vertices.is_empty() || !vertices.len().is_multiple_of(n_uavs) {
+            return Err(LearnError::Data(format!(
+                "{} landings are not whole rollouts of {n_uavs} UAVs",
+                vertices.len()
+            )));
+        }
+        let rollouts = vertices.len() / n_uavs;
+        let mut per_uav: Vec<std::collections::BTreeMap<usize, f64>> =
+            vec![std::collections::BTreeMap::new(); n_uavs];
+        for (i, v) in vertices.iter().enumerate() {
+            let outcome = match *v {
+                Some(v) if v < n_vertices => v,
+                Some(v) => {
+                    return Err(LearnError::Data(format!(
+                        "landing vertex {v} is not one of the {n_vertices} vertices"
+                    )));
+                }
+                None => n_vertices,
+            };
+            *per_uav[i % n_uavs].entry(outcome).or_insert(0.0) += 1.0 / rollouts as f64;
+        }
+        Ok(Self {
+            per_uav: per_uav
+                .into_iter()
+                .map(|m| m.into_iter().collect())
+                .collect(),
+        })
+    }
+
+    /// The expected landings per vertex (the landing family's true weights): the sum over UAVs
+    /// of their shares, stranded left out.
+    #[must_use]
+    pub fn expected_per_vertex(&self, n_vertices: usize) -> Vec<f64> {
+        let mut w = vec![0.0; n_vertices];
+        for uav in &self.per_uav {
+            for &(o, share) in uav {
+                if o < n_vertices {
+                    w[o] += share;
+                }
+            }
+        }
+        w
+    }
+}
+
+/// The landing model: per UAV, `x → W₂ relu(W₁ x̂ + b₁) + b₂ → softmax` over the road vertices
+/// and stranded (`x̂` the UAV's [`uav_rows`] standardised); `ŵ_v = Σ_UAVs p(v)`. Parameters are
+/// laid out `[W₁ (h×7), b₁ (h), W₂ (o×h), b₂ (o)]`, `o = n_vertices + 1`. It takes the raw
+/// (unstandardised) context vector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LandingModel {
+    standardizer: Standardizer,
+    hidden: usize,
+    n_vertices: usize,
+    theta: Vec<f64>,
+}
+
+/// A forward pass over one context's UAVs.
+struct Forward {
+    x: Array2<f64>,
+    pre: Array2<f64>,
+    probs: Array2<f64>,
+}
+
+impl LandingModel {
+    /// A model for `n_vertices` road vertices with `hidden` units, Glorot-uniform weights and
+    /// zero biases from `seed`, its inputs standardised over every UAV of `contexts` (raw
+    /// context vectors).
+    ///
+    /// # Errors
+    /// A malformed context vector, or no contexts.
+    pub fn new(contexts: &[&[f64]], n_vertices: usize, hidden: usize, seed: u64) -> Result<Self> {
+        let mut rows = Vec::new();
+        for z in contexts {
+            rows.extend(uav_rows(z)?.into_iter().map(|r| r.to_vec()));
+        }
+        if rows.is_empty() || n_vertices == 0 || hidden == 0 {
+            return Err(LearnError::Data(
+                "the landing model needs contexts, vertices and hidden units".into(),
+            ));
+        }
+        let (d, h, o) = (UAV_FEATURES, hidden, n_vertices + 1);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut theta = Vec::with_capacity(h * d + h + o * h + o);
+        let a1 = (6.0 / (d + h) as f64).sqrt();
+        theta.extend((0..h * d).map(|_| rng.random_range(-a1..a1)));
+        theta.extend(std::iter::repeat_n(0.0, h));
+        let a2 = (6.0 / (h + o) as f64).sqrt();
+        theta.extend((0..o * h).map(|_| rng.random_range(-a2..a2)));
+        theta.extend(std::iter::repeat_n(0.0, o));
+        Ok(Self {
+            standardizer: Standardizer::fit(&rows),
+            hidden,
+            n_vertices,
+            theta,
+        })
+    }
+
+    /// Road vertices it predicts over.
+    #[must_use]
+    pub fn n_vertices(&self) -> usize {
+        self.n_vertices
+    }
+
+    /// Hidden units.
+    #[must_use]
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// Checks a model read from a file: its parameter count and finiteness, its standardiser.
+    ///
+    /// # Errors
+    /// A description of the first fault.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
+        let expected = h
+            .checked_mul(d + 1)
+            .and_then(|a| o.checked_mul(h + 1).and_then(|b| a.checked_add(b)));
+        if h == 0 || self.n_vertices == 0 || expected != Some(self.theta.len()) {
+            return Err(format!(
+                "theta has {} entries; {h} hidden units over {} vertices need h·8 + (v+1)·(h+1)",
+                self.theta.len(),
+                self.n_vertices
+            ));
+        }
+        if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
+            return Err(format!("theta[{i}] is not finite"));
+        }
+        let st = &self.standardizer;
+        if st.mean.len() != d
+            || st.sd.len() != d
+            || st.mean.iter().any(|v| !v.is_finite())
+            || st.sd.iter().any(|v| !(v.is_finite() && *v >= 1e-12))
+        {
+            return Err(format!(
+                "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
+            ));
+        }
+        Ok(())
+    }
+
+    fn views(&self) -> (ArrayView2<'_, f64>, &[f64], ArrayView2<'_, f64>, &[f64]) {
+        let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
+        let (w1, rest) = self.theta.split_at(h * d);
+        let (b1, rest) = rest.split_at(h);
+        let (w2, b2) = rest.split_at(o * h);
+        (
+            ArrayView2::from_shape((h, d), w1).unwrap_or_else(|_| unreachable!("h·d entries")),
+            b1,
+            ArrayView2::from_shape((o, h), w2).unwrap_or_else(|_| unreachable!("o·h entries")),
+            b2,
+        )
+    }
+
+    /// The standardised UAV rows of a raw context vector (an empty matrix if it is malformed,
+    /// which the pipeline never gives: it checks `z` when it reads it).
+    fn inputs(&self, z: &[f64]) -> Array2<f64> {
+        let rows = uav_rows(z).unwrap_or_default();
+        let mut x = Array2::zeros((rows.len(), UAV_FEATURES));
+        for (a, r) in rows.iter().enumerate() {
+            for (j, &v) in self.standardizer.apply(r).iter().enumerate() {
+                x[[a, j]] = v;
+            }
+        }
+        x
+    }
+
+    fn forward(&self, z: &[f64]) -> Forward {
+        let (w1, b1, w2, b2) = self.views();
+        let x = self.inputs(z);
+        let mut pre = x.dot(&w1.t());
+        for mut row in pre.rows_mut() {
+            for (p, b) in row.iter_mut().zip(b1) {
+                *p += b;
+            }
+        }
+        let hidden = pre.mapv(|v| v.max(0.0));
+        let mut probs = hidden.dot(&w2.t());
+        for mut row in probs.rows_mut() {
+            let mut max = f64::NEG_INFINITY;
+            for (l, b) in row.iter_mut().zip(b2) {
+                *l += b;
+                max = max.max(*l);
+            }
+            let mut total = 0.0;
+            for l in &mut row {
+                *l = (*l - max).exp();
+                total += *l;
+            }
+            for l in &mut row {
+                *l /= total;
+            }
+        }
+        Forward { x, pre, probs }
+    }
+
+    /// Each UAV's distribution over the vertices and stranded (rows: UAVs).
+    #[must_use]
+    pub fn distributions(&self, z: &[f64]) -> Array2<f64> {
+        self.forward(z).probs
+    }
+
+    /// Adds `∂/∂θ` of `Σ_a Σ_o g_logits[a, o] · logit_a(o)` to `grad`, given the forward pass.
+    fn backward(&self, f: &Forward, g_logits: &Array2<f64>, grad: &mut [f64]) {
+        let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
+        let (_, _, w2, _) = self.views();
+        let hidden = f.pre.mapv(|v| v.max(0.0));
+        let (g_w1, rest) = grad.split_at_mut(h * d);
+        let (g_b1, rest) = rest.split_at_mut(h);
+        let (g_w2, g_b2) = rest.split_at_mut(o * h);
+        let dw2 = g_logits.t().dot(&hidden);
+        for (g, v) in g_w2.iter_mut().zip(dw2.iter()) {
+            *g += v;
+        }
+        for (g, v) in g_b2.iter_mut().zip(g_logits.sum_axis(Axis(0)).iter()) {
+            *g += v;
+        }
+        let mut g_hidden = g_logits.dot(&w2);
+        g_hidden.zip_mut_with(&f.pre, |g, &p| {
+            if p <= 0.0 {
+                *g = 0.0;
+            }
+        });
+        let dw1 = g_hidden.t().dot(&f.x);
+        for (g, v) in g_w1.iter_mut().zip(dw1.iter()) {
+            *g += v;
+        }
+        for (g, v) in g_b1.iter_mut().zip(g_hidden.sum_axis(Axis(0)).iter()) {
+            *g += v;
+        }
+    }
+
+    /// The mean over UAVs of the cross-entropy `−Σ_o q(o) ln p(o)` of the model's distributions
+    /// against the observed `landings`, and (if `grad` is given) its gradient added to `grad`,
+    /// scaled by `scale`.
+    ///
+    /// # Errors
+    /// Landings of another number of UAVs than `z` describes.
+    pub fn cross_entropy(
+        &self,
+        z: &[f64],
+        landings: &Landings,
+        scale: f64,
+        grad: Option<&mut [f64]>,
+    ) -> Result<f64> {
+        let f = self.forward(z);
+        let n = f.probs.nrows();
+        if landings.per_uav.len() != n {
+            return Err(LearnError::Data(format!(
+                "landings of {} UAVs for a context of {n}",
+                landings.per_uav.len()
+            )));
+        }
+        let mut loss = 0.0;
+        for (a, uav) in landings.per_uav.iter().enumerate() {
+            for &(o, q) in uav {
+                loss -= q * f.probs[[a, o]].max(f64::MIN_POSITIVE).ln();
+            }
+        }
+        let per = 1.0 / n as f64;
+        if let Some(grad) = grad {
+            // ∂/∂logits of the mean cross-entropy: (p − q) / n.
+            let mut g = f.probs.clone();
+            for (a, uav) in landings.per_uav.iter().enumerate() {
+                for &(o, q) in uav {
+                    g[[a, o]] -= q;
+                }
+            }
+            g.mapv_inplace(|v| v * per * scale);
+            self.backward(&f, &g, grad);
+        }
+        Ok(loss * per)
+    }
+}
+
+impl Predictor for LandingModel {
+    fn predict(&self, z: &[f64]) -> Vec<f64> {
+        let probs = self.forward(z).probs;
+        (0..self.n_vertices)
+            .map(|v| probs.column(v).sum())
+            .collect()
+    }
+
+    fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
+        let f = self.forward(z);
+        // ∂ŵ_v/∂p_a(v) = 1 for the vertices; then through each UAV's softmax:
+        // ∂L/∂logit_a(o) = p_a(o) (g(o) − Σ_o' p_a(o') g(o')), g = upstream (0 for stranded).
+        let mut g = f.probs.clone();
+        for mut row in g.rows_mut() {
+            let mean: f64 = row.iter().zip(upstream).map(|(p, u)| p * u).sum();
+            for (o, p) in row.iter_mut().enumerate() {
+                let u = upstream.get(o).copied().unwrap_or(0.0);
+                *p *= u - mean;
+            }
+        }
+        self.backward(&f, &g, grad);
+    }
+
+    fn params(&self) -> &[f64] {
+        &self.theta
+    }
+
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.theta
+    }
+}
+
+/// One context for [`train_landing_model`]: its raw context vector and where its UAVs landed.
+pub struct LandingExample<'a> {
+    /// The decision-side example (raw `z`, the landing family's true weights, the oracle).
+    pub example: Example<'a>,
+    /// The observed landings of its fit rollouts.
+    pub landings: Landings,
+}
+
+/// Trains `init` by cross-entropy on the training contexts' raw landings (Adam, batches of
+/// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
+/// validation decisions (`config.maximizer` on `family` with the predicted weights) recharge
+/// most on average — the rule every method shares ([`EarlyStopping`]). `observe` sees each
+/// epoch's log; its regret and MSE columns are those of the decisions and weights, as for the
+/// other trainers.
+///
+/// # Errors
+/// Invalid options, empty data, malformed landings, or a diverging network.
+pub fn train_landing_model<F: LinearFamily>(
+    family: &F,
+    k: usize,
+    init: LandingModel,
+    train: &[LandingExample<'_>],
+    val: &[Example<'_>],
+    config: &TrainConfig,
+    observe: &mut dyn FnMut(&EpochLog),
+) -> Result<Trained<LandingModel>> {
+    config.validate()?;
+    if train.is_empty() || val.is_empty() {
+        return Err(LearnError::Data(
+            "training and validation sets must be nonempty".into(),
+        ));
+    }
+    let train_ex: Vec<&Example<'_>> = train.iter().map(|t| &t.example).collect();
+    let val_ex: Vec<&Example<'_>> = val.iter().collect();
+    let how = config.maximizer;
+    let (opt_train, opt_val) = (
+        crate::train::optima_of(family, k, &train_ex, how)?,
+        crate::train::optima_of(family, k, &val_ex, how)?,
+    );
+    let mut model = init;
+    let mut adam = Adam::new(model.params().len(), config.lr);
+    let initial = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?.value;
+    let mut stopping = EarlyStopping::new(config.patience, initial, &model);
+    let mut log = Vec::with_capacity(config.epochs);
+    let mut order: Vec<usize> = (0..train.len()).collect();
+    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let n_params = model.params().len();
+    let mut grads = vec![vec![0.0; n_params]; config.batch.min(order.len())];
+    let mut total = vec![0.0; n_params];
+    for epoch in 1..=config.epochs {
+        let start = Instant::now();
+        order.shuffle(&mut shuffle_rng);
+        for (b, batch) in order.chunks(config.batch).enumerate() {
+            let scale = 1.0 / batch.len() as f64;
+            let current = &model;
+            grads[..batch.len()]
+                .par_iter_mut()
+                .zip(batch.par_iter())
+                .try_for_each(|(grad, &i)| -> Result<()> {
+                    grad.fill(0.0);
+                    current.cross_entropy(
+                        &train[i].example.z,
+                        &train[i].landings,
+                        scale,
+                        Some(grad),
+                    )?;
+                    Ok(())
+                })?;
+            total.fill(0.0);
+            for g in &grads[..batch.len()] {
+                for (t, v) in total.iter_mut().zip(g) {
+                    *t += v;
+                }
+            }
+            adam.step(model.params_mut(), &total);
+            if model.params().iter().any(|p| !p.is_finite()) {
+                return Err(LearnError::Diverged {
+                    epoch,
+                    batch: b,
+                    lr: config.lr,
+                });
+            }
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        let tr = crate::train::metrics_of(family, k, &model, &train_ex, &opt_train, how)?;
+        let va = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?;
+        log.push(EpochLog {
+            epoch,
+            train_regret: tr.regret,
+            val_regret: va.regret,
+            train_mse: tr.mse,
+            val_mse: va.mse,
+            val_value: va.value,
+            seconds,
+        });
+        if let Some(last) = log.last() {
+            observe(last);
+        }
+        if stopping.observe(epoch, va.value, &model) {
+            break;
+        }
+    }
+    let (model, best_epoch, best_val_value) = stopping.into_best();
+    Ok(Trained {
+        model,
+        log,
+        best_epoch,
+        best_val_value,
+    })
+}

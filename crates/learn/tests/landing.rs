@@ -1,0 +1,234 @@
+//! The landing model: a set function of the UAVs, its gradients against finite differences, and
+//! its cross-entropy training against the distribution it is trained on.
+#![expect(
+    clippy::unwrap_used,
+    reason = "a test fails loudly on an unexpected error"
+)]
+
+use dol_learn::{
+    Example, LandingExample, LandingModel, Landings, Predictor, TrainConfig, train_landing_model,
+};
+use dol_submod::CoverageFamily;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A raw context vector of `n` UAVs: circles in a 20 km square, wind shape, scale, direction.
+fn context(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+    let mut z: Vec<f64> = (0..n)
+        .flat_map(|_| {
+            [
+                rng.random_range(0.0..20_000.0),
+                rng.random_range(0.0..20_000.0),
+                rng.random_range(500.0..3000.0),
+            ]
+        })
+        .collect();
+    z.extend([
+        rng.random_range(1.5..3.0),
+        rng.random_range(2.0..8.0),
+        rng.random_range(0.0..std::f64::consts::TAU),
+    ]);
+    z
+}
+
+fn model(seed: u64, n_vertices: usize) -> (LandingModel, Vec<Vec<f64>>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let contexts: Vec<Vec<f64>> = (0..6).map(|_| context(&mut rng, 4)).collect();
+    let refs: Vec<&[f64]> = contexts.iter().map(Vec::as_slice).collect();
+    (
+        LandingModel::new(&refs, n_vertices, 8, seed).unwrap(),
+        contexts,
+    )
+}
+
+/// Swaps UAVs `a` and `b` of a context vector.
+fn swap_uavs(z: &[f64], a: usize, b: usize) -> Vec<f64> {
+    let mut out = z.to_vec();
+    for j in 0..3 {
+        out.swap(3 * a + j, 3 * b + j);
+    }
+    out
+}
+
+#[test]
+fn the_prediction_is_the_same_whatever_the_order_of_the_uavs() {
+    let (m, contexts) = model(1, 9);
+    let z = &contexts[0];
+    let base = m.predict(z);
+    // Every transposition (and so every permutation) of the four UAVs.
+    for (a, b) in [(0, 1), (0, 3), (1, 2), (2, 3)] {
+        let p = m.predict(&swap_uavs(z, a, b));
+        for (x, y) in base.iter().zip(&p) {
+            assert!((x - y).abs() <= 1e-12, "{x} vs {y}");
+        }
+    }
+    // Weights are expected landings: their sum is the expected number of UAVs that land.
+    let total: f64 = base.iter().sum();
+    assert!(total > 0.0 && total < 4.0 + 1e-12, "{total}");
+    // Any number of UAVs.
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    assert_eq!(m.predict(&context(&mut rng, 11)).len(), 9);
+}
+
+/// Central differences of `loss(θ)` against `grad`, at a few parameters of every block.
+fn check_gradient(m: &LandingModel, loss: &dyn Fn(&LandingModel) -> f64, grad: &[f64]) {
+    let n = m.params().len();
+    let picks: Vec<usize> = (0..n).step_by((n / 40).max(1)).chain([n - 1]).collect();
+    for i in picks {
+        let h = 1e-6;
+        let (mut plus, mut minus) = (m.clone(), m.clone());
+        plus.params_mut()[i] += h;
+        minus.params_mut()[i] -= h;
+        let fd = (loss(&plus) - loss(&minus)) / (2.0 * h);
+        assert!(
+            (fd - grad[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
+            "θ[{i}]: finite difference {fd}, gradient {}",
+            grad[i]
+        );
+    }
+}
+
+#[test]
+fn the_decision_gradient_matches_finite_differences() {
+    let (m, contexts) = model(3, 6);
+    let z = &contexts[1];
+    let upstream = [0.3, -1.2, 0.7, 0.0, 2.1, -0.4];
+    let mut grad = vec![0.0; m.params().len()];
+    m.accumulate_gradient(z, &upstream, &mut grad);
+    let loss =
+        |m: &LandingModel| -> f64 { m.predict(z).iter().zip(&upstream).map(|(w, u)| w * u).sum() };
+    check_gradient(&m, &loss, &grad);
+}
+
+#[test]
+fn the_cross_entropy_gradient_matches_finite_differences() {
+    let (m, contexts) = model(4, 5);
+    let z = &contexts[2];
+    let landings = Landings::from_rollouts(
+        &[
+            Some(0),
+            Some(3),
+            None,
+            Some(4),
+            Some(0),
+            Some(1),
+            Some(3),
+            None,
+        ],
+        4,
+        5,
+    )
+    .unwrap();
+    let mut grad = vec![0.0; m.params().len()];
+    m.cross_entropy(z, &landings, 0.7, Some(&mut grad)).unwrap();
+    let loss = |m: &LandingModel| 0.7 * m.cross_entropy(z, &landings, 1.0, None).unwrap();
+    check_gradient(&m, &loss, &grad);
+}
+
+#[test]
+fn landings_count_shares_per_uav_and_refuse_what_is_not_a_vertex() {
+    let l = Landings::from_rollouts(&[Some(2), None, Some(2), Some(0)], 2, 3).unwrap();
+    assert_eq!(l.per_uav[0], vec![(2, 1.0)]);
+    assert_eq!(l.per_uav[1], vec![(0, 0.5), (3, 0.5)]);
+    assert_eq!(l.expected_per_vertex(3), vec![0.5, 0.0, 1.0]);
+    assert!(Landings::from_rollouts(&[Some(3)], 1, 3).is_err());
+    assert!(Landings::from_rollouts(&[Some(0), Some(1), Some(2)], 2, 3).is_err());
+}
+
+#[test]
+fn cross_entropy_training_recovers_the_distribution_it_is_trained_on() {
+    // Two kinds of context (the wind from the east or the west) whose UAVs land at fixed
+    // frequencies that depend on the kind; the trained model must predict those frequencies.
+    let n_vertices = 4;
+    let family = CoverageFamily::new(vec![vec![0, 1], vec![2], vec![3]], n_vertices).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let truth = |east: bool| -> Vec<f64> {
+        if east {
+            vec![0.6, 0.3, 0.0, 0.0, 0.1]
+        } else {
+            vec![0.0, 0.1, 0.5, 0.4, 0.0]
+        }
+    };
+    let make = |rng: &mut ChaCha8Rng, east: bool| -> (Vec<f64>, Landings) {
+        let mut z = context(rng, 3);
+        z[11] = if east { 0.0 } else { std::f64::consts::PI };
+        let q = truth(east);
+        let landings = Landings {
+            per_uav: (0..3)
+                .map(|_| {
+                    q.iter()
+                        .copied()
+                        .enumerate()
+                        .filter(|&(_, s)| s > 0.0)
+                        .collect()
+                })
+                .collect(),
+        };
+        (z, landings)
+    };
+    let train_raw: Vec<(Vec<f64>, Landings)> =
+        (0..200).map(|i| make(&mut rng, i % 2 == 0)).collect();
+    let val_raw: Vec<(Vec<f64>, Landings)> = (0..10).map(|i| make(&mut rng, i % 2 == 0)).collect();
+    let oracle = |_: &[usize]| 0.0;
+    let ex = |(z, l): &(Vec<f64>, Landings)| Example {
+        z: z.clone(),
+        w_true: l.expected_per_vertex(n_vertices),
+        oracle: &oracle,
+    };
+    let train: Vec<LandingExample<'_>> = train_raw
+        .iter()
+        .map(|t| LandingExample {
+            example: ex(t),
+            landings: t.1.clone(),
+        })
+        .collect();
+    let val: Vec<Example<'_>> = val_raw.iter().map(ex).collect();
+    let refs: Vec<&[f64]> = train_raw.iter().map(|t| t.0.as_slice()).collect();
+    let init = LandingModel::new(&refs, n_vertices, 16, 1).unwrap();
+    let config = TrainConfig {
+        epochs: 100,
+        batch: 50,
+        lr: 0.02,
+        // The oracle is flat: early stopping would keep the start; run every epoch.
+        patience: 1000,
+        ..TrainConfig::default()
+    };
+    let mut epochs = 0;
+    let trained = train_landing_model(&family, 1, init, &train, &val, &config, &mut |_| {
+        epochs += 1
+    })
+    .unwrap();
+    assert_eq!(epochs, 100);
+    assert_eq!(trained.log.len(), 100);
+    // The oracle is flat, so early stopping keeps the start; the cross-entropy descent itself,
+    // run as the trainer runs it (full batches here), must reach the distributions.
+    assert_eq!(trained.best_epoch, 0);
+    let mut last = LandingModel::new(&refs, n_vertices, 16, 1).unwrap();
+    let mut adam = dol_learn::Adam::new(last.params().len(), 0.02);
+    for _ in 0..2000 {
+        let mut grad = vec![0.0; last.params().len()];
+        for t in &train {
+            last.cross_entropy(
+                &t.example.z,
+                &t.landings,
+                1.0 / train.len() as f64,
+                Some(&mut grad),
+            )
+            .unwrap();
+        }
+        adam.step(last.params_mut(), &grad);
+    }
+    for (z, _) in &val_raw {
+        let east = z[11] == 0.0;
+        let p = last.distributions(z);
+        for a in 0..3 {
+            for (o, q) in truth(east).iter().enumerate() {
+                assert!(
+                    (p[[a, o]] - q).abs() < 0.02,
+                    "east {east}, UAV {a}, outcome {o}: {} vs {q}",
+                    p[[a, o]]
+                );
+            }
+        }
+    }
+}

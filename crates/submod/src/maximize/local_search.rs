@@ -1,0 +1,136 @@
+//! Swap local search from the greedy selection, and the choice of maximiser.
+
+use super::{Selection, check_sizes, exhaustive, lazy_greedy};
+use crate::constraint::Constraint;
+use crate::error::Result;
+use crate::objective::Objective;
+
+/// Passes over the selection [`local_search`] makes at most (each pass applies one best swap).
+pub const LOCAL_SEARCH_MAX_SWAPS: usize = 1000;
+
+/// Greedy ([`lazy_greedy`]), then best-improvement swap local search: while some swap of a
+/// selected item for an unselected one keeps the selection feasible and raises `f` by more than
+/// `1e-12 · max(1, |f|)`, apply the best such swap (ties to the lowest indices), at most
+/// [`LOCAL_SEARCH_MAX_SWAPS`] times. Never ends below its greedy start; for a monotone submodular
+/// `f` under a matroid a swap-optimal selection is within a factor 1/2 of the optimum (Fisher,
+/// Nemhauser & Wolsey 1978), and for a modular `f` under a cardinality bound it is optimal.
+///
+/// Returned items: the greedy order with swapped-in items in place of those they replaced.
+///
+/// Complexity: one greedy run, then per pass `|S| · (n − |S|)` feasibility checks (each rebuilds
+/// the constraint state of `S − i`, `O(|S|)` inserts) and as many gain evaluations.
+///
+/// # Errors
+/// The errors of [`greedy`](crate::greedy).
+pub fn local_search<O, C>(objective: &O, constraint: &C) -> Result<Selection>
+where
+    O: Objective + ?Sized,
+    C: Constraint + ?Sized,
+{
+    let n = check_sizes(objective, constraint)?;
+    let start = lazy_greedy(objective, constraint)?;
+    let mut items = start.items;
+    let mut value = start.value;
+    let mut evaluations = start.gain_evaluations;
+    let mut selected = vec![false; n];
+    for &i in &items {
+        selected[i] = true;
+    }
+    for _ in 0..LOCAL_SEARCH_MAX_SWAPS {
+        let tolerance = 1e-12 * value.abs().max(1.0);
+        let mut best: Option<(usize, usize, f64)> = None;
+        for pos in 0..items.len() {
+            // The selection without its `pos`-th item: objective and constraint states.
+            let mut state = objective.empty_state();
+            let mut cstate = constraint.empty_state();
+            let mut rest = 0.0;
+            for (p, &i) in items.iter().enumerate() {
+                if p != pos {
+                    rest += objective.gain(&state, i);
+                    objective.insert(&mut state, i);
+                    constraint.insert(&mut cstate, i);
+                    evaluations += 1;
+                }
+            }
+            for j in (0..n).filter(|&j| !selected[j]) {
+                if !constraint.can_insert(&cstate, j) {
+                    continue;
+                }
+                let candidate = rest + objective.gain(&state, j);
+                evaluations += 1;
+                if candidate > value + tolerance && best.is_none_or(|(_, _, v)| candidate > v) {
+                    best = Some((pos, j, candidate));
+                }
+            }
+        }
+        let Some((pos, j, v)) = best else { break };
+        selected[items[pos]] = false;
+        selected[j] = true;
+        items[pos] = j;
+        value = v;
+    }
+    Ok(Selection {
+        items,
+        value,
+        gain_evaluations: evaluations,
+    })
+}
+
+/// How a decision is made from an objective: the paper's greedy, greedy followed by swap local
+/// search, or the exact optimum by enumeration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Maximizer {
+    /// [`lazy_greedy`] (the same selection as [`greedy`](crate::greedy)).
+    Greedy,
+    /// [`local_search`] from the greedy selection.
+    LocalSearch,
+    /// [`exhaustive`]: every feasible selection.
+    Exact,
+}
+
+impl Maximizer {
+    /// The name tables and configs use.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Greedy => "greedy",
+            Self::LocalSearch => "local search",
+            Self::Exact => "exact",
+        }
+    }
+}
+
+/// Maximises `objective` under `constraint` as `how` says.
+///
+/// # Errors
+/// As [`lazy_greedy`], [`local_search`] or [`exhaustive`] ([`crate::Error::TooLarge`] for an
+/// enumeration beyond its limit).
+pub fn maximize<O, C>(objective: &O, constraint: &C, how: Maximizer) -> Result<Selection>
+where
+    O: Objective + ?Sized,
+    C: Constraint + ?Sized,
+{
+    match how {
+        Maximizer::Greedy => lazy_greedy(objective, constraint),
+        Maximizer::LocalSearch => local_search(objective, constraint),
+        Maximizer::Exact => exhaustive(objective, constraint),
+    }
+}
+
+/// `C(n, k)`, saturating at `u128::MAX`: the number of selections of `k` of `n` items, to decide
+/// whether exact enumeration is affordable.
+#[must_use]
+pub fn binomial(n: usize, k: usize) -> u128 {
+    if k > n {
+        return 0;
+    }
+    let k = k.min(n - k);
+    let mut c: u128 = 1;
+    for i in 0..k {
+        c = match c.checked_mul((n - i) as u128) {
+            Some(v) => v / (i as u128 + 1),
+            None => return u128::MAX,
+        };
+    }
+    c
+}
