@@ -36,6 +36,49 @@ pub struct ExperimentConfig {
     pub ridge: f64,
     /// Random selections averaged for the random baseline, per test context.
     pub random_selections: usize,
+    /// How the full-strength rows decide (`"auto"`, `"exact"`, `"local-search"`, `"greedy"`);
+    /// the paper's rows decide by greedy whatever this says.
+    pub decide: Decide,
+    /// Whether to train and evaluate the structured rows: the landing model (per-UAV
+    /// cross-entropy on the raw landings) and DOL on the landing family, started from it.
+    pub structured: bool,
+}
+
+/// How the full-strength rows of a table turn weights into a decision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Decide {
+    /// Exact enumeration where there are at most [`limits::EXACT_SELECTIONS`] selections of
+    /// `n_g` tours, greedy followed by swap local search beyond.
+    #[default]
+    Auto,
+    /// Exact enumeration of every selection (refused beyond [`limits::EXACT_SELECTIONS`]).
+    Exact,
+    /// Greedy, then swap local search.
+    LocalSearch,
+    /// Greedy (the paper's maximiser).
+    Greedy,
+}
+
+impl Decide {
+    /// The maximiser for choosing `n_g` of `n_tours` tours.
+    ///
+    /// # Errors
+    /// `exact` with more than [`limits::EXACT_SELECTIONS`] selections.
+    pub fn maximizer(self, n_tours: usize, n_g: usize) -> Result<dol_submod::Maximizer> {
+        use dol_submod::Maximizer;
+        let count = dol_submod::binomial(n_tours, n_g);
+        Ok(match self {
+            Self::Auto if count <= limits::EXACT_SELECTIONS => Maximizer::Exact,
+            Self::Auto | Self::LocalSearch => Maximizer::LocalSearch,
+            Self::Greedy => Maximizer::Greedy,
+            Self::Exact if count <= limits::EXACT_SELECTIONS => Maximizer::Exact,
+            Self::Exact => bail!(
+                "config field `experiment.decide`: \"exact\" would enumerate C({n_tours}, {n_g}) = {count} selections, more than {}; use \"auto\" or \"local-search\"",
+                limits::EXACT_SELECTIONS
+            ),
+        })
+    }
 }
 
 impl Default for ExperimentConfig {
@@ -52,6 +95,8 @@ impl Default for ExperimentConfig {
             fit_selections: 60,
             ridge: 0.01,
             random_selections: 100,
+            decide: Decide::Auto,
+            structured: true,
         }
     }
 }
@@ -86,6 +131,9 @@ pub mod limits {
     pub const SELECTIONS: (usize, usize) = (0, 100_000);
     /// `experiment.ridge`.
     pub const RIDGE: (f64, f64) = (0.0, 1e6);
+    /// Selections of `n_g` tours beyond which `experiment.decide` does not enumerate (C(30, 4) =
+    /// 27 405 is within; each decision then visits every selection once).
+    pub const EXACT_SELECTIONS: u128 = 100_000;
     /// Landings a cell keeps in memory: contexts × rollouts × UAVs over the splits and the test
     /// contexts' fresh rollouts (each about 64 bytes; 10⁸ is 6.4 GB).
     pub const LANDINGS: u128 = 100_000_000;
@@ -196,16 +244,24 @@ impl ReproConfig {
         })?;
         self.experiment.validate()?;
         self.train.validate()?;
+        if self.experiment.structured
+            && self.world.recharge.mode != dol_sim::config::RechargeMode::Coverage
+        {
+            bail!(
+                "config field `experiment.structured`: the landing family counts a UAV as recharged when a selected tour visits its landing vertex, which is `world.recharge.mode = \"coverage\"`; under timed recharging it also depends on when the UGV passes, which the family does not model. Set `experiment.structured = false` or use coverage mode"
+            );
+        }
         for s in &self.experiment.settings {
             self.check_setting(Setting::of(*s))?;
         }
         Ok(())
     }
 
-    /// Checks that `setting` fits the world: `n_g` tours can be chosen from the candidates.
+    /// Checks that `setting` fits the world: `n_g` tours can be chosen from the candidates, and
+    /// `experiment.decide` can decide among them.
     ///
     /// # Errors
-    /// `n_g` above `world.tours().n_candidates`.
+    /// `n_g` above `world.tours().n_candidates`; `decide = "exact"` beyond its limit.
     pub fn check_setting(&self, setting: Setting) -> Result<()> {
         if setting.n_g > self.world.tours.n_candidates {
             bail!(
@@ -214,6 +270,9 @@ impl ReproConfig {
                 self.world.tours.n_candidates
             );
         }
+        self.experiment
+            .decide
+            .maximizer(self.world.tours.n_candidates, setting.n_g)?;
         Ok(())
     }
 

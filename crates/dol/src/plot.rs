@@ -718,15 +718,17 @@ where
         run.setting, run.seed
     );
     let (mut geometry, area, panel) = frame(root, &title, 270)?;
-    let epochs = run
-        .training
+    // The paper's Fig. 4: the networks of its set-up (the structured rows' regret is of another
+    // family, on another scale; their logs are in curves.csv).
+    let training: Vec<&crate::pipeline::TrainingRecord> =
+        run.training.iter().filter(|t| !t.landing).collect();
+    let epochs = training
         .iter()
         .map(|t| t.log.len())
         .max()
         .unwrap_or(1)
         .max(2) as i32;
-    let values: Vec<f64> = run
-        .training
+    let values: Vec<f64> = training
         .iter()
         .flat_map(|t| &t.log)
         .flat_map(|l| [l.train_regret, l.val_regret])
@@ -766,8 +768,8 @@ where
         .draw()
         .map_err(err)?;
     let mut legend = Legend::default();
-    let m = run.training.len() as f64;
-    for (k, t) in run.training.iter().enumerate() {
+    let m = training.len() as f64;
+    for (k, t) in training.iter().enumerate() {
         let (colour, log, name) = (PALETTE[k % PALETTE.len()], &t.log, t.method.label());
         // Methods that coincide (a warm start begins where two-stage is) stay apart: each is
         // offset a little along the epoch axis and has its own marker.
@@ -1183,6 +1185,8 @@ pub(crate) mod tests {
                         })
                         .collect(),
                     best_epoch: 1,
+                    landing: false,
+                    val_value_full: None,
                     val_value: 8.0,
                 })
                 .collect();

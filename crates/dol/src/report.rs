@@ -75,7 +75,8 @@ pub struct Cell {
     pub sd_over_contexts: f64,
     /// 95 % confidence half-width over seeds (`null` from one seed).
     pub ci95_over_seeds: f64,
-    /// Σ (oracle − row) / Σ oracle against the simulator oracle, mean over seeds.
+    /// Σ (oracle − row) / Σ oracle against the simulator oracle that decides as the row does
+    /// (greedy for the paper's rows, full strength for the others), mean over seeds.
     pub normalized_regret: f64,
     /// Trained rows: mean over seeds of the kept network's validation value (what every choice
     /// is made on).
@@ -114,8 +115,13 @@ pub struct SettingTable {
     pub test_contexts: usize,
     /// Every row.
     pub cells: Vec<Cell>,
-    /// The learned row with the best validation value (mean over seeds).
+    /// The learned row of the paper's set-up with the best validation value (mean over seeds).
     pub best_learned: &'static str,
+    /// The learned row at full strength (the paper's networks decided at full strength, and the
+    /// structured rows) with the best full-strength validation value, if there are such rows.
+    pub best_full: Option<&'static str>,
+    /// How the full-strength rows decide (`exact`, `local search`, `greedy`), if there are any.
+    pub full_strength: Option<&'static str>,
     /// Paired differences: each learned row − two-stage, and DOL and the best learned row −
     /// context-free.
     pub differences: Vec<Difference>,
@@ -148,20 +154,51 @@ fn paired(cells: &[CellResult], a: Row, b: Row) -> Difference {
     }
 }
 
-/// The mean over seeds of a method's kept validation value.
-fn validation(cells: &[CellResult], method: Method) -> Option<f64> {
+/// The mean over seeds of a learned row's kept validation value: the paper's rows' by greedy,
+/// the full-strength rows' by the full-strength maximiser.
+fn validation(cells: &[CellResult], row: Row) -> Option<f64> {
     let v: Vec<f64> = cells
         .iter()
-        .filter_map(|c| c.training.iter().find(|t| t.method == method))
-        .map(|t| t.val_value)
+        .filter_map(|c| {
+            let find = |m: Method, landing: bool| {
+                c.training
+                    .iter()
+                    .find(|t| t.method == m && t.landing == landing)
+            };
+            match row {
+                Row::Trained(m) => find(m, false).map(|t| t.val_value),
+                Row::Full(m) => find(m, false).and_then(|t| t.val_value_full),
+                Row::Landing(m) => find(m, true).map(|t| t.val_value),
+                _ => None,
+            }
+        })
         .collect();
     (!v.is_empty()).then(|| mean_sd(&v).0)
 }
 
+/// The row of `rows` with the best validation value (ties: the last).
+fn best_by_validation(cells: &[CellResult], rows: impl Iterator<Item = Row>) -> Option<Row> {
+    let mut best: Option<(Row, f64)> = None;
+    for r in rows {
+        let v = validation(cells, r).unwrap_or(f64::NEG_INFINITY);
+        // Ties go to the later row, as they always have.
+        if best.is_none_or(|(_, b)| v >= b) {
+            best = Some((r, v));
+        }
+    }
+    best.map(|b| b.0)
+}
+
 /// Summarises one setting's cells (one per seed); `with_paper` puts the paper's own numbers
-/// beside ours (for its scenario only: they mean nothing beside another one).
+/// beside ours (for its scenario only: they mean nothing beside another one); `full_strength`
+/// names how the full-strength rows decide.
 #[must_use]
-pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -> SettingTable {
+pub fn summarise(
+    cells: &[CellResult],
+    test_contexts: usize,
+    with_paper: bool,
+    full_strength: Option<&'static str>,
+) -> SettingTable {
     let seeds = cells.len();
     let rows: Vec<Row> = cells
         .first()
@@ -176,7 +213,7 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -
         let nreg: Vec<f64> = cells
             .iter()
             .map(|c| {
-                let opt: f64 = c.evaluation.values(Row::OracleSimulator).iter().sum();
+                let opt: f64 = c.evaluation.values(row.oracle()).iter().sum();
                 let got: f64 = c.evaluation.values(row).iter().sum();
                 if opt > 0.0 { (opt - got) / opt } else { 0.0 }
             })
@@ -189,10 +226,7 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -
             sd_over_contexts: per_seed.iter().map(|p| p.1).sum::<f64>() / seeds.max(1) as f64,
             ci95_over_seeds: i.ci95,
             normalized_regret: mean_sd(&nreg).0,
-            validation: match row {
-                Row::Trained(m) => validation(cells, m),
-                _ => None,
-            },
+            validation: validation(cells, row),
         }
     };
     let learned: Vec<Method> = rows
@@ -202,15 +236,16 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -
             _ => None,
         })
         .collect();
-    let best = learned
-        .iter()
-        .copied()
-        .max_by(|a, b| {
-            let (va, vb) = (validation(cells, *a), validation(cells, *b));
-            va.unwrap_or(f64::NEG_INFINITY)
-                .total_cmp(&vb.unwrap_or(f64::NEG_INFINITY))
-        })
-        .unwrap_or(Method::Dol);
+    let best = match best_by_validation(cells, learned.iter().map(|&m| Row::Trained(m))) {
+        Some(Row::Trained(m)) => m,
+        _ => Method::Dol,
+    };
+    let best_full = best_by_validation(
+        cells,
+        rows.iter()
+            .copied()
+            .filter(|r| r.is_full_strength() && r.is_learned()),
+    );
     let two_stage = Row::Trained(Method::TwoStage);
     let mut differences: Vec<Difference> = learned
         .iter()
@@ -219,6 +254,16 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -
         .collect();
     differences.push(paired(cells, Row::Trained(Method::Dol), Row::ContextFree));
     differences.push(paired(cells, Row::Trained(best), Row::ContextFree));
+    if let Some(b) = best_full {
+        differences.push(paired(cells, b, Row::ContextFreeFull));
+    }
+    let (landing, landing_dol) = (Row::Landing(Method::TwoStage), Row::Landing(Method::Dol));
+    if rows.contains(&landing) && rows.contains(&landing_dol) {
+        differences.push(paired(cells, landing_dol, landing));
+        if best_full != Some(landing_dol) {
+            differences.push(paired(cells, landing_dol, Row::ContextFreeFull));
+        }
+    }
     let setting = cells
         .first()
         .map_or(Setting { n_a: 0, n_g: 0 }, |c| c.setting);
@@ -230,6 +275,8 @@ pub fn summarise(cells: &[CellResult], test_contexts: usize, with_paper: bool) -
         test_contexts,
         cells: rows.into_iter().map(cell_of).collect(),
         best_learned: best.label(),
+        best_full: best_full.map(Row::label),
+        full_strength: best_full.and(full_strength),
         differences,
         fit_r2: R2Summary::of(&r2),
         paper: if with_paper {
@@ -325,9 +372,15 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
             .iter()
             .map(|d| format!("{} − {} {}", d.a, d.b, signed(d)))
             .collect();
+        let full = match (t.full_strength, t.best_full) {
+            (Some(how), Some(best)) => format!(
+                " The rows marked full strength, and the landing rows, decide by {how} (the others by the paper's greedy); their normalised regret is against the full-strength simulator oracle. Best at full strength by validation: {best}."
+            ),
+            _ => String::new(),
+        };
         let _ = writeln!(
             out,
-            "\nPaired differences over seeds (95 % CI): {}. Best learned row by validation: {}.{}\n",
+            "\nPaired differences over seeds (95 % CI): {}. Best learned row of the paper's set-up by validation: {}.{full}{}\n",
             diffs.join("; "),
             t.best_learned,
             if t.paper.is_some() {
@@ -470,11 +523,115 @@ pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) ->
                 .join("; "),
         });
     }
+    out.extend(full_strength_targets(scenarios));
     out.push(Target {
         what: format!("the whole run within {:.0} minutes", budget_s / 60.0),
         met: seconds <= budget_s,
         evidence: format!("{seconds:.0} s"),
     });
+    out
+}
+
+/// The structured rows' targets, on the full-strength rows (where a scenario has them): the best
+/// learned row against context-free, the landing model + DOL's normalised regret, and DOL's
+/// fine-tuning against its own start.
+fn full_strength_targets(scenarios: &[ScenarioTables<'_>]) -> Vec<Target> {
+    let cf = Row::ContextFreeFull.label();
+    let (lm, ld) = (
+        Row::Landing(Method::TwoStage).label(),
+        Row::Landing(Method::Dol).label(),
+    );
+    let mut out = Vec::new();
+    let with_full: Vec<&ScenarioTables<'_>> = scenarios
+        .iter()
+        .filter(|s| s.tables.iter().all(|t| t.best_full.is_some()))
+        .collect();
+    for s in &with_full {
+        let (gain, regret) = match s.name {
+            "paper" => (Some(0.20), 0.02),
+            "clustered" => (None, 0.02),
+            "large" => (Some(2.0), 0.04),
+            _ => continue,
+        };
+        if let Some(gain) = gain {
+            let evidence: Vec<String> = s
+                .tables
+                .iter()
+                .map(|t| {
+                    let best = t.best_full.unwrap_or("—");
+                    format!(
+                        "({}, {}) {best} − context-free {}",
+                        t.n_a,
+                        t.n_g,
+                        t.difference(best, cf).map_or_else(|| "—".into(), signed)
+                    )
+                })
+                .collect();
+            out.push(Target {
+                what: format!(
+                    "{}: at full strength, the best learned row (by validation) − context-free ≥ +{gain:.2} with the interval excluding 0, in every setting",
+                    s.name
+                ),
+                met: s.tables.iter().all(|t| {
+                    t.best_full
+                        .and_then(|b| t.difference(b, cf))
+                        .is_some_and(|d| d.mean >= gain && d.lower() > 0.0)
+                }),
+                evidence: evidence.join("; "),
+            });
+        }
+        out.push(Target {
+            what: format!(
+                "{}: {ld}'s normalised regret against the full-strength oracle ≤ {regret:.2} in every setting",
+                s.name
+            ),
+            met: s
+                .tables
+                .iter()
+                .all(|t| t.cell(ld).is_some_and(|c| c.normalized_regret <= regret)),
+            evidence: s
+                .tables
+                .iter()
+                .map(|t| {
+                    format!(
+                        "({}, {}) {:.3}",
+                        t.n_a,
+                        t.n_g,
+                        t.cell(ld).map_or(f64::NAN, |c| c.normalized_regret)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
+    let all: Vec<(&str, &SettingTable)> = with_full
+        .iter()
+        .flat_map(|s| s.tables.iter().map(move |t| (s.name, t)))
+        .filter(|(_, t)| t.cell(ld).is_some())
+        .collect();
+    if !all.is_empty() {
+        out.push(Target {
+            what: format!(
+                "{ld} − {lm} (its start) ≥ 0 with the interval's lower end above −0.05, in every setting"
+            ),
+            met: all.iter().all(|(_, t)| {
+                t.difference(ld, lm)
+                    .is_some_and(|d| d.mean >= 0.0 && d.lower() > -0.05)
+            }),
+            evidence: all
+                .iter()
+                .map(|(s, t)| {
+                    format!(
+                        "{s} ({}, {}): {}",
+                        t.n_a,
+                        t.n_g,
+                        t.difference(ld, lm).map_or_else(|| "—".into(), signed)
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
     out
 }
 
@@ -524,6 +681,38 @@ pub fn summary_markdown(
                 t.difference(t.best_learned, cf)
                     .map_or_else(|| "—".into(), signed),
                 t.cell(dol).map_or(f64::NAN, |c| c.normalized_regret)
+            );
+        }
+    }
+    let full: Vec<(&str, &SettingTable)> = scenarios
+        .iter()
+        .flat_map(|s| s.tables.iter().map(move |t| (s.name, t)))
+        .filter(|(_, t)| t.best_full.is_some())
+        .collect();
+    if !full.is_empty() {
+        let cf = Row::ContextFreeFull.label();
+        let (lm, ld) = (
+            Row::Landing(Method::TwoStage).label(),
+            Row::Landing(Method::Dol).label(),
+        );
+        out.push_str("\n### At full strength\n\nEvery row here decides by the same maximiser (exact where the selections can be enumerated, greedy then swap local search beyond): the paper's networks, the structured rows, context-free (the best fixed selection on the training contexts) and the simulator oracle (the best selection on the test context's own fit rollouts).\n\n");
+        out.push_str("| scenario | setting | maximiser | best learned (by validation) | landing model | landing model + DOL | context-free | simulator oracle | best − context-free | + DOL − landing model | + DOL normalised regret |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+        for (name, t) in full {
+            let best = t.best_full.unwrap_or("—");
+            let _ = writeln!(
+                out,
+                "| {name} | ({}, {}) | {} | {best}: {} | {} | {} | {} | {} | {} | {} | {:.3} |",
+                t.n_a,
+                t.n_g,
+                t.full_strength.unwrap_or("—"),
+                fmt(t.cell(best)),
+                fmt(t.cell(lm)),
+                fmt(t.cell(ld)),
+                fmt(t.cell(cf)),
+                fmt(t.cell(Row::OracleSimulatorFull.label())),
+                t.difference(best, cf).map_or_else(|| "—".into(), signed),
+                t.difference(ld, lm).map_or_else(|| "—".into(), signed),
+                t.cell(ld).map_or(f64::NAN, |c| c.normalized_regret)
             );
         }
     }

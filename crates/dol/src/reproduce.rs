@@ -289,10 +289,18 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         let tables: Vec<SettingTable> = runs
             .iter()
             .map(|r| {
+                let c = &scenario.config;
+                let how = c
+                    .experiment
+                    .decide
+                    .maximizer(r.world.tours().len(), r.world.config().recharge.n_ugvs)
+                    .ok()
+                    .map(dol_submod::Maximizer::name);
                 report::summarise(
                     &r.cells,
-                    scenario.config.experiment.test_contexts,
+                    c.experiment.test_contexts,
                     scenario.name != config::Scenario::Clustered.name(),
+                    how,
                 )
             })
             .collect();
@@ -481,7 +489,7 @@ fn curve_rows(runs: &[SettingRuns]) -> Vec<CurveRow> {
                 n_a: cell.setting.n_a,
                 n_g: cell.setting.n_g,
                 seed: cell.seed,
-                method: t.method.label(),
+                method: t.label(),
                 epoch: l.epoch,
                 train_regret: l.train_regret,
                 val_regret: l.val_regret,

@@ -118,17 +118,35 @@ pub enum MethodArg {
     Pfyl,
     /// The SPO+ loss.
     SpoPlus,
+    /// The landing model: per-UAV cross-entropy on the raw landings (a structured row).
+    Landing,
+    /// DOL on the landing family, started from the landing model (run `--method landing`
+    /// first).
+    LandingDol,
 }
 
 impl MethodArg {
-    fn method(self) -> Method {
+    /// The trainer, and whether it trains a structured row (the landing model).
+    fn method(self) -> (Method, bool) {
         match self {
-            Self::Dol => Method::Dol,
-            Self::ModelFree => Method::ModelFree,
-            Self::TwoStage => Method::TwoStage,
-            Self::Pfyl => Method::Pfyl,
-            Self::SpoPlus => Method::SpoPlus,
+            Self::Dol => (Method::Dol, false),
+            Self::ModelFree => (Method::ModelFree, false),
+            Self::TwoStage => (Method::TwoStage, false),
+            Self::Pfyl => (Method::Pfyl, false),
+            Self::SpoPlus => (Method::SpoPlus, false),
+            Self::Landing => (Method::TwoStage, true),
+            Self::LandingDol => (Method::Dol, true),
         }
+    }
+}
+
+/// The file-name key of a structured row's model (`model_landing.json`,
+/// `model_landing-dol.json`).
+fn landing_key(method: Method) -> &'static str {
+    if method == Method::Dol {
+        "landing-dol"
+    } else {
+        "landing"
     }
 }
 
@@ -756,17 +774,29 @@ fn read_prepared(
     } else {
         vec![None; z.len()]
     };
+    let vertex: Array3<i64> = npy(data, &format!("{name}_landing_vertex.npy"))?;
+    let landings = (0..n).map(|c| {
+        vertex
+            .index_axis(ndarray::Axis(0), c)
+            .iter()
+            .map(|&v| usize::try_from(v).ok())
+            .collect::<Vec<_>>()
+    });
     Ok(z.into_iter()
         .zip(w)
         .zip(r2)
         .zip(fit_tables.into_iter().zip(eval_tables))
-        .map(|(((z, w_true), r2), (fit_table, eval_table))| Prepared {
-            z,
-            w_true,
-            r2,
-            fit_table,
-            eval_table,
-        })
+        .zip(landings)
+        .map(
+            |((((z, w_true), r2), (fit_table, eval_table)), landings)| Prepared {
+                z,
+                w_true,
+                r2,
+                fit_table,
+                eval_table,
+                landings,
+            },
+        )
         .collect())
 }
 
@@ -778,7 +808,10 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
     let shapes = Shapes::of(&cfg, &world);
     let train = read_prepared(&args.data, &world, &shapes, Split::Train)?;
     let val = read_prepared(&args.data, &world, &shapes, Split::Val)?;
-    let method = args.method.method();
+    let (method, landing) = args.method.method();
+    if landing {
+        return train_landing_cmd(args, folder, &cfg, &world, &train, &val, method);
+    }
     let warm = if cfg.config.train.warm_start && method.is_decision_focused() {
         let model = read_model(&args.data, Method::TwoStage, &shapes, family.n_params()).context(
             "`train.warm_start` starts from two-stage's network: run `dol train --method two-stage` first",
@@ -829,6 +862,113 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         model.best_epoch
     );
     Ok(())
+}
+
+/// `dol train --method landing | landing-dol`: a structured row on the saved contexts.
+fn train_landing_cmd(
+    args: &TrainArgs,
+    folder: DataFolder,
+    cfg: &DataConfig,
+    world: &World,
+    train: &[Prepared],
+    val: &[Prepared],
+    method: Method,
+) -> Result<()> {
+    let cover = pipeline::landing_family(world)?;
+    let how = cfg
+        .config
+        .experiment
+        .decide
+        .maximizer(world.tours().len(), cfg.n_g)?;
+    let setup = pipeline::StructuredSetup {
+        world,
+        family: &cover,
+        n_g: cfg.n_g,
+        config: &cfg.config,
+        seed: cfg.seed,
+        how,
+    };
+    let data = pipeline::Splits { train, val };
+    let epochs = cfg.config.train.epochs;
+    let key = landing_key(method);
+    stage(format!(
+        "train {key}: {} training and {} validation contexts, up to {epochs} epochs, validation decisions by {}",
+        train.len(),
+        val.len(),
+        how.name()
+    ));
+    let mut observe = |l: &dol_learn::EpochLog| {
+        stage(format!(
+            "  epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
+            l.epoch, l.train_regret, l.val_regret, l.val_value, l.seconds
+        ));
+    };
+    let (model, record) = if method == Method::Dol {
+        let start = read_landing(&args.data, Method::TwoStage, cover.n_elements()).context(
+            "`--method landing-dol` starts from the landing model: run `dol train --method landing` first",
+        )?;
+        pipeline::train_landing_dol(&setup, data, &start, &mut observe)?
+    } else {
+        pipeline::train_landing(&setup, data, &mut observe)?
+    };
+    write_atomic(
+        &folder.out().join(format!("model_{key}.json")),
+        serde_json::to_string(&model)?.as_bytes(),
+    )?;
+    write_csv(&folder.out().join(format!("log_{key}.csv")), &record.log)?;
+    report_dropped(
+        &args.data,
+        &folder.finish(&[format!("model_{key}.json"), format!("log_{key}.csv")])?,
+    );
+    println!(
+        "trained {key}: {} epochs, kept epoch {}",
+        record.log.len(),
+        model.best_epoch
+    );
+    Ok(())
+}
+
+/// Reads `model_landing.json` or `model_landing-dol.json` and checks it: its parameters, its
+/// standardiser, and that it predicts over the world's `n_vertices`.
+fn read_landing(
+    data: &Path,
+    method: Method,
+    n_vertices: usize,
+) -> Result<pipeline::LandingTrained> {
+    let path = data.join(format!("model_{}.json", landing_key(method)));
+    let model: pipeline::LandingTrained = serde_json::from_slice(
+        &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", path.display()))?;
+    if model.method != method {
+        bail!("{} holds a {} model", path.display(), model.method.label());
+    }
+    model
+        .model
+        .check()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    if model.model.n_vertices() != n_vertices {
+        bail!(
+            "{} predicts over {} vertices, but the world of this folder has {n_vertices}; retrain it",
+            path.display(),
+            model.model.n_vertices()
+        );
+    }
+    Ok(model)
+}
+
+/// The structured models present in `data`, in table order.
+fn read_landings(data: &Path, n_vertices: usize) -> Result<Vec<pipeline::LandingTrained>> {
+    let mut out = Vec::new();
+    for method in [Method::TwoStage, Method::Dol] {
+        if data
+            .join(format!("model_{}.json", landing_key(method)))
+            .exists()
+        {
+            out.push(read_landing(data, method, n_vertices)?);
+        }
+    }
+    Ok(out)
 }
 
 /// One row of `evaluation.{md,csv,json}`.
@@ -987,7 +1127,11 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         ],
     )?;
     let models = read_models(&args.data, &shapes, family.n_params())?;
-    if models.is_empty() && args.weights.is_none() && args.selections.is_none() {
+    if models.is_empty()
+        && !args.data.join("model_landing.json").exists()
+        && args.weights.is_none()
+        && args.selections.is_none()
+    {
         bail!(
             "no model_*.json in {}: run `dol train --method …` first, or score your own with --weights or --selections",
             args.data.display()
@@ -1007,14 +1151,28 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
             );
         }
     }
+    let how = cfg
+        .config
+        .experiment
+        .decide
+        .maximizer(world.tours().len(), cfg.n_g)?;
+    let full =
+        (how != dol_submod::Maximizer::Greedy || cfg.config.experiment.structured).then_some(how);
+    let cover = pipeline::landing_family(&world)?;
+    let landing = read_landings(&args.data, cover.n_elements())?;
     let evaluation = pipeline::evaluate(
-        &family,
-        cfg.n_g,
-        &test,
-        &train_tables.iter().collect::<Vec<_>>(),
+        &pipeline::EvalSetup {
+            family: &family,
+            n_g: cfg.n_g,
+            test: &test,
+            train_tables: &train_tables.iter().collect::<Vec<_>>(),
+            random_selections: cfg.config.experiment.random_selections,
+            seed: cfg.seed,
+            full,
+            landing: Some(&cover),
+        },
         &models,
-        cfg.config.experiment.random_selections,
-        cfg.seed,
+        &landing,
     )?;
     let mut out_rows: Vec<EvalRow> = evaluation
         .rows()

@@ -498,7 +498,19 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
     assert!(!before_fit.status.success());
     assert!(String::from_utf8_lossy(&before_fit.stderr).contains("dol fit"));
     ok(&["fit", "--data", d]);
-    for m in ["two-stage", "dol", "model-free", "pfyl", "spo-plus"] {
+    // The structured DOL starts from the landing model: before it, refused, naming it.
+    let early = dol(&["train", "--data", d, "--method", "landing-dol"]);
+    assert!(!early.status.success());
+    assert!(String::from_utf8_lossy(&early.stderr).contains("--method landing"));
+    for m in [
+        "two-stage",
+        "dol",
+        "model-free",
+        "pfyl",
+        "spo-plus",
+        "landing",
+        "landing-dol",
+    ] {
         ok(&["train", "--data", d, "--method", m]);
     }
     ok(&["evaluate", "--data", d]);
@@ -549,7 +561,15 @@ fn the_steps_and_a_reproduce_cell_agree() {
         d,
     ]);
     dol_ok(&["fit", "--data", d]);
-    for m in ["two-stage", "dol", "model-free", "pfyl", "spo-plus"] {
+    for m in [
+        "two-stage",
+        "dol",
+        "model-free",
+        "pfyl",
+        "spo-plus",
+        "landing",
+        "landing-dol",
+    ] {
         dol_ok(&["train", "--data", d, "--method", m]);
     }
     dol_ok(&["evaluate", "--data", d]);

@@ -709,11 +709,11 @@ fn consistent_edits_of_a_file_and_its_hash_are_caught_by_their_content() {
 const QUICK_TABLES: [(&str, &str); 2] = [
     (
         "paper",
-        "c0e32fdb1beb73da6cde5e218fa5cfbfa0617f80671718bc65610677a17c0635",
+        "683499b1281b38b31376e9ac54ccf0c9f35f81c5bf911b1a1eb2dc8438d77df1",
     ),
     (
         "clustered",
-        "3204c8d1f48601873f0c88d0ef28e652e11afdd4feb5e3b1754d94fe5b40e428",
+        "8fc192cf1eda3d08c63f124c800613aeef3118be00438e8cc373483bda006783",
     ),
 ];
 

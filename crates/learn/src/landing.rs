@@ -418,12 +418,15 @@ pub fn train_landing_model<F: LinearFamily>(
     let train_ex: Vec<&Example<'_>> = train.iter().map(|t| &t.example).collect();
     let val_ex: Vec<&Example<'_>> = val.iter().collect();
     let how = config.maximizer;
+    // As in `train`: validation by the configured maximiser, the training regret by greedy.
+    let greedy = dol_submod::Maximizer::Greedy;
     let (opt_train, opt_val) = (
-        crate::train::optima_of(family, k, &train_ex, how)?,
+        crate::train::optima_of(family, k, &train_ex, greedy)?,
         crate::train::optima_of(family, k, &val_ex, how)?,
     );
     let mut model = init;
-    let mut adam = Adam::new(model.params().len(), config.lr);
+    let lr = config.landing_lr;
+    let mut adam = Adam::new(model.params().len(), lr);
     let initial = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?.value;
     let mut stopping = EarlyStopping::new(config.patience, initial, &model);
     let mut log = Vec::with_capacity(config.epochs);
@@ -462,12 +465,12 @@ pub fn train_landing_model<F: LinearFamily>(
                 return Err(LearnError::Diverged {
                     epoch,
                     batch: b,
-                    lr: config.lr,
+                    lr,
                 });
             }
         }
         let seconds = start.elapsed().as_secs_f64();
-        let tr = crate::train::metrics_of(family, k, &model, &train_ex, &opt_train, how)?;
+        let tr = crate::train::metrics_of(family, k, &model, &train_ex, &opt_train, greedy)?;
         let va = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?;
         log.push(EpochLog {
             epoch,

@@ -189,6 +189,10 @@ pub struct TrainConfig {
     /// PFYL's perturbation scale σ, relative to the mean fitted weight of the training contexts
     /// (`samples` perturbations per context and step).
     pub pfyl_sigma: f64,
+    /// Adam step size of the landing model's cross-entropy training. Its loss is another than
+    /// the decision losses, so its step is chosen on its own, on validation contexts (0.03: the
+    /// best of 0.001, 0.003, 0.01 and 0.03 in the paper's and the clustered scenario; README).
+    pub landing_lr: f64,
     /// How the validation decisions of early stopping (and the regret's reference) are made: the
     /// paper's greedy unless the experiment decides otherwise. Not a config field: the experiment
     /// sets it from its own `decide`.
@@ -213,6 +217,7 @@ impl Default for TrainConfig {
             exact_max_outcomes: 4096,
             epsilon_final: None,
             pfyl_sigma: 0.5,
+            landing_lr: 0.03,
             maximizer: Maximizer::Greedy,
         }
     }
@@ -270,6 +275,7 @@ impl TrainConfig {
         if !(self.pfyl_sigma > 0.0 && self.pfyl_sigma.is_finite()) {
             return bad("pfyl_sigma", "must be finite and > 0");
         }
+        within("landing_lr", self.landing_lr, (0.0, 10.0))?;
         Ok(())
     }
 }
@@ -297,7 +303,8 @@ pub struct EpochLog {
     pub epoch: usize,
     /// Mean regret `f(S*(w), w) − f(greedy(ŵ), w)` over training contexts.
     pub train_regret: f64,
-    /// The same over validation contexts.
+    /// The same over validation contexts, with the trainer's maximiser (`TrainConfig::maximizer`)
+    /// in place of greedy.
     pub val_regret: f64,
     /// Mean squared error of `ŵ` against `w_true`, training contexts.
     pub train_mse: f64,
@@ -553,8 +560,13 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
             "training and validation sets must be nonempty".into(),
         ));
     }
+    // Validation decisions (what early stopping keeps) by the configured maximiser; the
+    // training set's regret, a diagnostic of the log, by greedy (cheap at every epoch).
     let how = config.maximizer;
-    let (opt_train, opt_val) = (optima(family, k, train, how)?, optima(family, k, val, how)?);
+    let (opt_train, opt_val) = (
+        optima(family, k, train, Maximizer::Greedy)?,
+        optima(family, k, val, how)?,
+    );
     let weights = train.iter().flat_map(|ex| &ex.w_true);
     let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
     let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
@@ -589,7 +601,7 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
         )?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
-            evaluate(family, k, &model, train, &opt_train, how)?,
+            evaluate(family, k, &model, train, &opt_train, Maximizer::Greedy)?,
             evaluate(family, k, &model, val, &opt_val, how)?,
         );
         log.push(EpochLog {

@@ -198,6 +198,9 @@ pub struct Prepared {
     pub fit_table: RechargeTable,
     /// The fresh rollouts' table (test contexts).
     pub eval_table: Option<RechargeTable>,
+    /// The fit rollouts' landing vertices, rollout-major (`None`: stranded): the landing
+    /// model's training data.
+    pub landings: Vec<Option<usize>>,
 }
 
 /// Fits every context of `raw` ([`fit_all`]) and keeps what training and evaluation need.
@@ -217,6 +220,7 @@ pub fn prepare(family: &DecayFamily, raw: Vec<RawContext>, ridge: f64) -> Result
         .into_iter()
         .zip(fits)
         .map(|(c, fit)| Prepared {
+            landings: c.fit_rollouts.landings.iter().map(|l| l.vertex).collect(),
             z: c.z,
             w_true: fit.w,
             r2: fit.r2,

@@ -1,14 +1,19 @@
 //! Step 4: every row of the table on the test contexts, through their fresh rollouts.
 
+use std::collections::HashMap;
+
 use anyhow::{Context as _, Result};
-use dol_learn::{Method, decide};
+use dol_learn::{Method, decide, decide_with};
 use dol_sim::RechargeTable;
-use dol_submod::{Cardinality, DecayFamily, WeightedCoverage, lazy_greedy};
+use dol_submod::{
+    Cardinality, CoverageFamily, DecayFamily, Maximizer, WeightedCoverage, lazy_greedy, maximize,
+};
 use rand::SeedableRng;
 use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::structured::LandingTrained;
 use super::{Model, Prepared};
 
 /// A row of the results table: a trained method or a baseline. Each has one name, here.
@@ -24,6 +29,18 @@ pub enum Row {
     OracleFittedW,
     /// Greedy on the simulator's expected value of the test context's fit rollouts.
     OracleSimulator,
+    /// A network of the paper's set-up trained by this method, its `ŵ` decided at full strength.
+    Full(Method),
+    /// A structured predictor at full strength: the landing model trained by cross-entropy on
+    /// the raw landings (`TwoStage`) or by DOL on the landing family from there (`Dol`).
+    Landing(Method),
+    /// The one selection best on average over the training contexts, at full strength.
+    ContextFreeFull,
+    /// The fitted true `w` of the test context, decided at full strength.
+    OracleFittedWFull,
+    /// The best selection on the test context's fit rollouts, at full strength (the oracle of
+    /// the full-strength rows).
+    OracleSimulatorFull,
 }
 
 impl Row {
@@ -36,8 +53,71 @@ impl Row {
             Self::ContextFree => "context-free",
             Self::OracleFittedW => "oracle: greedy on fitted w",
             Self::OracleSimulator => "oracle: greedy on simulator",
+            Self::Full(m) => match m {
+                Method::Dol => "DOL, full strength",
+                Method::ModelFree => "model-free DOL, full strength",
+                Method::TwoStage => "two-stage, full strength",
+                Method::Pfyl => "PFYL, full strength",
+                Method::SpoPlus => "SPO+, full strength",
+            },
+            Self::Landing(Method::Dol) => "landing model + DOL",
+            Self::Landing(_) => "landing model",
+            Self::ContextFreeFull => "context-free, full strength",
+            Self::OracleFittedWFull => "oracle: fitted w, full strength",
+            Self::OracleSimulatorFull => "oracle: simulator, full strength",
         }
     }
+
+    /// Whether the row decides at full strength (else by the paper's greedy).
+    #[must_use]
+    pub fn is_full_strength(self) -> bool {
+        matches!(
+            self,
+            Self::Full(_)
+                | Self::Landing(_)
+                | Self::ContextFreeFull
+                | Self::OracleFittedWFull
+                | Self::OracleSimulatorFull
+        )
+    }
+
+    /// The simulator oracle the row's normalised regret is measured against: the one that
+    /// decides as the row does.
+    #[must_use]
+    pub fn oracle(self) -> Self {
+        if self.is_full_strength() {
+            Self::OracleSimulatorFull
+        } else {
+            Self::OracleSimulator
+        }
+    }
+
+    /// Whether the row is a trained predictor (its validation value chose it).
+    #[must_use]
+    pub fn is_learned(self) -> bool {
+        matches!(self, Self::Trained(_) | Self::Full(_) | Self::Landing(_))
+    }
+}
+
+/// What step 4 needs besides the trained models: the family and setting, the test contexts,
+/// the training contexts' tables (for context-free), and how the full-strength rows decide.
+pub struct EvalSetup<'a> {
+    /// The paper's family (the networks' weights, the fitted `w`).
+    pub family: &'a DecayFamily,
+    /// Tours chosen per context.
+    pub n_g: usize,
+    /// The test contexts (with their fresh rollouts' tables).
+    pub test: &'a [Prepared],
+    /// The training contexts' fit tables (context-free's data).
+    pub train_tables: &'a [&'a RechargeTable],
+    /// Random selections averaged per test context.
+    pub random_selections: usize,
+    /// The cell's seed (the random baseline's stream).
+    pub seed: u64,
+    /// The full-strength rows' maximiser (`None`: the paper's rows only).
+    pub full: Option<Maximizer>,
+    /// The landing family (for the structured rows).
+    pub landing: Option<&'a CoverageFamily>,
 }
 
 /// Each row's expected number of UAVs recharged on each test context.
@@ -63,21 +143,28 @@ impl Evaluation {
 }
 
 /// Step 4: every trained model in `models` (in table order) and every baseline, on the fresh
-/// rollouts of the `test` contexts. The random baseline draws from the ChaCha8 generator of
-/// `seed ^ 0xAB`, context after context; the context-free selection is greedy on the average of the
+/// rollouts of the `test` contexts; then, with `setup.full`, the same networks and baselines
+/// decided at full strength and the structured `landing` models. The random baseline draws
+/// from the ChaCha8 generator of `seed ^ 0xAB`, context after context; the context-free
+/// selection is greedy (or at full strength, the maximiser's) on the average of the
 /// `train_tables`.
 ///
 /// # Errors
 /// A test context without evaluation rollouts, or weights the family rejects.
 pub fn evaluate(
-    family: &DecayFamily,
-    n_g: usize,
-    test: &[Prepared],
-    train_tables: &[&RechargeTable],
+    setup: &EvalSetup<'_>,
     models: &[Model],
-    random_selections: usize,
-    seed: u64,
+    landing: &[LandingTrained],
 ) -> Result<Evaluation> {
+    let EvalSetup {
+        family,
+        n_g,
+        test,
+        train_tables,
+        random_selections,
+        seed,
+        ..
+    } = *setup;
     let eval: Vec<&RechargeTable> = test
         .iter()
         .map(|c| {
@@ -122,7 +209,52 @@ pub fn evaluate(
         .map(|(c, t)| Ok(t.expected(&simulator_greedy(&[&c.fit_table], n_g)?)))
         .collect::<Result<_>>()?;
     rows.push((Row::OracleSimulator, simulator));
+    if let Some(how) = setup.full {
+        full_strength_rows(setup, how, models, landing, &eval, &mut rows)?;
+    }
     Ok(Evaluation { rows })
+}
+
+/// The full-strength rows: every network decided by `how`, the structured models, context-free
+/// and both oracles by `how`. Test contexts in parallel; the values are in context order.
+fn full_strength_rows(
+    setup: &EvalSetup<'_>,
+    how: Maximizer,
+    models: &[Model],
+    landing: &[LandingTrained],
+    eval: &[&RechargeTable],
+    rows: &mut Vec<(Row, Vec<f64>)>,
+) -> Result<()> {
+    use rayon::prelude::*;
+    let EvalSetup {
+        family, n_g, test, ..
+    } = *setup;
+    let per_context = |f: &(dyn Fn(&Prepared) -> Result<Vec<usize>> + Sync)| -> Result<Vec<f64>> {
+        test.par_iter()
+            .zip(eval)
+            .map(|(c, t)| Ok(t.expected(&f(c)?)))
+            .collect()
+    };
+    for m in models {
+        let values = per_context(&|c| Ok(decide_with(family, n_g, &m.predict(&c.z), how)?))?;
+        rows.push((Row::Full(m.method), values));
+    }
+    if let Some(cover) = setup.landing {
+        for l in landing {
+            let values = per_context(&|c| l.decide(cover, n_g, &c.z, how))?;
+            rows.push((Row::Landing(l.method), values));
+        }
+    }
+    let fixed = simulator_best(setup.train_tables, n_g, how)?;
+    rows.push((
+        Row::ContextFreeFull,
+        eval.iter().map(|t| t.expected(&fixed)).collect(),
+    ));
+    let fitted = per_context(&|c| Ok(decide_with(family, n_g, &c.w_true, how)?))?;
+    rows.push((Row::OracleFittedWFull, fitted));
+    let simulator = per_context(&|c| simulator_best(&[&c.fit_table], n_g, how))?;
+    rows.push((Row::OracleSimulatorFull, simulator));
+    Ok(())
 }
 
 /// A trained model's expected number recharged on each test context (fresh rollouts).
@@ -165,6 +297,57 @@ pub fn coverage_of(tables: &[&RechargeTable]) -> Result<WeightedCoverage> {
         weights.extend(std::iter::repeat_n(w, t.n_landings()));
     }
     Ok(WeightedCoverage::new(covers, weights)?)
+}
+
+/// [`coverage_of`] with the landings that the same tours recharge merged into one element of
+/// their summed weight: the same function (to rounding), far fewer elements (in coverage mode
+/// at most one per road vertex), so that an exact enumeration over it is cheap.
+///
+/// # Errors
+/// Tables of different tour counts.
+pub fn merged_coverage_of(tables: &[&RechargeTable]) -> Result<WeightedCoverage> {
+    let n_tours = tables.first().map_or(0, |t| t.n_tours());
+    let mut groups: HashMap<Vec<u32>, usize> = HashMap::new();
+    let mut weights: Vec<f64> = Vec::new();
+    let mut covers: Vec<Vec<u32>> = vec![Vec::new(); n_tours];
+    for t in tables {
+        if t.n_tours() != n_tours {
+            anyhow::bail!("recharge tables of {} and {n_tours} tours", t.n_tours());
+        }
+        let mut by_landing: Vec<Vec<u32>> = vec![Vec::new(); t.n_landings()];
+        for k in 0..n_tours {
+            for l in t.landings_of(k) {
+                by_landing[l as usize].push(k as u32);
+            }
+        }
+        let w = 1.0 / (t.n_rollouts() as f64 * tables.len() as f64);
+        for tours in by_landing {
+            if tours.is_empty() {
+                continue;
+            }
+            let next = groups.len();
+            let g = *groups.entry(tours.clone()).or_insert_with(|| {
+                weights.push(0.0);
+                for &k in &tours {
+                    covers[k as usize].push(next as u32);
+                }
+                next
+            });
+            weights[g] += w;
+        }
+    }
+    Ok(WeightedCoverage::new(covers, weights)?)
+}
+
+/// The maximiser `how` on [`merged_coverage_of`]: the full-strength simulator oracle (one table)
+/// or context-free selection (the training tables).
+///
+/// # Errors
+/// As [`merged_coverage_of`], `n_g` larger than the tours, or an enumeration too large.
+pub fn simulator_best(tables: &[&RechargeTable], n_g: usize, how: Maximizer) -> Result<Vec<usize>> {
+    let objective = merged_coverage_of(tables)?;
+    let n_tours = tables.first().map_or(0, |t| t.n_tours());
+    Ok(maximize(&objective, &Cardinality::new(n_tours, n_g)?, how)?.items)
 }
 
 /// Lazy greedy on [`coverage_of`]: the simulator oracle's selection (one table) or the

@@ -12,14 +12,22 @@
 
 mod data;
 mod evaluate;
+mod structured;
 
 pub use data::{Evaluated, Prepared, RawContext, Split, contexts, fit_all, generate, prepare};
-pub use evaluate::{Evaluation, Row, coverage_of, evaluate, evaluate_model};
+pub use evaluate::{
+    EvalSetup, Evaluation, Row, coverage_of, evaluate, evaluate_model, merged_coverage_of,
+    simulator_best,
+};
+pub use structured::{
+    LandingTrained, StructuredSetup, landing_family, landing_weights, train_landing,
+    train_landing_dol, train_structured,
+};
 
 use anyhow::{Result, bail};
 use dol_learn::{EpochLog, Example, Method, Mlp, Predictor, SelectionValue, Standardizer};
 use dol_sim::{RechargeTable, World};
-use dol_submod::DecayFamily;
+use dol_submod::{DecayFamily, Maximizer};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ReproConfig, Setting};
@@ -59,7 +67,7 @@ impl Model {
 }
 
 /// The simulator's value of a selection from a recharge table (the training oracle).
-struct TableValue<'a>(&'a RechargeTable);
+pub(crate) struct TableValue<'a>(pub(crate) &'a RechargeTable);
 
 impl SelectionValue for TableValue<'_> {
     fn value(&self, selection: &[usize]) -> f64 {
@@ -170,6 +178,29 @@ pub fn train_model_observed(
     ))
 }
 
+/// The mean simulated value (fit rollouts) of `model`'s decisions by `how` on the validation
+/// contexts.
+///
+/// # Errors
+/// Weights the family refuses, or an enumeration too large.
+pub fn validation_value(
+    family: &DecayFamily,
+    n_g: usize,
+    val: &[Prepared],
+    model: &Model,
+    how: Maximizer,
+) -> Result<f64> {
+    use rayon::prelude::*;
+    let values: Vec<f64> = val
+        .par_iter()
+        .map(|c| {
+            let s = dol_learn::decide_with(family, n_g, &model.predict(&c.z), how)?;
+            Ok(c.fit_table.expected(&s))
+        })
+        .collect::<Result<_>>()?;
+    Ok(values.iter().sum::<f64>() / values.len().max(1) as f64)
+}
+
 /// The result of one (setting, seed) cell. It is stored as JSON by the resumable runs (a NaN R²
 /// as `null`) and reads back bit for bit.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -202,6 +233,25 @@ pub struct TrainingRecord {
     pub best_epoch: usize,
     /// The kept network's validation value (mean simulated value of its validation decisions).
     pub val_value: f64,
+    /// Whether this is a structured row's record (the landing model, or DOL on it).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub landing: bool,
+    /// The kept network's validation value with its decisions made at full strength (what the
+    /// best full-strength row is chosen on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_value_full: Option<f64>,
+}
+
+impl TrainingRecord {
+    /// The row this record trained (`DOL`, …, `landing model`, `landing model + DOL`).
+    #[must_use]
+    pub fn label(&self) -> &'static str {
+        if self.landing {
+            Row::Landing(self.method).label()
+        } else {
+            self.method.label()
+        }
+    }
 }
 
 /// Trains `methods` (in table order) on `data`. Two-stage is trained first when warm starts need
@@ -244,6 +294,8 @@ pub fn train_methods(
             log,
             best_epoch: model.best_epoch,
             val_value: model.val_value,
+            landing: false,
+            val_value_full: None,
         });
         models.push(model);
     }
@@ -315,17 +367,54 @@ pub fn run_cell(
 ) -> Result<CellResult> {
     let cell = PreparedCell::new(config, world, setting, seed)?;
     let family = &cell.family;
-    let (models, training) =
+    let (models, mut training) =
         train_methods(family, setting.n_g, methods, cell.splits(), config, seed)?;
+    let how = config
+        .experiment
+        .decide
+        .maximizer(world.tours().len(), setting.n_g)?;
+    let full = (how != Maximizer::Greedy || config.experiment.structured).then_some(how);
+    if let Some(how) = full {
+        for (record, model) in training.iter_mut().zip(&models) {
+            record.val_value_full = Some(validation_value(
+                family,
+                setting.n_g,
+                &cell.val,
+                model,
+                how,
+            )?);
+        }
+    }
+    let cover = landing_family(world)?;
+    let landing = if config.experiment.structured {
+        let setup = StructuredSetup {
+            world,
+            family: &cover,
+            n_g: setting.n_g,
+            config,
+            seed,
+            how,
+        };
+        let (models, records) = train_structured(&setup, cell.splits())?;
+        training.extend(records);
+        models
+    } else {
+        Vec::new()
+    };
     let train_tables: Vec<&RechargeTable> = cell.train.iter().map(|c| &c.fit_table).collect();
     let evaluation = evaluate(
-        family,
-        setting.n_g,
-        &cell.test,
-        &train_tables,
+        &EvalSetup {
+            family,
+            n_g: setting.n_g,
+            test: &cell.test,
+            train_tables: &train_tables,
+            random_selections: config.experiment.random_selections,
+            seed,
+            full,
+            landing: Some(&cover),
+        },
         &models,
-        config.experiment.random_selections,
-        seed,
+        &landing,
     )?;
     let dol = models
         .iter()
@@ -412,6 +501,81 @@ mod tests {
         )
         .expect("trains");
         assert_ne!(cold.mlp.params(), ts.mlp.params());
+    }
+
+    #[test]
+    fn the_landing_familys_value_is_the_simulators_expected_number_recharged() {
+        use dol_submod::Objective as _;
+        use rand::SeedableRng as _;
+        let (config, world, setting) = small();
+        let cell = PreparedCell::new(&config, &world, setting, 2).expect("cell");
+        let cover = landing_family(&world).expect("family");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n_tours = world.tours().len();
+        let mut checked = 0;
+        for c in cell.train.iter().chain(&cell.test).take(20) {
+            let w = landing_weights(c, cover.n_elements()).expect("weights");
+            let f = cover.with_weights(&w).expect("objective");
+            for k in 1..=4 {
+                let s = rand::seq::index::sample(&mut rng, n_tours, k).into_vec();
+                let (a, b) = (f.value(&s).expect("value"), c.fit_table.expected(&s));
+                assert!((a - b).abs() <= 1e-12, "{s:?}: family {a}, simulator {b}");
+                checked += usize::from(b > 0.0);
+            }
+        }
+        assert!(
+            checked > 10,
+            "too few selections recharge anyone: {checked}"
+        );
+    }
+
+    #[test]
+    fn the_structured_dol_begins_from_the_landing_model_bit_for_bit() {
+        let (mut config, world, setting) = small();
+        config.train.epochs = 2;
+        let cell = PreparedCell::new(&config, &world, setting, 5).expect("cell");
+        let cover = landing_family(&world).expect("family");
+        let how = Maximizer::Exact;
+        let setup = StructuredSetup {
+            world: &world,
+            family: &cover,
+            n_g: setting.n_g,
+            config: &config,
+            seed: 5,
+            how,
+        };
+        let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
+        let mut tiny = config.clone();
+        tiny.train.lr = 1e-300;
+        let setup = StructuredSetup {
+            config: &tiny,
+            ..setup
+        };
+        let (ld, record) =
+            train_landing_dol(&setup, cell.splits(), &lm, &mut |_| {}).expect("trains");
+        assert!(!record.log.is_empty());
+        assert_eq!(ld.best_epoch, 0);
+        assert_eq!(
+            dol_learn::Predictor::params(&ld.model),
+            dol_learn::Predictor::params(&lm.model)
+        );
+        assert_eq!(ld.val_value, lm.val_value);
+    }
+
+    #[test]
+    fn the_structured_rows_refuse_timed_recharging_saying_why() {
+        let (mut config, _, _) = small();
+        config.world.recharge.mode = dol_sim::config::RechargeMode::Timed;
+        let e = config.validate().expect_err("refused");
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("experiment.structured") && msg.contains("coverage"),
+            "{msg}"
+        );
+        config.experiment.structured = false;
+        config
+            .validate()
+            .expect("without the structured rows, timed recharging runs");
     }
 }
 

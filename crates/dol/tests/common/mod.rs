@@ -28,8 +28,9 @@ pub fn assert_same_file(a: &std::path::Path, b: &std::path::Path, name: &str, wh
     );
 }
 
-/// Every row of the results tables, in order.
-pub const ALL_ROWS: [&str; 9] = [
+/// Every row of the results tables, in order: the paper's set-up (greedy), then the
+/// full-strength rows (its networks, the structured rows, context-free and both oracles).
+pub const ALL_ROWS: [&str; 19] = [
     "DOL",
     "model-free DOL",
     "two-stage",
@@ -39,6 +40,16 @@ pub const ALL_ROWS: [&str; 9] = [
     "context-free",
     "oracle: greedy on fitted w",
     "oracle: greedy on simulator",
+    "DOL, full strength",
+    "model-free DOL, full strength",
+    "two-stage, full strength",
+    "PFYL, full strength",
+    "SPO+, full strength",
+    "landing model",
+    "landing model + DOL",
+    "context-free, full strength",
+    "oracle: fitted w, full strength",
+    "oracle: simulator, full strength",
 ];
 
 /// Reads a JSON file.

@@ -39,7 +39,10 @@ where
         objective,
         constraint,
         n,
+        r,
         current: Vec::with_capacity(r),
+        states: vec![objective.empty_state(); r + 1],
+        cstates: vec![constraint.empty_state(); r + 1],
         best: Selection {
             items: Vec::new(),
             value: 0.0,
@@ -47,38 +50,61 @@ where
         },
         evaluations: 0,
     };
-    search.visit(0, &objective.empty_state(), &constraint.empty_state(), 0.0);
+    search.visit(0, 0, 0.0);
     search.best.gain_evaluations = search.evaluations;
     Ok(search.best)
 }
 
-struct Search<'a, O: ?Sized, C: ?Sized> {
+/// The depth-first walk. The states of the current path live in `states[0..=depth]` (one per
+/// level, reused with `clone_from`, so the walk allocates nothing once it runs), and a child at
+/// the largest size is scored by its gain alone, without a state of its own: such leaves are
+/// most of the sets (27 405 of the 31 930 up to 4 of 30 items).
+struct Search<'a, O: Objective + ?Sized, C: Constraint + ?Sized> {
     objective: &'a O,
     constraint: &'a C,
     n: usize,
+    r: usize,
     current: Vec<usize>,
+    states: Vec<O::State>,
+    cstates: Vec<C::State>,
     best: Selection,
     evaluations: u64,
 }
 
 impl<O: Objective + ?Sized, C: Constraint + ?Sized> Search<'_, O, C> {
-    fn visit(&mut self, start: usize, state: &O::State, cstate: &C::State, value: f64) {
+    /// Visits the set `current` (of size `depth`, value `value`, states at `depth`) and every
+    /// set extending it by items from `start` on.
+    fn visit(&mut self, depth: usize, start: usize, value: f64) {
         if value > self.best.value {
             self.best.value = value;
             self.best.items.clone_from(&self.current);
         }
+        if depth == self.r {
+            return;
+        }
         for item in start..self.n {
-            if !self.constraint.can_insert(cstate, item) {
+            if !self.constraint.can_insert(&self.cstates[depth], item) {
                 continue;
             }
-            let g = self.objective.gain(state, item);
+            let g = self.objective.gain(&self.states[depth], item);
             self.evaluations += 1;
-            let mut next = state.clone();
-            self.objective.insert(&mut next, item);
-            let mut cnext = cstate.clone();
-            self.constraint.insert(&mut cnext, item);
+            if depth + 1 == self.r {
+                // A leaf: nothing extends it, so its value is all that is needed.
+                if value + g > self.best.value {
+                    self.best.value = value + g;
+                    self.best.items.clone_from(&self.current);
+                    self.best.items.push(item);
+                }
+                continue;
+            }
+            let (parents, children) = self.states.split_at_mut(depth + 1);
+            children[0].clone_from(&parents[depth]);
+            self.objective.insert(&mut children[0], item);
+            let (parents, children) = self.cstates.split_at_mut(depth + 1);
+            children[0].clone_from(&parents[depth]);
+            self.constraint.insert(&mut children[0], item);
             self.current.push(item);
-            self.visit(item + 1, &next, &cnext, value + g);
+            self.visit(depth + 1, item + 1, value + g);
             self.current.pop();
         }
     }

@@ -24,10 +24,22 @@ pub struct WeightedCoverage {
 }
 
 /// Incremental state of a [`WeightedCoverage`]: which elements are covered.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct CoverageState {
     /// `covered[e]` for each element.
     pub covered: Vec<bool>,
+}
+
+impl Clone for CoverageState {
+    fn clone(&self) -> Self {
+        Self {
+            covered: self.covered.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.covered.clone_from(&source.covered);
+    }
 }
 
 impl WeightedCoverage {
