@@ -36,20 +36,39 @@ pub enum BenchCommand {
     Fit(FitArgs),
 }
 
+/// A whole number in `[lo, hi]` for a bench flag: a bench allocates by its sizes, and must not
+/// be told to allocate without bound.
+pub fn count(lo: u64, hi: u64) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(lo..=hi)
+}
+
+/// Refuses sizes whose product (what a bench holds in memory) exceeds `limit`.
+fn check_product(what: &str, sizes: &[(&str, usize)], limit: u128) -> Result<()> {
+    let product: u128 = sizes.iter().map(|&(_, v)| v as u128).product();
+    if product > limit {
+        let names: Vec<String> = sizes.iter().map(|(n, v)| format!("{n} {v}")).collect();
+        bail!(
+            "{what}: {} is {product} entries in memory, more than {limit}; make them smaller",
+            names.join(" × ")
+        );
+    }
+    Ok(())
+}
+
 /// Arguments of `dol bench fit` (defaults: the large world's contexts).
 #[derive(Debug, Args)]
 pub struct FitArgs {
     /// Candidate tours.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 500, value_parser = count(1, 100_000))]
     items: usize,
     /// Parts (3 parameters each).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = count(1, 100_000))]
     parts: usize,
     /// Random selections besides the single tours.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = count(0, 100_000))]
     selections: usize,
     /// Tours per selection.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count(1, 10_000))]
     k: usize,
     /// Probability that a tour touches a part.
     #[arg(long, default_value_t = 0.2)]
@@ -61,7 +80,7 @@ pub struct FitArgs {
     #[arg(long, value_enum, default_value_t = FitMethod::Auto)]
     method: FitMethod,
     /// Contexts (other values each).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = count(1, 100_000))]
     reps: usize,
     /// Print one JSON object.
     #[arg(long)]
@@ -127,6 +146,14 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
     if !(args.density > 0.0 && args.density <= 1.0) || args.max_count == 0 {
         bail!("--density must lie in (0, 1] and --max-count be at least 1");
     }
+    check_product(
+        "dol bench fit",
+        &[
+            ("(--items + --selections)", args.items + args.selections),
+            ("3 × --parts", 3 * args.parts),
+        ],
+        50_000_000,
+    )?;
     if args.items.saturating_mul(args.parts) > 50_000_000 {
         bail!("--items × --parts above 5·10⁷: the bench's dense rows would not fit in memory");
     }
@@ -237,16 +264,16 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
 #[derive(Debug, Args)]
 pub struct SmoothedArgs {
     /// Items (candidate tours) per instance.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = count(1, 100_000))]
     items: usize,
     /// Parts (partitions) of the count vectors.
-    #[arg(long, default_value_t = 9)]
+    #[arg(long, default_value_t = 9, value_parser = count(1, 100_000))]
     parts: usize,
     /// Cardinality bound (UGVs).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = count(1, 10_000))]
     k: usize,
     /// Instances (contexts) per training step.
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = count(1, 10_000))]
     batch: usize,
     /// Probability that an item touches a part, its count then drawn from `1..=max-count` (the
     /// large world's tours touch 41 % of its 100 parts, with counts up to 21). Without it, every
@@ -257,7 +284,7 @@ pub struct SmoothedArgs {
     #[arg(long, default_value_t = 10, requires = "density")]
     max_count: u32,
     /// Smoothed-greedy samples per instance.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count(1, 10_000))]
     samples: usize,
     /// Smoothing strength ε.
     #[arg(long, default_value_t = 0.1)]
@@ -269,10 +296,10 @@ pub struct SmoothedArgs {
     #[arg(long, value_enum, default_value_t = LayoutArg::Auto)]
     layout: LayoutArg,
     /// Worker threads.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = count(1, 1024))]
     threads: usize,
     /// Timed repetitions of the step (the median is reported).
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = count(1, 100_000))]
     reps: usize,
     /// Seed of the instances and of the sampler streams.
     #[arg(long, default_value_t = 0)]
@@ -287,7 +314,7 @@ pub struct SmoothedArgs {
 #[derive(Debug, Args)]
 pub struct Repetitions {
     /// Timed repetitions (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = count(1, 100_000))]
     pub reps: usize,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -322,13 +349,13 @@ pub enum LayoutArg {
 #[derive(Debug, Args)]
 pub struct GreedyArgs {
     /// Items.
-    #[arg(long, default_value_t = 100_000)]
+    #[arg(long, default_value_t = 100_000, value_parser = count(1, 10_000_000))]
     items: usize,
     /// Feature dimensions.
-    #[arg(long, default_value_t = 27)]
+    #[arg(long, default_value_t = 27, value_parser = count(1, 10_000))]
     dims: usize,
     /// Cardinality bound.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = count(1, 100_000))]
     k: usize,
     /// Maximiser: lazy (default), plain greedy, or stochastic (δ = 0.01).
     #[arg(long, value_enum, default_value_t = Algo::Lazy)]
@@ -534,6 +561,24 @@ impl<'a> SmoothedBench<'a> {
 const GAMMAS: [f64; 3] = crate::pipeline::GAMMAS;
 
 fn smoothed(args: &SmoothedArgs) -> Result<()> {
+    check_product(
+        "dol bench smoothed-greedy",
+        &[
+            ("--batch", args.batch),
+            ("--items", args.items),
+            ("--parts", args.parts),
+        ],
+        200_000_000,
+    )?;
+    check_product(
+        "dol bench smoothed-greedy",
+        &[
+            ("--batch", args.batch),
+            ("--samples", args.samples),
+            ("3 × --parts", 3 * args.parts),
+        ],
+        200_000_000,
+    )?;
     let bench = SmoothedBench::new(args)?;
     let (pool, _) = crate::runtime::thread_pool(Some(args.threads))?;
     let mut times = Vec::with_capacity(args.reps);
@@ -627,6 +672,11 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
     if args.items == 0 || args.dims == 0 || args.k == 0 || args.out.reps == 0 {
         bail!("--items, --dims, --k and --reps must be at least 1");
     }
+    check_product(
+        "dol bench greedy",
+        &[("--items", args.items), ("--dims", args.dims)],
+        200_000_000,
+    )?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let x: Vec<f64> = (0..args.items * args.dims)
         .map(|_| f64::from(rng.random_range(0..=5u32)))

@@ -131,6 +131,8 @@ pub mod limits {
     pub const SELECTIONS: (usize, usize) = (0, 100_000);
     /// `experiment.ridge`.
     pub const RIDGE: (f64, f64) = (0.0, 1e6);
+    /// `experiment.settings`: how many (each a table of its own).
+    pub const SETTINGS: usize = 100;
     /// Selections of `n_g` tours beyond which `experiment.decide` does not enumerate (C(30, 4) =
     /// 27 405 is within; each decision then visits every selection once).
     pub const EXACT_SELECTIONS: u128 = 100_000;
@@ -172,6 +174,19 @@ impl ExperimentConfig {
         }
         if self.settings.is_empty() {
             bail!("config field `experiment.settings`: needs at least one [n_a, n_g] pair");
+        }
+        if self.settings.len() > SETTINGS {
+            bail!(
+                "config field `experiment.settings`: {} settings, more than {SETTINGS}",
+                self.settings.len()
+            );
+        }
+        for (i, s) in self.settings.iter().enumerate() {
+            if let Some(j) = self.settings[..i].iter().position(|t| t == s) {
+                bail!(
+                    "config field `experiment.settings[{i}]`: {s:?} is settings[{j}] again (each setting is run once; give it more seeds instead)"
+                );
+            }
         }
         let (lo, hi) = dol_sim::config::limits::UAVS;
         for (i, s) in self.settings.iter().enumerate() {

@@ -30,7 +30,7 @@ pub struct MisalignmentArgs {
     #[arg(long, default_value_t = 0.05)]
     epsilon: f64,
     /// Gradient steps of the decision-oriented training.
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = 3000, value_parser = crate::bench::count(1, 1_000_000))]
     steps: usize,
 }
 

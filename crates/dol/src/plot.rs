@@ -846,6 +846,8 @@ pub struct ResultRow {
     pub ci95: f64,
     /// The paper's mean and standard deviation, where it reports the row.
     pub paper: Option<(f64, f64)>,
+    /// Whether it is a trained predictor (else a baseline or an oracle, drawn in grey).
+    pub learned: bool,
 }
 
 /// One panel (setting) of the main-result chart.
@@ -943,13 +945,10 @@ where
             .map_err(err)?;
         for (i, row) in result.rows.iter().enumerate() {
             let y = (rows - 1 - i) as f64;
-            let colour = if row.label.starts_with("oracle")
-                || row.label == "random"
-                || row.label == "context-free"
-            {
-                RGBColor(90, 90, 90)
-            } else {
+            let colour = if row.learned {
                 PALETTE[0]
+            } else {
+                RGBColor(90, 90, 90)
             };
             if row.ci95.is_finite() {
                 chart
@@ -1146,6 +1145,7 @@ pub(crate) mod tests {
                         mean: 5.0 + i as f64 * 0.3 + s as f64,
                         ci95: if i == 4 { f64::NAN } else { 0.1 },
                         paper: (i < 2).then_some((5.5 + s as f64, 0.5)),
+                        learned: i < 5,
                     })
                     .collect(),
             })

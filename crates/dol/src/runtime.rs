@@ -51,13 +51,19 @@ pub fn detail(message: impl AsRef<str>) {
     }
 }
 
+/// The most threads `--threads` may ask for (each has its own stack; thousands exhaust the
+/// process's limits before doing any work).
+pub const MAX_THREADS: usize = 1024;
+
 /// A rayon pool of `threads` workers (default: every core), and its size.
 ///
 /// # Errors
-/// `--threads 0`, or a pool the system refuses.
+/// `--threads` outside [1, [`MAX_THREADS`]], or a pool the system refuses.
 pub fn thread_pool(threads: Option<usize>) -> Result<(rayon::ThreadPool, usize)> {
     let n = match threads {
-        Some(0) => bail!("--threads must be at least 1"),
+        Some(n) if !(1..=MAX_THREADS).contains(&n) => {
+            bail!("--threads = {n} must be a whole number in [1, {MAX_THREADS}]")
+        }
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };

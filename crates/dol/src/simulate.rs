@@ -452,16 +452,16 @@ pub fn run_energy(args: &EnergyArgs) -> Result<()> {
 #[derive(Debug, Args)]
 pub struct BenchSimArgs {
     /// UAVs per rollout.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = crate::bench::count(1, 10_000))]
     uavs: usize,
     /// Rollouts per repetition.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 2000, value_parser = crate::bench::count(1, 100_000))]
     rollouts: usize,
     /// Energy model.
     #[arg(long, value_enum, default_value_t = ModelArg::Sorbelli)]
     model: ModelArg,
     /// Worker threads.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::bench::count(1, 1024))]
     threads: usize,
     /// Seed.
     #[arg(long, default_value_t = 0)]

@@ -93,14 +93,19 @@ const METHODS: [Method; 4] = [
     Method::SpoPlus,
 ];
 
-/// The rows the sweep shows.
-const SHOWN: [Row; 6] = [
+/// The rows the sweep shows: the paper's set-up, then the structured rows and the baselines at
+/// full strength.
+const SHOWN: [Row; 10] = [
     Row::Trained(Method::Dol),
     Row::Trained(Method::ModelFree),
     Row::Trained(Method::TwoStage),
     Row::Trained(Method::SpoPlus),
     Row::ContextFree,
     Row::OracleSimulator,
+    Row::Landing(Method::TwoStage),
+    Row::Landing(Method::Dol),
+    Row::ContextFreeFull,
+    Row::OracleSimulatorFull,
 ];
 
 /// The sweep's config, sizes and seeds: `--quick` shrinks all three.
@@ -117,6 +122,14 @@ fn load(args: &SweepArgs) -> Result<(String, ReproConfig, Vec<usize>, usize)> {
     let (lo, hi) = config::limits::CONTEXTS;
     if sizes.is_empty() || sizes.iter().any(|s| !(lo..=hi).contains(s)) {
         bail!("--sizes must list training-set sizes in [{lo}, {hi}]");
+    }
+    if sizes.len() > 100 {
+        bail!("--sizes lists {} sizes, more than 100", sizes.len());
+    }
+    for (i, s) in sizes.iter().enumerate() {
+        if sizes[..i].contains(s) {
+            bail!("--sizes lists {s} twice (each size is run once; give it more --seeds instead)");
+        }
     }
     let (lo, hi) = config::limits::SEEDS;
     if !(lo..=hi).contains(&seeds) {
@@ -376,7 +389,7 @@ where
                 Some((slot as f64 + offset, p.mean, p.ci95_over_seeds))
             })
             .collect();
-        let learned = matches!(row, Row::Trained(_));
+        let learned = row.is_learned();
         if learned {
             chart
                 .draw_series(LineSeries::new(

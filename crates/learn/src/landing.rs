@@ -13,7 +13,8 @@
 
 use std::time::Instant;
 
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::linalg::general_mat_mul;
+use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -279,6 +280,8 @@ impl LandingModel {
     }
 
     /// Adds `∂/∂θ` of `Σ_a Σ_o g_logits[a, o] · logit_a(o)` to `grad`, given the forward pass.
+    /// The weight blocks are accumulated by matrix products straight into `grad` (at a few
+    /// thousand vertices `W₂`'s block is megabytes, which a temporary would fault in afresh).
     fn backward(&self, f: &Forward, g_logits: &Array2<f64>, grad: &mut [f64]) {
         let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
         let (_, _, w2, _) = self.views();
@@ -286,10 +289,9 @@ impl LandingModel {
         let (g_w1, rest) = grad.split_at_mut(h * d);
         let (g_b1, rest) = rest.split_at_mut(h);
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
-        let dw2 = g_logits.t().dot(&hidden);
-        for (g, v) in g_w2.iter_mut().zip(dw2.iter()) {
-            *g += v;
-        }
+        let mut g_w2 =
+            ArrayViewMut2::from_shape((o, h), g_w2).unwrap_or_else(|_| unreachable!("o·h entries"));
+        general_mat_mul(1.0, &g_logits.t(), &hidden, 1.0, &mut g_w2);
         for (g, v) in g_b2.iter_mut().zip(g_logits.sum_axis(Axis(0)).iter()) {
             *g += v;
         }
@@ -299,10 +301,9 @@ impl LandingModel {
                 *g = 0.0;
             }
         });
-        let dw1 = g_hidden.t().dot(&f.x);
-        for (g, v) in g_w1.iter_mut().zip(dw1.iter()) {
-            *g += v;
-        }
+        let mut g_w1 =
+            ArrayViewMut2::from_shape((h, d), g_w1).unwrap_or_else(|_| unreachable!("h·d entries"));
+        general_mat_mul(1.0, &g_hidden.t(), &f.x, 1.0, &mut g_w1);
         for (g, v) in g_b1.iter_mut().zip(g_hidden.sum_axis(Axis(0)).iter()) {
             *g += v;
         }
@@ -337,8 +338,9 @@ impl LandingModel {
         }
         let per = 1.0 / n as f64;
         if let Some(grad) = grad {
-            // ∂/∂logits of the mean cross-entropy: (p − q) / n.
-            let mut g = f.probs.clone();
+            // ∂/∂logits of the mean cross-entropy: (p − q) / n, formed in place of p.
+            let mut f = f;
+            let mut g = std::mem::take(&mut f.probs);
             for (a, uav) in landings.per_uav.iter().enumerate() {
                 for &(o, q) in uav {
                     g[[a, o]] -= q;
@@ -360,10 +362,11 @@ impl Predictor for LandingModel {
     }
 
     fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
-        let f = self.forward(z);
+        let mut f = self.forward(z);
         // ∂ŵ_v/∂p_a(v) = 1 for the vertices; then through each UAV's softmax:
-        // ∂L/∂logit_a(o) = p_a(o) (g(o) − Σ_o' p_a(o') g(o')), g = upstream (0 for stranded).
-        let mut g = f.probs.clone();
+        // ∂L/∂logit_a(o) = p_a(o) (g(o) − Σ_o' p_a(o') g(o')), g = upstream (0 for stranded),
+        // formed in place of p.
+        let mut g = std::mem::take(&mut f.probs);
         for mut row in g.rows_mut() {
             let mean: f64 = row.iter().zip(upstream).map(|(p, u)| p * u).sum();
             for (o, p) in row.iter_mut().enumerate() {

@@ -193,6 +193,9 @@ pub struct TrainConfig {
     /// the decision losses, so its step is chosen on its own, on validation contexts (0.03: the
     /// best of 0.001, 0.003, 0.01 and 0.03 in the paper's and the clustered scenario; README).
     pub landing_lr: f64,
+    /// Hidden units of the landing model (its output layer has one unit per road vertex, so on
+    /// large networks its size sets its cost; chosen on validation contexts).
+    pub landing_hidden: usize,
     /// How the validation decisions of early stopping (and the regret's reference) are made: the
     /// paper's greedy unless the experiment decides otherwise. Not a config field: the experiment
     /// sets it from its own `decide`.
@@ -218,6 +221,7 @@ impl Default for TrainConfig {
             epsilon_final: None,
             pfyl_sigma: 0.5,
             landing_lr: 0.03,
+            landing_hidden: 64,
             maximizer: Maximizer::Greedy,
         }
     }
@@ -276,6 +280,7 @@ impl TrainConfig {
             return bad("pfyl_sigma", "must be finite and > 0");
         }
         within("landing_lr", self.landing_lr, (0.0, 10.0))?;
+        count("landing_hidden", self.landing_hidden, (1, 4096))?;
         Ok(())
     }
 }

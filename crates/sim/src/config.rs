@@ -74,6 +74,17 @@ pub struct WorldConfig {
     pub recharge: RechargeConfig,
 }
 
+/// `uav.area_m`: exactly four numbers.
+fn four_numbers<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 4]>, D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 4]>::try_from(v.as_slice()).map(Some).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "{} numbers {v:?}: uav.area_m is [x_min, y_min, x_max, y_max], four numbers",
+            v.len()
+        ))
+    })
+}
+
 /// The road network: the default grid, or a user's files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -168,7 +179,9 @@ pub struct UavConfig {
     /// Largest circle radius (m).
     pub radius_max_m: f64,
     /// Area for circle centres `[x_min, y_min, x_max, y_max]` (m); empty: the road network's
-    /// bounding box. Must contain the depot.
+    /// bounding box. Must contain the depot. Exactly four numbers (a fifth would otherwise be
+    /// dropped without a word).
+    #[serde(deserialize_with = "four_numbers", default)]
     pub area_m: Option<[f64; 4]>,
     /// A clustered mission: each context first draws a mission centre uniformly in the area, then
     /// every circle centre uniformly in the disc of this radius around it (clipped to the area).

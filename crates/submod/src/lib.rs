@@ -80,8 +80,8 @@ pub use error::{Error, Result};
 pub use estimator::{Baseline, exact_gradient, score_function};
 pub use maximize::{
     Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
-    SmoothedGreedy, binomial, exhaustive, greedy, lazy_greedy, local_search, maximize,
-    stochastic_greedy,
+    SmoothedGreedy, binomial, branch_and_bound, exhaustive, greedy, lazy_greedy, local_search,
+    maximize, stochastic_greedy,
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{

@@ -1,4 +1,4 @@
-//! Exact enumeration and swap local search, each against an independent brute force over every
+//! Exact enumeration (the full walk and branch and bound) and swap local search, each against an independent brute force over every
 //! subset (bit masks, values from scratch), and the coverage family against its one-off form.
 #![expect(
     clippy::unwrap_used,
@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use dol_submod::{
     Cardinality, Constraint, CoverageFamily, Maximizer, Objective, PartitionMatroid,
-    WeightedCoverage, binomial, exhaustive, lazy_greedy, local_search, maximize,
+    WeightedCoverage, binomial, branch_and_bound, exhaustive, lazy_greedy, local_search, maximize,
 };
 use proptest::prelude::*;
 
@@ -60,6 +60,11 @@ fn check<O: Objective, C: Constraint>(f: &O, c: &C) -> Result<(), TestCaseError>
     );
     prop_assert!(feasible(c, &exact.items));
     prop_assert!((f.value(&exact.items).unwrap() - exact.value).abs() <= 1e-9 * opt.max(1.0));
+    // Branch and bound skips sets, never the answer: the same selection as the full walk.
+    let bnb = branch_and_bound(f, c).unwrap();
+    prop_assert_eq!(&bnb.items, &exact.items);
+    prop_assert_eq!(bnb.value, exact.value);
+    prop_assert!(bnb.gain_evaluations <= exact.gain_evaluations + exact.gain_evaluations / 2 + 64);
     let greedy = lazy_greedy(f, c).unwrap();
     let ls = local_search(f, c).unwrap();
     prop_assert!(feasible(c, &ls.items));
@@ -79,7 +84,7 @@ fn check<O: Objective, C: Constraint>(f: &O, c: &C) -> Result<(), TestCaseError>
         opt
     );
     // `maximize` dispatches to each.
-    prop_assert_eq!(maximize(f, c, Maximizer::Exact).unwrap().items, exact.items);
+    prop_assert_eq!(maximize(f, c, Maximizer::Exact).unwrap().items, bnb.items);
     prop_assert_eq!(
         maximize(f, c, Maximizer::Greedy).unwrap().items,
         greedy.items
@@ -189,4 +194,31 @@ fn binomials_count_selections() {
     assert_eq!(binomial(3, 5), 0);
     assert_eq!(binomial(500, 10), 245_810_588_801_891_098_700);
     assert_eq!(binomial(10_000, 5_000), u128::MAX);
+}
+
+/// On instances with many ties (integer weights, overlapping covers) branch and bound still
+/// returns the full walk's selection, the lexicographically first of the best.
+#[test]
+fn branch_and_bound_keeps_the_first_of_tied_optima() {
+    for seed in 0..200u64 {
+        let mut r = rng(seed);
+        let n = 10;
+        let covers: Vec<Vec<u32>> = (0..n)
+            .map(|_| {
+                (0..6u32)
+                    .filter(|_| rand::RngExt::random_bool(&mut r, 0.4))
+                    .collect()
+            })
+            .collect();
+        let f = WeightedCoverage::new(covers, vec![1.0; 6]).unwrap();
+        for k in 1..=4 {
+            let card = Cardinality::new(n, k).unwrap();
+            let (a, b) = (
+                exhaustive(&f, &card).unwrap(),
+                branch_and_bound(&f, &card).unwrap(),
+            );
+            assert_eq!(a.items, b.items, "seed {seed}, k {k}");
+            assert_eq!(a.value, b.value);
+        }
+    }
 }

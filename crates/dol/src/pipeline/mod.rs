@@ -562,6 +562,72 @@ mod tests {
         assert_eq!(ld.val_value, lm.val_value);
     }
 
+    /// The landing model learns where each UAV of a context lands: on held-out contexts its
+    /// cross-entropy against their fit rollouts' landings is well below that of the training
+    /// contexts' pooled landing frequencies (the best prediction that ignores the context), and
+    /// below the untrained network's.
+    #[test]
+    fn the_landing_model_predicts_held_out_landings_better_than_their_average() {
+        let (mut config, world, setting) = small();
+        config.train.epochs = 40;
+        config.train.patience = 40;
+        let cell = PreparedCell::new(&config, &world, setting, 6).expect("cell");
+        let cover = landing_family(&world).expect("family");
+        let n_vertices = cover.n_elements();
+        let setup = StructuredSetup {
+            world: &world,
+            family: &cover,
+            n_g: setting.n_g,
+            config: &config,
+            seed: 6,
+            how: Maximizer::Greedy,
+        };
+        let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
+        let landings = |c: &Prepared| {
+            dol_learn::Landings::from_rollouts(&c.landings, setting.n_a, n_vertices)
+                .expect("landings")
+        };
+        // The pooled frequencies of every outcome over the training contexts' UAVs.
+        let mut pooled = vec![1e-9; n_vertices + 1];
+        for c in &cell.train {
+            for uav in landings(c).per_uav {
+                for (o, q) in uav {
+                    pooled[o] += q;
+                }
+            }
+        }
+        let total: f64 = pooled.iter().sum();
+        let held_out: Vec<&Prepared> = cell.val.iter().chain(&cell.test).collect();
+        let (mut model_ce, mut pooled_ce) = (0.0, 0.0);
+        for c in &held_out {
+            let l = landings(c);
+            model_ce += lm.model.cross_entropy(&c.z, &l, 1.0, None).expect("ce");
+            pooled_ce += l
+                .per_uav
+                .iter()
+                .flat_map(|u| u.iter().map(|&(o, q)| -q * (pooled[o] / total).ln()))
+                .sum::<f64>()
+                / l.per_uav.len() as f64;
+        }
+        let zs: Vec<&[f64]> = cell.train.iter().map(|c| c.z.as_slice()).collect();
+        let untrained =
+            dol_learn::LandingModel::new(&zs, n_vertices, config.train.hidden, 1).expect("model");
+        let untrained_ce: f64 = held_out
+            .iter()
+            .map(|c| {
+                untrained
+                    .cross_entropy(&c.z, &landings(c), 1.0, None)
+                    .expect("ce")
+            })
+            .sum();
+        let n = held_out.len() as f64;
+        let (model_ce, pooled_ce, untrained_ce) = (model_ce / n, pooled_ce / n, untrained_ce / n);
+        assert!(
+            model_ce < 0.8 * pooled_ce && model_ce < untrained_ce,
+            "held-out cross-entropy: model {model_ce:.3}, pooled frequencies {pooled_ce:.3}, untrained {untrained_ce:.3}"
+        );
+    }
+
     #[test]
     fn the_structured_rows_refuse_timed_recharging_saying_why() {
         let (mut config, _, _) = small();

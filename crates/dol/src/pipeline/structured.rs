@@ -158,7 +158,7 @@ impl StructuredSetup<'_> {
 }
 
 /// Trains the landing model by per-UAV cross-entropy on the fit rollouts' raw landings, with
-/// `config.train`'s options (hidden units, epochs, batch, patience; `landing_lr`, else `lr`) and
+/// `config.train`'s options (epochs, batch, patience; `landing_hidden` units, `landing_lr`) and
 /// the early-stopping rule every row shares, its validation decisions by `setup.how`.
 ///
 /// # Errors
@@ -182,7 +182,7 @@ pub fn train_landing(
     let init = LandingModel::new(
         &zs,
         n_vertices,
-        setup.config.train.hidden,
+        setup.config.train.landing_hidden,
         setup.seed ^ 0x1a4d,
     )?;
     let tc = setup.train_config();

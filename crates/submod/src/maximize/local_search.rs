@@ -1,6 +1,6 @@
 //! Swap local search from the greedy selection, and the choice of maximiser.
 
-use super::{Selection, check_sizes, exhaustive, lazy_greedy};
+use super::{Selection, branch_and_bound, check_sizes, lazy_greedy};
 use crate::constraint::Constraint;
 use crate::error::Result;
 use crate::objective::Objective;
@@ -84,7 +84,8 @@ pub enum Maximizer {
     Greedy,
     /// [`local_search`] from the greedy selection.
     LocalSearch,
-    /// [`exhaustive`]: every feasible selection.
+    /// The exact optimum: [`branch_and_bound`], which returns [`exhaustive`](crate::exhaustive)'s
+    /// selection (for a monotone submodular objective) while skipping the sets that cannot win.
     Exact,
 }
 
@@ -103,7 +104,7 @@ impl Maximizer {
 /// Maximises `objective` under `constraint` as `how` says.
 ///
 /// # Errors
-/// As [`lazy_greedy`], [`local_search`] or [`exhaustive`] ([`crate::Error::TooLarge`] for an
+/// As [`lazy_greedy`], [`local_search`] or [`branch_and_bound`] ([`crate::Error::TooLarge`] for an
 /// enumeration beyond its limit).
 pub fn maximize<O, C>(objective: &O, constraint: &C, how: Maximizer) -> Result<Selection>
 where
@@ -113,7 +114,7 @@ where
     match how {
         Maximizer::Greedy => lazy_greedy(objective, constraint),
         Maximizer::LocalSearch => local_search(objective, constraint),
-        Maximizer::Exact => exhaustive(objective, constraint),
+        Maximizer::Exact => branch_and_bound(objective, constraint),
     }
 }
 

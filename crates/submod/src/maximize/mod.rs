@@ -7,7 +7,7 @@ mod local_search;
 mod smoothed;
 mod stochastic;
 
-pub use exhaustive::{EXHAUSTIVE_LIMIT, exhaustive};
+pub use exhaustive::{EXHAUSTIVE_LIMIT, branch_and_bound, exhaustive};
 pub use greedy::{greedy, lazy_greedy};
 pub use local_search::{LOCAL_SEARCH_MAX_SWAPS, Maximizer, binomial, local_search, maximize};
 pub use smoothed::{

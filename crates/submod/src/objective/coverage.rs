@@ -23,22 +23,28 @@ pub struct WeightedCoverage {
     weights: Vec<f64>,
 }
 
-/// Incremental state of a [`WeightedCoverage`]: which elements are covered.
+/// Incremental state of a [`WeightedCoverage`]: which elements are covered, as flags and as
+/// `1`/`0` factors (so that a gain is a sum of products without a branch per element). It does
+/// not depend on the weights: one state serves any weight vector over the same covers.
 #[derive(Debug)]
 pub struct CoverageState {
     /// `covered[e]` for each element.
     pub covered: Vec<bool>,
+    /// `1` for an uncovered element, `0` for a covered one.
+    open: Vec<f64>,
 }
 
 impl Clone for CoverageState {
     fn clone(&self) -> Self {
         Self {
             covered: self.covered.clone(),
+            open: self.open.clone(),
         }
     }
 
     fn clone_from(&mut self, source: &Self) {
         self.covered.clone_from(&source.covered);
+        self.open.clone_from(&source.open);
     }
 }
 
@@ -113,28 +119,34 @@ impl Cover<'_> {
     fn empty_state(self) -> CoverageState {
         CoverageState {
             covered: vec![false; self.weights.len()],
+            open: vec![1.0; self.weights.len()],
         }
     }
 
+    /// `Σ_{e ∈ C_u, e uncovered} w_e`, summed over every element of the cover with the covered
+    /// ones contributing `w_e · 0 = +0` (the same sum, without an unpredictable branch per
+    /// element).
     fn gain(self, state: &CoverageState, item: usize) -> f64 {
+        let (open, w) = (state.open.as_slice(), self.weights);
+        // From +0 (not `sum`'s −0), so that every zero gain is the same +0, whether its elements
+        // are covered or it has none: the maximisers order gains totally, −0 below +0.
         self.covers[item]
             .iter()
-            .filter(|&&e| !state.covered[e as usize])
-            .map(|&e| self.weights[e as usize])
-            .sum()
+            .fold(0.0, |acc, &e| acc + w[e as usize] * open[e as usize])
     }
 
     fn insert(self, state: &mut CoverageState, item: usize) {
         for &e in &self.covers[item] {
-            state.covered[e as usize] = true;
+            let e = e as usize;
+            state.covered[e] = true;
+            state.open[e] = 0.0;
         }
     }
 
     fn add_gain_features(self, state: &CoverageState, item: usize, scale: f64, out: &mut [f64]) {
+        let open = state.open.as_slice();
         for &e in &self.covers[item] {
-            if !state.covered[e as usize] {
-                out[e as usize] += scale;
-            }
+            out[e as usize] += scale * open[e as usize];
         }
     }
 }
