@@ -12,14 +12,18 @@ use crate::error::{Result, SimError, config_err};
 /// (a circle of 1 mm at 10²⁰ m from the origin has legs of length 0 and would never drain the
 /// battery).
 pub mod limits {
-    /// `road.grid_size`: nodes per side of the synthetic grid (10⁶ nodes at most).
-    pub const GRID_SIZE: (usize, usize) = (2, 1000);
+    /// `road.grid_size`: nodes per side of the synthetic grid (about 10⁵ nodes at most; a 316²
+    /// world builds in about 4 s here, a 600² one took 37 s and 1.5 GB).
+    pub const GRID_SIZE: (usize, usize) = (2, 316);
     /// `road.spacing_m`: grid spacing (m).
     pub const SPACING_M: (f64, f64) = (1.0, 1e5);
-    /// Road vertices of a user's network (rows of the nodes CSV).
-    pub const VERTICES: usize = 1_000_000;
+    /// Road vertices of a user's network (rows of the nodes CSV), as many as the largest grid.
+    pub const VERTICES: usize = 100_000;
     /// Road edges of a user's network (rows of the edges CSV).
-    pub const EDGES: usize = 10_000_000;
+    pub const EDGES: usize = 1_000_000;
+    /// Bytes of a road CSV file (a file without newlines would otherwise be one record read
+    /// into memory whole).
+    pub const CSV_BYTES: u64 = 256 << 20;
     /// `|x_m|`, `|y_m|` of a road vertex and of `uav.area_m` (m).
     pub const COORDINATE_M: f64 = 1e8;
     /// `length_m` of a road edge (m).

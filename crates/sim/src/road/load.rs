@@ -4,7 +4,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use super::{RoadNetwork, distance};
-use crate::config::limits::{COORDINATE_M, EDGE_LENGTH_M, EDGES, VERTICES};
+use crate::config::limits::{COORDINATE_M, CSV_BYTES, EDGE_LENGTH_M, EDGES, VERTICES};
 use crate::error::{Result, SimError};
 
 impl RoadNetwork {
@@ -174,11 +174,26 @@ impl RoadNetwork {
     }
 }
 
+/// Opens a road CSV: a regular file (a FIFO would block, a device never end) of at most
+/// [`CSV_BYTES`].
 fn open_csv(path: &Path) -> Result<csv::Reader<std::fs::File>> {
-    let file = std::fs::File::open(path).map_err(|source| SimError::Io {
+    let io = |source| SimError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::other(
+            "not a regular file (a FIFO, a device or a folder)",
+        )));
+    }
+    if meta.len() > CSV_BYTES {
+        return Err(io(std::io::Error::other(format!(
+            "{} bytes, more than the {CSV_BYTES} a road network of at most {VERTICES} vertices and {EDGES} edges needs",
+            meta.len()
+        ))));
+    }
+    let file = std::fs::File::open(path).map_err(io)?;
     Ok(csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(file))
