@@ -160,6 +160,51 @@ impl CellStore {
         Ok(Some(stored.cell))
     }
 
+    /// Checks every finished cell already in the store's folder before a run adds to it: each
+    /// must come from this store's config, so that shards of two configs cannot fill one
+    /// folder (a cell of another config would otherwise only be found once a run reads it).
+    ///
+    /// # Errors
+    /// A cell that does not parse or comes from another config, naming it.
+    pub fn check_all(&self) -> Result<()> {
+        #[derive(Deserialize)]
+        struct Head {
+            config_sha256: String,
+        }
+        let mut stack = vec![self.dir.clone()];
+        while let Some(dir) = stack.pop() {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for e in entries {
+                let path = e
+                    .with_context(|| format!("listing {}", dir.display()))?
+                    .path();
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+                if path.is_dir() {
+                    stack.push(path);
+                } else if name.is_some_and(|n| n.ends_with(".json") && !n.starts_with('.')) {
+                    let bytes = std::fs::read(&path)
+                        .with_context(|| format!("reading {}", path.display()))?;
+                    let head: Head = serde_json::from_slice(&bytes).with_context(|| {
+                        format!(
+                            "parsing the finished cell {} (remove it to compute it again)",
+                            path.display()
+                        )
+                    })?;
+                    if head.config_sha256 != self.config_sha256 {
+                        bail!(
+                            "the finished cell {} was computed from another config than this run's; shards of one experiment must share its config: remove {} or choose another --out",
+                            path.display(),
+                            self.dir.display()
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Stores cell `key` (atomically: a killed run leaves the cell whole or absent).
     ///
     /// # Errors

@@ -278,9 +278,16 @@ impl ReproConfig {
     /// # Errors
     /// `n_g` above `world.tours().n_candidates`; `decide = "exact"` beyond its limit.
     pub fn check_setting(&self, setting: Setting) -> Result<()> {
+        let (lo, hi) = dol_sim::config::limits::UAVS;
+        if !(lo..=hi).contains(&setting.n_a) {
+            bail!(
+                "setting {setting}: n_a = {} must be a whole number in [{lo}, {hi}]",
+                setting.n_a
+            );
+        }
         if setting.n_g > self.world.tours.n_candidates {
             bail!(
-                "config field `experiment.settings`: n_g = {} exceeds world.tours().n_candidates = {}",
+                "setting {setting}: n_g = {} exceeds the {} candidate tours (`world.tours.n_candidates`)",
                 setting.n_g,
                 self.world.tours.n_candidates
             );

@@ -273,7 +273,22 @@ impl Manifest {
     /// The first file missing, changed or not a regular file, naming it, the step that wrote it
     /// and `fix` (how to regenerate).
     pub fn verify(&self, dir: &Path, fix: &str) -> Result<()> {
-        for (rel, entry) in &self.files {
+        self.verify_with(dir, &|_| true, &|_| fix.to_string())
+    }
+
+    /// [`Manifest::verify`] of the files `keep` selects (by their entry), with the advice
+    /// `fix_for(step)` for a file written by `step` (for the inputs: `fix_for("generate")`).
+    ///
+    /// # Errors
+    /// As [`Manifest::verify`].
+    pub fn verify_with(
+        &self,
+        dir: &Path,
+        keep: &dyn Fn(&FileEntry) -> bool,
+        fix_for: &dyn Fn(&str) -> String,
+    ) -> Result<()> {
+        for (rel, entry) in self.files.iter().filter(|(_, e)| keep(e)) {
+            let fix = fix_for(&entry.step);
             let path = dir.join(rel);
             let meta = match std::fs::symlink_metadata(&path) {
                 Ok(m) => m,
@@ -305,6 +320,7 @@ impl Manifest {
                 );
             }
         }
+        let fix = fix_for("generate");
         for (input, entry) in &self.inputs {
             let path = Path::new(input);
             let now = sha256_file(path).with_context(|| {
@@ -940,10 +956,24 @@ impl DataFolder {
         }
         let shown = dir.to_path_buf();
         let dir = resolve(dir, "--data")?;
-        let fix = format!(
-            "rerun `dol generate --data {} --overwrite` (and the steps after it)",
-            shown.display()
-        );
+        // The files this step reads or keeps: those of earlier steps, and for `train` the other
+        // methods' models. A later step's files are dropped and this step's rewritten, so a
+        // missing or damaged one of those does not stand in the way.
+        let me = rank(step);
+        let keep = |e: &FileEntry| rank(&e.step) < me || (rank(&e.step) == me && step == "train");
+        let fix_for = |writer: &str| {
+            if writer == "generate" {
+                format!(
+                    "rerun `dol generate --data {} --overwrite` (and the steps after it)",
+                    shown.display()
+                )
+            } else {
+                format!(
+                    "rerun `dol {writer} --data {}` (and the steps after it)",
+                    shown.display()
+                )
+            }
+        };
         let check = |full: bool| -> Result<Manifest> {
             let Some(manifest) = Manifest::read(&dir)? else {
                 bail!(
@@ -971,7 +1001,7 @@ impl DataFolder {
                 );
             }
             if full {
-                manifest.verify(&dir, &fix)?;
+                manifest.verify_with(&dir, &keep, &fix_for)?;
             }
             Ok(manifest)
         };

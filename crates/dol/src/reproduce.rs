@@ -152,12 +152,14 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
 
 /// The finished cells of a scenario: `OUT/cells/{scenario}/`.
 fn store(out: &Path, scenario: &Scenario, resolved: &str) -> Result<CellStore> {
-    CellStore::new(
+    let store = CellStore::new(
         out.join(folder::CELLS).join(&scenario.name),
         &scenario.name,
         resolved,
     )
-    .verified_by(out)
+    .verified_by(out)?;
+    store.check_all()?;
+    Ok(store)
 }
 
 /// Every (setting, seed) cell of a scenario: read back if finished, computed if this run's, a
@@ -221,6 +223,32 @@ fn cell_line(scenario: &str, cell: &CellResult) -> String {
     )
 }
 
+/// Refuses a cells folder holding the cells of a scenario this run does not have: the shards of
+/// another experiment (another `--config`) sent into the same `--out`.
+fn check_scenarios(cells: &Path, scenarios: &[Scenario]) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(cells) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') {
+            continue;
+        }
+        if !scenarios.iter().any(|s| s.name == name) {
+            anyhow::bail!(
+                "{} holds the cells of scenario `{name}`, which this run does not have (its scenarios: {}); shards of one experiment must share its config: choose another --out",
+                cells.display(),
+                scenarios
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The text the folder's config hash is taken over: every scenario's resolved config.
 fn folder_config(scenarios: &[Scenario], resolved: &[String]) -> String {
     scenarios
@@ -240,6 +268,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let text = folder_config(&scenarios, &resolved);
     let cells = args.out.join(folder::CELLS);
+    check_scenarios(&cells, &scenarios)?;
     let total: usize = scenarios
         .iter()
         .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)

@@ -50,8 +50,9 @@ pub struct RoadArgs {
     /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
     #[arg(long, requires = "nodes")]
     edges: Option<PathBuf>,
-    /// Depot node id of the network (`--nodes`, or the config's `road.nodes_csv`).
-    #[arg(long)]
+    /// Depot node id of the network (`--nodes`, or the config's `road.nodes_csv`); ids may be
+    /// negative (`--depot -5`).
+    #[arg(long, allow_negative_numbers = true)]
     depot: Option<i64>,
 }
 

@@ -1086,6 +1086,15 @@ fn user_row(
             num = crate::npy::number(*v),
         );
     }
+    // Sums of weights near f64's largest overflow to infinity and tie every tour; decisions
+    // do not depend on the weights' scale, so a larger one is refused rather than misread.
+    if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| weights && **v > 1e100) {
+        bail!(
+            "--weights {}: entry [{i}, {j}] = {} exceeds 1e100, where sums of weights overflow; divide the weights by a common factor (the decisions do not change)",
+            path.display(),
+            crate::npy::number(*v)
+        );
+    }
     test.iter()
         .enumerate()
         .map(|(i, c)| {

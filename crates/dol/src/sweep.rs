@@ -250,6 +250,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let cell_text = format!("setting = \"{setting}\"\n{config_text}");
     let store =
         CellStore::new(args.out.join(folder::CELLS), "", &cell_text).verified_by(&args.out)?;
+    store.check_all()?;
     if let Some(shard) = args.shard {
         let _lock = folder::lock_shard(&args.out, "sweep", &folder_text)?;
         let mut runner = CellRunner::new(Some(shard));

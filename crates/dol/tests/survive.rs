@@ -382,16 +382,33 @@ fn data_steps_check_where_their_files_came_from() {
         let path = data.join(file);
         let keep = std::fs::read(&path).unwrap();
         damage(&path);
+        // Every step that reads the file refuses it, naming the step that wrote it; `fit`
+        // rewrites its own files, so a damaged one of those does not stop it.
+        let writer = if file.ends_with("_w.npy") {
+            "dol fit"
+        } else {
+            "generate"
+        };
         for step in [
             &["fit", "--data", d][..],
             &["train", "--data", d, "--method", "dol"],
             &["evaluate", "--data", d],
         ] {
-            refused(step, &[file, "generate"]);
+            if writer == "dol fit" && step[0] == "fit" {
+                continue;
+            }
+            refused(step, &[file, writer]);
         }
         std::fs::write(&path, keep).unwrap();
     }
     assert_eq!(std::fs::read(data.join("manifest.json")).unwrap(), manifest);
+    // A damaged file of `fit` is repaired by rerunning `fit`.
+    poke_last(&data.join("train_w.npy"), f64::NAN);
+    dol_ok(&["fit", "--data", d]);
+    dol_ok(&["train", "--data", d, "--method", "two-stage"]);
+    // A missing evaluation does not block `evaluate`, which writes it anew.
+    dol_ok(&["evaluate", "--data", d]);
+    std::fs::remove_file(data.join("evaluation.md")).unwrap();
     dol_ok(&["train", "--data", d, "--method", "two-stage"]);
     dol_ok(&["evaluate", "--data", d]);
 

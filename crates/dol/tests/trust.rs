@@ -741,3 +741,221 @@ fn the_quick_tables_are_pinned_whatever_the_threads() {
         }
     }
 }
+
+#[test]
+fn every_size_is_bounded_and_every_message_says_what_happened() {
+    let dir = temp_dir("trust-bounds");
+    let (base, cfg) = complete_folder(&dir, "base");
+    let d = s(&base).to_string();
+    let toml = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        s(&p).to_string()
+    };
+    // Fixed-length arrays, repeated settings, options that would be silently ignored.
+    let area = toml("area.toml", "[uav]\narea_m = [0.0, 0.0, 1.0, 1.0, 2.0]\n");
+    refused(
+        &["simulate", "--config", &area, "--out", s(&dir.join("x"))],
+        &["area_m", "four numbers"],
+    );
+    let twice = toml(
+        "twice.toml",
+        &SMALL.replace("seeds = 1\n", "seeds = 1\nsettings = [[6, 3], [6, 3]]\n"),
+    );
+    refused(
+        &["reproduce", "--config", &twice, "--out", s(&dir.join("x"))],
+        &["settings[1]", "settings[0] again"],
+    );
+    refused(
+        &[
+            "sweep",
+            "--quick",
+            "--sizes",
+            "20,20",
+            "--out",
+            s(&dir.join("x")),
+        ],
+        &["20 twice"],
+    );
+    let payload = toml(
+        "payload.toml",
+        "[energy]\nmodel = \"polynomial\"\npayload_kg = 5.0\n",
+    );
+    refused(
+        &["simulate", "--config", &payload, "--out", s(&dir.join("x"))],
+        &["energy.payload_kg", "Sorbelli"],
+    );
+    let depot = toml("depot.toml", "[road]\ndepot_id = 123456\n");
+    refused(
+        &["simulate", "--config", &depot, "--out", s(&dir.join("x"))],
+        &["road.depot_id", "synthetic grid"],
+    );
+    // Counts without bounds.
+    refused(
+        &[
+            "reproduce",
+            "--quick",
+            "--threads",
+            "100000",
+            "--out",
+            s(&dir.join("x")),
+        ],
+        &["--threads", "[1, 1024]"],
+    );
+    for flag in ["--items", "--batch", "--samples", "--parts"] {
+        refused(&["bench", "smoothed-greedy", flag, "1000000000"], &[flag]);
+    }
+    refused(
+        &[
+            "bench",
+            "smoothed-greedy",
+            "--items",
+            "100000",
+            "--parts",
+            "100000",
+        ],
+        &["entries in memory"],
+    );
+    refused(&["bench", "greedy", "--items", "1000000000"], &["--items"]);
+    refused(
+        &["bench", "simulate", "--rollouts", "1000000000"],
+        &["--rollouts"],
+    );
+    refused(
+        &["bench", "fit", "--selections", "1000000000"],
+        &["--selections"],
+    );
+    refused(
+        &["example", "misalignment", "--steps", "1000000000000"],
+        &["--steps"],
+    );
+    let grid = toml("grid.toml", "[road]\ngrid_size = 1000\n");
+    refused(
+        &["simulate", "--config", &grid, "--out", s(&dir.join("x"))],
+        &["road.grid_size", "316"],
+    );
+    // --setting out of range names the setting, not a config field it was copied into.
+    refused(
+        &[
+            "generate",
+            "--config",
+            &cfg,
+            "--setting",
+            "10001,3",
+            "--data",
+            s(&dir.join("g")),
+        ],
+        &["setting", "n_a = 10001"],
+    );
+    refused(
+        &[
+            "generate",
+            "--config",
+            &cfg,
+            "--setting",
+            "6,31",
+            "--data",
+            s(&dir.join("g")),
+        ],
+        &["n_g = 31", "candidate tours"],
+    );
+    // A negative depot id is a value, not an option.
+    let (nodes, edges) = grid_network(&dir);
+    refused(
+        &[
+            "simulate",
+            "--nodes",
+            s(&nodes),
+            "--edges",
+            s(&edges),
+            "--depot",
+            "-5",
+            "--out",
+            s(&dir.join("x")),
+        ],
+        &["-5"],
+    );
+    // Weights near f64's largest are refused, not decided like zeros; printed as 1e307.
+    let mut w: Array2<f64> = ndarray_npy::read_npy(base.join("test_w.npy")).unwrap();
+    w.mapv_inplace(|_| 1e307);
+    let huge = dir.join("huge.npy");
+    write_npy2(&huge, &w);
+    refused(
+        &["evaluate", "--data", &d, "--weights", s(&huge)],
+        &["1e307", "exceeds 1e100"],
+    );
+    // ε where 1/ε overflows, and a lock message that names --data for a data folder.
+    let eps = toml(
+        "eps.toml",
+        &SMALL.replace("epochs = 2\n", "epochs = 2\nepsilon = 1e-320\n"),
+    );
+    refused(
+        &["generate", "--config", &eps, "--data", s(&dir.join("g"))],
+        &["train.epsilon", "1e-6"],
+    );
+    let file = dir.join("a-file.npy");
+    std::fs::write(&file, "x").unwrap();
+    refused(&["evaluate", "--data", s(&file)], &["(it is a file)"]);
+}
+
+#[test]
+fn shards_of_two_configs_cannot_share_a_folder() {
+    let dir = temp_dir("trust-shards");
+    std::fs::create_dir_all(dir.join("a")).unwrap();
+    std::fs::create_dir_all(dir.join("b")).unwrap();
+    let base = SMALL.replace("seeds = 1\n", "seeds = 2\nsettings = [[6, 3]]\n");
+    let (a, b, b_same_name) = (
+        dir.join("a/x.toml"),
+        dir.join("a/y.toml"),
+        dir.join("b/x.toml"),
+    );
+    std::fs::write(&a, &base).unwrap();
+    std::fs::write(&b, base.replace("seeds = 2", "seeds = 3")).unwrap();
+    std::fs::write(&b_same_name, base.replace("seeds = 2", "seeds = 3")).unwrap();
+    let out = dir.join("out");
+    dol_ok(&[
+        "reproduce",
+        "--config",
+        s(&a),
+        "--shard",
+        "1/2",
+        "--out",
+        s(&out),
+    ]);
+    refused(
+        &[
+            "reproduce",
+            "--config",
+            s(&b),
+            "--shard",
+            "2/2",
+            "--out",
+            s(&out),
+        ],
+        &["cells of scenario `x`"],
+    );
+    refused(
+        &[
+            "reproduce",
+            "--config",
+            s(&b_same_name),
+            "--shard",
+            "2/2",
+            "--out",
+            s(&out),
+        ],
+        &["seed-", "another config"],
+    );
+    // The right shard finishes the experiment.
+    dol_ok(&[
+        "reproduce",
+        "--config",
+        s(&a),
+        "--shard",
+        "2/2",
+        "--out",
+        s(&out),
+    ]);
+    dol_ok(&["reproduce", "--config", s(&a), "--out", s(&out)]);
+    assert!(out.join("table.json").is_file());
+}

@@ -18,9 +18,11 @@ pub enum LearnError {
     },
     /// The network's parameters became NaN or infinite.
     #[error(
-        "training diverged at epoch {epoch}, batch {batch}: the network's parameters are no longer finite; lower `train.lr` (now {lr})"
+        "training diverged at epoch {epoch}, batch {batch}: the network's parameters are no longer finite; lower `train.{field}` (now {lr}), or check the inputs (every context value finite and of moderate size)"
     )]
     Diverged {
+        /// The step-size option (`lr`, or `landing_lr` for the landing model).
+        field: &'static str,
         /// Epoch (1-based).
         epoch: usize,
         /// Batch within the epoch (0-based).

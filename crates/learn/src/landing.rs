@@ -466,6 +466,7 @@ pub fn train_landing_model<F: LinearFamily>(
             adam.step(model.params_mut(), &total);
             if model.params().iter().any(|p| !p.is_finite()) {
                 return Err(LearnError::Diverged {
+                    field: "landing_lr",
                     epoch,
                     batch: b,
                     lr,

@@ -260,7 +260,13 @@ impl TrainConfig {
         count("batch", self.batch, (1, 100_000))?;
         within("lr", self.lr, (0.0, 10.0))?;
         count("samples", self.samples, (2, 10_000))?;
-        within("epsilon", self.epsilon, (0.0, 1e6))?;
+        // Below 1e-6 the softmax's 1/ε overflows gains of ordinary size.
+        if !(self.epsilon.is_finite() && (1e-6..=1e6).contains(&self.epsilon)) {
+            return bad(
+                "epsilon",
+                &format!("{} must lie in [1e-6, 1e6]", self.epsilon),
+            );
+        }
         // 4096 hidden units on 10⁵ inputs is 3 GB of parameters and Adam moments.
         count("hidden", self.hidden, (1, 4096))?;
         count(
@@ -514,6 +520,7 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
         adam.step(model.params_mut(), &total);
         if model.params().iter().any(|p| !p.is_finite()) {
             return Err(LearnError::Diverged {
+                field: "lr",
                 epoch,
                 batch: b,
                 lr: config.lr,

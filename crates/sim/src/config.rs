@@ -459,6 +459,18 @@ impl WorldConfig {
             ));
         }
         within("energy.payload_kg", self.energy.payload_kg, PAYLOAD_KG)?;
+        if self.energy.payload_kg != 0.0 && self.energy.model == EnergyModelKind::Polynomial {
+            return Err(config_err(
+                "energy.payload_kg",
+                "applies to the Sorbelli model only; the polynomial model is fitted at one payload (leave payload_kg out, or use model = \"sorbelli\")",
+            ));
+        }
+        if self.road.depot_id != 0 && self.road.nodes_csv.is_none() {
+            return Err(config_err(
+                "road.depot_id",
+                "applies to a user's network (road.nodes_csv); the synthetic grid's depot is fixed",
+            ));
+        }
         let r = &self.recharge;
         within("recharge.max_wait_s", r.max_wait_s, WAIT_S)?;
         count("recharge.n_rollouts", r.n_rollouts, ROLLOUTS)?;

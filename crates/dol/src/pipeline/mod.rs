@@ -150,8 +150,17 @@ pub fn train_model_observed(
     let inputs = train_ex.first().map_or(0, |e| e.z.len());
     let init = match warm {
         Some(m) if method.is_decision_focused() => {
-            if m.standardizer != standardizer || m.mlp.outputs() != family.n_params() {
-                bail!("the warm start's two-stage model was trained on other contexts");
+            if m.mlp.outputs() != family.n_params() {
+                bail!(
+                    "the warm start's two-stage model has {} outputs, but the family has {} parameters; retrain two-stage",
+                    m.mlp.outputs(),
+                    family.n_params()
+                );
+            }
+            if m.standardizer != standardizer {
+                bail!(
+                    "the warm start's two-stage model was standardised on other training contexts than these; retrain two-stage on them"
+                );
             }
             m.mlp.clone()
         }

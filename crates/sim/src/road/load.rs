@@ -34,12 +34,13 @@ impl RoadNetwork {
         let mut ids = Vec::new();
         let mut xy = Vec::new();
         let mut index: BTreeMap<i64, usize> = BTreeMap::new();
-        for (k, record) in reader.records().enumerate() {
-            let line = k as u64 + 2;
-            let record = record.map_err(|e| record_err(nodes, line, e.to_string()))?;
-            let id: i64 = parse(&record, c_id, nodes, line, "id")?;
-            let x: f64 = parse(&record, c_x, nodes, line, "x_m")?;
-            let y: f64 = parse(&record, c_y, nodes, line, "y_m")?;
+        let tail = tail_of(nodes)?;
+        let mut buffer = csv::StringRecord::new();
+        while let Some(line) = next_record(&mut reader, &mut buffer, nodes, tail)? {
+            let record = &buffer;
+            let id: i64 = parse(record, c_id, nodes, line, "id")?;
+            let x: f64 = parse(record, c_x, nodes, line, "x_m")?;
+            let y: f64 = parse(record, c_y, nodes, line, "y_m")?;
             for (v, field) in [(x, "x_m"), (y, "y_m")] {
                 if !v.is_finite() {
                     return Err(SimError::NotFinite {
@@ -96,11 +97,12 @@ impl RoadNetwork {
         let c_len = header.iter().position(|h| h == "length_m");
         let mut seen = BTreeSet::new();
         let mut list = Vec::new();
-        for (k, record) in reader.records().enumerate() {
-            let line = k as u64 + 2;
-            let record = record.map_err(|e| record_err(edges, line, e.to_string()))?;
-            let from: i64 = parse(&record, c_from, edges, line, "from")?;
-            let to: i64 = parse(&record, c_to, edges, line, "to")?;
+        let tail = tail_of(edges)?;
+        let mut buffer = csv::StringRecord::new();
+        while let Some(line) = next_record(&mut reader, &mut buffer, edges, tail)? {
+            let record = &buffer;
+            let from: i64 = parse(record, c_from, edges, line, "from")?;
+            let to: i64 = parse(record, c_to, edges, line, "to")?;
             let lookup = |node: i64| {
                 index.get(&node).copied().ok_or(SimError::UnknownNode {
                     path: edges.to_path_buf(),
@@ -127,7 +129,7 @@ impl RoadNetwork {
             let euclid = distance(xy[a], xy[b]);
             let length_m = match c_len.map(|c| record.get(c).unwrap_or("").trim()) {
                 None | Some("") => euclid,
-                Some(_) => parse(&record, c_len.unwrap_or(0), edges, line, "length_m")?,
+                Some(_) => parse(record, c_len.unwrap_or(0), edges, line, "length_m")?,
             };
             if !length_m.is_finite() {
                 return Err(SimError::NotFinite {
@@ -206,6 +208,50 @@ fn headers(reader: &mut csv::Reader<std::fs::File>, path: &Path) -> Result<Vec<S
         .iter()
         .map(|h| h.trim().to_string())
         .collect())
+}
+
+/// A file's length and whether its last byte is a newline: what [`next_record`] needs to tell
+/// the line a record is on.
+fn tail_of(path: &Path) -> Result<(u64, bool)> {
+    use std::io::{Read as _, Seek as _};
+    let io = |source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    if len == 0 {
+        return Ok((0, true));
+    }
+    file.seek(std::io::SeekFrom::Start(len - 1)).map_err(io)?;
+    let mut last = [0u8];
+    file.read_exact(&mut last).map_err(io)?;
+    Ok((len, last[0] == b'\n'))
+}
+
+/// Reads the next record into `buffer` and returns the line it is on (1-based, as an editor
+/// counts them: the blank lines the reader skips before a record count too), or `None` at the
+/// end. The reader's position after a record is the start of the next line, so the record's is
+/// the one before, unless the file ends without a newline right there.
+fn next_record(
+    reader: &mut csv::Reader<std::fs::File>,
+    buffer: &mut csv::StringRecord,
+    path: &Path,
+    (len, newline_at_end): (u64, bool),
+) -> Result<Option<u64>> {
+    let before = reader.position().line();
+    let read = reader.read_record(buffer);
+    let after = reader.position();
+    let line = if after.byte() == len && !newline_at_end {
+        after.line()
+    } else {
+        after.line().saturating_sub(1).max(before)
+    };
+    match read {
+        Ok(true) => Ok(Some(line)),
+        Ok(false) => Ok(None),
+        Err(e) => Err(record_err(path, line, e.to_string())),
+    }
 }
 
 fn record_err(path: &Path, line: u64, reason: String) -> SimError {
