@@ -4,10 +4,14 @@ Everything here is numpy on the exported files (``layout.json`` describes them):
 lists (``tours.json``), the test contexts' fresh landings (``test_eval_landing_vertex.npy``) and
 the objective family (``counts.npy`` with the Γ of ``layout.json``). ``dol evaluate --weights
 FILE.npy`` scores the same weights through the same rollouts; the two agree (tested).
+
+Every file is checked against the folder's ``manifest.json`` before it is read, as the CLI does:
+a file edited, replaced or copied in after ``dol`` wrote it is a ``ValueError`` naming it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -21,14 +25,39 @@ class DataFolder:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.layout = json.loads((self.path / "layout.json").read_text())
-        self.tours = json.loads((self.path / "tours.json").read_text())
+        manifest = self.path / "manifest.json"
+        if not manifest.is_file():
+            raise ValueError(f"path: {self.path} has no manifest.json: not a data folder of `dol generate`")
+        self._manifest = json.loads(manifest.read_text())
+        if self._manifest.get("command") != "generate":
+            raise ValueError(f"path: {self.path} holds the results of `dol {self._manifest.get('command')}`, not a data folder")
+        self.layout = json.loads(self._read("layout.json"))
+        self.tours = json.loads(self._read("tours.json"))
         self.n_g: int = self.layout["selections"]["n_g"]
         self.family = DecayFamily(self.load("counts"), self.layout["w"]["gammas"])
 
+    def _read(self, name: str) -> bytes:
+        """The bytes of ``name``, after checking them against the manifest."""
+        entry = self._manifest.get("files", {}).get(name)
+        path = self.path / name
+        if entry is None or "/" in name or name in (".", ".."):
+            raise ValueError(f"name: {path} is not listed in {self.path / 'manifest.json'}")
+        if path.is_symlink() or not path.is_file():
+            raise ValueError(f"name: {path} is missing or not a regular file")
+        data = path.read_bytes()
+        if hashlib.sha256(data).hexdigest() != entry.get("sha256"):
+            raise ValueError(
+                f"name: {path} was changed after `dol {entry.get('step')}` wrote it "
+                f"(its SHA-256 is not the one {self.path / 'manifest.json'} lists)"
+            )
+        return data
+
     def load(self, name: str) -> np.ndarray:
-        """``name.npy`` of the folder (e.g. ``"train_z"``, ``"test_eval_landing_vertex"``)."""
-        return np.load(self.path / f"{name}.npy")
+        """``name.npy`` of the folder (e.g. ``"train_z"``, ``"test_eval_landing_vertex"``),
+        checked against the manifest."""
+        import io
+
+        return np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
 
     def decide(self, w: np.ndarray) -> list[int]:
         """Greedy on weights ``w``: the decision a predictor's weights lead to."""
@@ -47,9 +76,29 @@ class DataFolder:
         """The expected number recharged on each test context (fresh rollouts) by greedy on each
         row of ``weights`` (test contexts × params)."""
         landings = self.load("test_eval_landing_vertex")
+        weights = np.asarray(weights, dtype=float)
+        if weights.ndim != 2 or weights.shape[0] != landings.shape[0]:
+            raise ValueError(
+                f"weights: shape {weights.shape}, expected ({landings.shape[0]} test contexts, {self.family.n_params})"
+            )
         return np.array([self.recharged(landings[i], self.decide(w)) for i, w in enumerate(weights)])
 
     def score_selections(self, selections: np.ndarray) -> np.ndarray:
-        """The same for decisions given directly (test contexts × n_g tour indices)."""
+        """The same for decisions given directly (test contexts × n_g distinct tour indices), as
+        ``dol evaluate --selections`` checks them."""
         landings = self.load("test_eval_landing_vertex")
-        return np.array([self.recharged(landings[i], list(s)) for i, s in enumerate(selections)])
+        sel = np.asarray(selections)
+        n_tours = len(self.tours)
+        if sel.ndim != 2 or sel.shape != (landings.shape[0], self.n_g):
+            raise ValueError(
+                f"selections: shape {sel.shape}, expected ({landings.shape[0]} test contexts, {self.n_g})"
+            )
+        for i, row in enumerate(sel):
+            items = []
+            for v in row:
+                if not float(v).is_integer() or not 0 <= v < n_tours or int(v) in items:
+                    raise ValueError(
+                        f"selections: row {i} holds {v}, not a distinct tour index in 0..{n_tours}"
+                    )
+                items.append(int(v))
+        return np.array([self.recharged(landings[i], [int(t) for t in s]) for i, s in enumerate(sel)])

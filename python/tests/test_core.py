@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import signal
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -143,8 +147,105 @@ def test_maximisers_agree_and_respect_their_constraints():
 )
 def test_bad_arguments_raise_value_error_naming_them(call, argument):
     family = dol.DecayFamily(np.array([[1, 0, 2], [0, 3, 1], [2, 2, 0], [1, 1, 1], [0, 0, 3]]), [0.5, 1.0])
-    with pytest.raises(ValueError, match=argument):
+    with pytest.raises(ValueError, match="^" + re.escape(argument)):
         call(family, dol.SmoothedGreedy(0.1))
+
+
+FAM = dol.DecayFamily(np.array([[1, 0, 2], [0, 1, 1], [2, 2, 0], [1, 1, 1], [0, 0, 3], [3, 0, 0]]))
+W = np.random.default_rng(0).uniform(0, 1, (4, FAM.n_params))
+
+
+@pytest.mark.parametrize(
+    "call, argument",
+    [
+        # Integers: negative, too large, floats, strings, bools -- a ValueError naming them, not
+        # an OverflowError or a TypeError.
+        (lambda: dol.greedy(FAM, -1, w=W[0]), "k"),
+        (lambda: dol.greedy(FAM, 2**70, w=W[0]), "k"),
+        (lambda: dol.greedy(FAM, 2.0, w=W[0]), "k"),
+        (lambda: dol.greedy(FAM, "2", w=W[0]), "k"),
+        (lambda: dol.greedy(FAM, True, w=W[0]), "k"),
+        (lambda: dol.stochastic(FAM, 2, w=W[0], seed=-1), "seed"),
+        (lambda: dol.stochastic(FAM, 2, w=W[0], seed=2**64), "seed"),
+        (lambda: dol.stochastic(FAM, 2, w=W[0], delta="x"), "delta"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, w_true=W, samples=-5), "samples"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, w_true=W, seed=-1), "seed"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, w_true=W, samples=10**9), "samples"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, value=5), "value"),
+        (lambda: dol.SmoothedGreedy(0.1).sample(FAM, W[0], 3, n=10**9), "n"),
+        (lambda: dol.World(setting=(-1, 3)), "setting"),
+        (lambda: dol.World(setting="6,3"), "setting"),
+        (lambda: dol.World(config=b"[experiment]"), "config"),
+        (lambda: dol.World().contexts(-1), "seed"),
+        (lambda: dol.greedy(FAM, w=W[0], blocks=[[-1]], capacities=[1]), "blocks[0]"),
+        (lambda: dol.greedy(FAM, w=W[0], blocks=[[0, 1]], capacities=[-1]), "capacities[0]"),
+        (lambda: dol.WeightedCoverage([[-1]], [1.0]), "covers[0]"),
+        (lambda: dol.WeightedCoverage([[2**32]], [1.0]), "covers[0]"),
+        (lambda: dol.WeightedCoverage("abc", [1.0]), "covers"),
+        (lambda: dol.WeightedCoverage([[0.5]], [1.0]), "covers[0]"),
+        (lambda: dol.WeightedCoverage([[0]], [1e308]), "weights"),
+        (lambda: dol.SmoothedGreedy("x"), "epsilon"),
+        (lambda: dol.SmoothedGreedy(0.1, 5), "regularizer"),
+        (lambda: dol.SmoothedGreedy(0.1).expected_value("fam", W[0], W[0], 2), "family"),
+        (lambda: dol.World().simulate("ctx", 5), "context"),
+        (lambda: dol.split_offset(None), "split"),
+        (lambda: dol.FeatureBased(np.ones((3, 2)), "geometric:2"), "concave"),
+        (lambda: dol.FeatureBased(np.ones((3, 2)), 7), "concave"),
+        # Finite inputs that once gave NaN, infinities or probabilities summing to 0.
+        (lambda: dol.SmoothedGreedy(1e-320), "epsilon"),
+        (lambda: dol.SmoothedGreedy(0.1).sample(FAM, np.full(9, 1e308), 3), "w"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, w_true=np.full_like(W, 1e308)), "w_true"),
+        (lambda: dol.SmoothedGreedy(0.1).dol_step(FAM, W, 3, value=lambda b, s: np.full(len(s), 1e308)), "value"),
+        # Sizes beyond what fits in memory.
+        (lambda: dol.fit_weights(np.random.rand(50, 200000), np.ones(50)), "features"),
+        (lambda: dol.fit_weights(np.random.rand(5, 3), np.ones(5), ridge=-1), "ridge"),
+    ],
+)
+def test_hostile_arguments_raise_value_error_naming_them(call, argument):
+    # The argument's name first (with the entry's index for a list: `setting[0]:`).
+    with pytest.raises(ValueError, match="^" + re.escape(argument) + r"(\[\d+\])*:"):
+        call()
+
+
+def test_another_worlds_rollouts_and_huge_simulations_are_refused():
+    big = dol.World(config="[world.road]\ngrid_size = 30\nremoved_nodes = 0\n[world.partition]\nn_parts = 9", setting=(6, 3))
+    small = dol.World(setting=(6, 3))
+    r = big.simulate(big.contexts(0)[0][0], 20)
+    with pytest.raises(ValueError, match="^rollouts:"):
+        small.expected_recharged(r, [0, 1, 2])
+    other = dol.World(setting=(10, 3))
+    with pytest.raises(ValueError, match="^rollouts:"):
+        other.expected_recharged(small.simulate(small.contexts(0)[0][0], 5), [0, 1, 2])
+    many = dol.World(
+        config="[experiment]\ntrain_contexts=1\nval_contexts=1\ntest_contexts=1\nfit_rollouts=1\neval_rollouts=1",
+        setting=(10000, 3),
+    )
+    with pytest.raises(ValueError, match="^rollouts:"):
+        many.simulate(many.contexts(0)[0][0], 100000)
+
+
+def test_ctrl_c_interrupts_a_long_dol_step(tmp_path):
+    script = tmp_path / "long_step.py"
+    script.write_text(
+        "import numpy as np, dol, sys\n"
+        "rng = np.random.default_rng(0)\n"
+        "fam = dol.DecayFamily(rng.integers(0, 4, (90, 30)))\n"
+        "w = rng.uniform(0, 1, (4000, fam.n_params))\n"
+        "print('ready', flush=True)\n"
+        "try:\n"
+        "    dol.SmoothedGreedy(0.1).dol_step(fam, w, 10, w_true=w, samples=200)\n"
+        "    print('finished')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted')\n"
+    )
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert out.strip() == "interrupted", out
+    assert time.monotonic() - sent < 5.0, "Ctrl-C took more than 5 s to interrupt"
 
 
 def cli(*args: str) -> str:
@@ -236,3 +337,34 @@ def test_the_torch_layer_back_propagates_the_rust_gradient():
     (dol_loss(w_hat, family, 2, w_true=w_true, epsilon=0.2, seed=9) * weights).sum().backward()
     loss, grad = dol.SmoothedGreedy(0.2).dol_step(family, w_hat.detach().numpy(), 2, w_true=w_true, seed=9)
     np.testing.assert_allclose(w_hat.grad.numpy(), weights.numpy()[:, None] * grad, rtol=1e-12)
+
+
+def test_a_data_folder_is_read_as_strictly_as_the_cli_reads_it(data, tmp_path):
+    _, folder = data
+    d = DataFolder(folder)
+    n = d.load("test_eval_landing_vertex").shape[0]
+    good = np.tile(np.arange(d.n_g), (n, 1))
+    assert len(d.score_selections(good)) == n
+    for bad in (-1, 99):
+        sel = good.copy()
+        sel[0, 0] = bad
+        with pytest.raises(ValueError, match="^selections:"):
+            d.score_selections(sel)
+    dup = good.copy()
+    dup[0, :] = 0
+    with pytest.raises(ValueError, match="^selections:"):
+        d.score_selections(dup)
+    with pytest.raises(ValueError, match="^selections:"):
+        d.score_selections(good[:, :1])
+    # A tampered array is refused, naming it, as `dol evaluate` refuses it.
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    z = np.load(copy / "test_z.npy")
+    z[0, 0] += 1.0
+    np.save(copy / "test_z.npy", z)
+    with pytest.raises(ValueError, match="^name: .*test_z.npy"):
+        DataFolder(copy).load("test_z")
+    with pytest.raises(ValueError, match="^path:"):
+        DataFolder(tmp_path)

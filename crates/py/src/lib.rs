@@ -29,6 +29,113 @@ fn lib<E: Display>(arg: &'static str) -> impl Fn(E) -> PyErr {
     move |e| bad(arg, e)
 }
 
+/// A short `repr` of `x` for messages.
+fn shown(x: &Bound<'_, PyAny>) -> String {
+    let r = x.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
+    if r.chars().count() > 60 {
+        format!("{}…", r.chars().take(60).collect::<String>())
+    } else {
+        r
+    }
+}
+
+/// A whole number in `[lo, hi]` from any Python object with `__index__` (an `int`, a numpy
+/// integer): a `ValueError` naming `arg` otherwise — negative, too large, a float, a string — not
+/// the `OverflowError` or `TypeError` a plain conversion raises.
+fn whole(x: &Bound<'_, PyAny>, arg: &str, lo: u64, hi: u64) -> PyResult<u64> {
+    let not = || {
+        bad(
+            arg,
+            format!("{} is not a whole number in [{lo}, {hi}]", shown(x)),
+        )
+    };
+    if x.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(not());
+    }
+    let index = x.call_method0("__index__").map_err(|_| not())?;
+    match index.extract::<i64>() {
+        Ok(v) if v >= 0 && (v as u64) >= lo && (v as u64) <= hi => Ok(v as u64),
+        _ => Err(not()),
+    }
+}
+
+/// [`whole`] of an optional argument, `default` when it is left out.
+fn whole_or(
+    x: Option<&Bound<'_, PyAny>>,
+    arg: &str,
+    default: u64,
+    (lo, hi): (u64, u64),
+) -> PyResult<u64> {
+    x.map_or(Ok(default), |x| whole(x, arg, lo, hi))
+}
+
+/// A finite float from any Python real number: a `ValueError` naming `arg` otherwise.
+fn real(x: &Bound<'_, PyAny>, arg: &str) -> PyResult<f64> {
+    if x.is_instance_of::<pyo3::types::PyBool>() || x.is_instance_of::<pyo3::types::PyString>() {
+        return Err(bad(arg, format!("{} is not a number", shown(x))));
+    }
+    let v: f64 = x
+        .extract()
+        .map_err(|_| bad(arg, format!("{} is not a number", shown(x))))?;
+    if !v.is_finite() {
+        return Err(bad(arg, format!("{v} is not a finite number")));
+    }
+    Ok(v)
+}
+
+/// A `str` argument: a `ValueError` naming `arg` for anything else.
+fn text(x: &Bound<'_, PyAny>, arg: &str) -> PyResult<String> {
+    x.extract::<String>()
+        .map_err(|_| bad(arg, format!("{} is not a string", shown(x))))
+}
+
+/// Lists of whole numbers in `[0, hi]` (covers, blocks).
+fn whole_lists(x: &Bound<'_, PyAny>, arg: &str, hi: u64) -> PyResult<Vec<Vec<u64>>> {
+    let outer = x
+        .try_iter()
+        .map_err(|_| bad(arg, format!("{} is not a list of lists", shown(x))))?;
+    let mut out = Vec::new();
+    for (i, row) in outer.enumerate() {
+        let row = row?;
+        let inner = row
+            .try_iter()
+            .map_err(|_| bad(arg, format!("entry {i} = {} is not a list", shown(&row))))?;
+        let mut v = Vec::new();
+        for item in inner {
+            v.push(whole(&item?, &format!("{arg}[{i}]"), 0, hi)?);
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// A list of whole numbers in `[0, hi]` (capacities).
+fn whole_list(x: &Bound<'_, PyAny>, arg: &str, hi: u64) -> PyResult<Vec<u64>> {
+    let it = x
+        .try_iter()
+        .map_err(|_| bad(arg, format!("{} is not a list", shown(x))))?;
+    it.enumerate()
+        .map(|(i, v)| whole(&v?, &format!("{arg}[{i}]"), 0, hi))
+        .collect()
+}
+
+/// The `DecayFamily` behind `x`: a `ValueError` naming `family` for anything else.
+fn decay<'a, 'py>(x: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyDecayFamily>> {
+    x.cast::<PyDecayFamily>()
+        .map_err(|_| bad("family", format!("{} is not a dol.DecayFamily", shown(x))))
+}
+
+/// The largest weight the Python API accepts: sums of weights near `f64`'s largest overflow,
+/// and decisions do not depend on the weights' scale.
+const MAX_WEIGHT: f64 = 1e100;
+
+/// Smoothed-greedy samples per row or call, as the trainer's `samples` (memory is rows ×
+/// samples × parameters).
+const MAX_SAMPLES: u64 = 10_000;
+
+/// Entries (rows × samples × parameters) one `dol_step` may hold.
+const MAX_STEP_ENTRIES: u128 = 200_000_000;
+
 /// `x` as a float64 array of `ndim` dimensions, every entry finite.
 fn floats(x: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<usize>, Vec<f64>)> {
     let np = x.py().import("numpy")?;
@@ -106,10 +213,37 @@ fn weights_of(w: &Bound<'_, PyAny>, name: &str, p: usize) -> PyResult<Vec<f64>> 
             format!("has length {}, the objective has {p} parameters", w.len()),
         ));
     }
-    if let Some(v) = w.iter().find(|v| **v < 0.0) {
-        return Err(bad(name, format!("weights must be ≥ 0, got {v}")));
-    }
+    check_weights(w.iter(), name)?;
     Ok(w)
+}
+
+/// Weights must lie in `[0, MAX_WEIGHT]`.
+fn check_weights<'a>(w: impl Iterator<Item = &'a f64>, name: &str) -> PyResult<()> {
+    for &v in w {
+        if v < 0.0 {
+            return Err(bad(name, format!("weights must be ≥ 0, got {v}")));
+        }
+        if v > MAX_WEIGHT {
+            return Err(bad(
+                name,
+                format!(
+                    "{v:e} exceeds {MAX_WEIGHT:e}, where sums of weights overflow; divide the weights by a common factor (the decisions do not change)"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Refuses a result that is not finite, which finite inputs in range should never give.
+fn finite_result<'a>(v: impl IntoIterator<Item = &'a f64>, arg: &str) -> PyResult<()> {
+    if v.into_iter().any(|x| !x.is_finite()) {
+        return Err(bad(
+            arg,
+            "the result is not finite (weights too large against epsilon?): scale the weights down or raise epsilon",
+        ));
+    }
+    Ok(())
 }
 
 /// The paper's family `f(S, w) = Σ_i Σ_j w_ij h_γj(ψ_i(S))` over the parts of a partition:
@@ -200,15 +334,24 @@ fn concave_of(name: &str) -> PyResult<Concave> {
         "linear" => Concave::Linear,
         other => {
             if let Some(g) = other.strip_prefix("geometric:") {
-                Concave::Geometric(
-                    g.parse()
-                        .map_err(|_| bad("concave", format!("`{other}`")))?,
-                )
+                let g: f64 = g
+                    .parse()
+                    .map_err(|_| bad("concave", format!("`{other}`: γ is not a number")))?;
+                if !(g > 0.0 && g <= 1.0) {
+                    return Err(bad("concave", format!("`{other}`: γ must lie in (0, 1]")));
+                }
+                Concave::Geometric(g)
             } else if let Some(c) = other.strip_prefix("saturate:") {
-                Concave::Saturate(
-                    c.parse()
-                        .map_err(|_| bad("concave", format!("`{other}`")))?,
-                )
+                let c: f64 = c
+                    .parse()
+                    .map_err(|_| bad("concave", format!("`{other}`: c is not a number")))?;
+                if !(c > 0.0 && c.is_finite()) {
+                    return Err(bad(
+                        "concave",
+                        format!("`{other}`: c must be finite and > 0"),
+                    ));
+                }
+                Concave::Saturate(c)
             } else {
                 return Err(bad(
                     "concave",
@@ -229,16 +372,19 @@ struct PyFeatureBased {
 #[pymethods]
 impl PyFeatureBased {
     #[new]
-    #[pyo3(signature = (x, concave = "sqrt", weights = None))]
+    #[pyo3(signature = (x, concave = None, weights = None))]
     fn new(
         x: &Bound<'_, PyAny>,
-        concave: &str,
+        concave: Option<&Bound<'_, PyAny>>,
         weights: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let concave = match concave {
+            Some(c) => concave_of(&text(c, "concave")?)?,
+            None => Concave::Sqrt,
+        };
         let x = matrix(x, "x")?;
         let d = x.ncols();
-        let mut f = FeatureBased::new(x.iter().copied().collect(), d, concave_of(concave)?)
-            .map_err(lib("x"))?;
+        let mut f = FeatureBased::new(x.iter().copied().collect(), d, concave).map_err(lib("x"))?;
         if let Some(w) = weights {
             f = f
                 .with_weights(vector(w, "weights")?)
@@ -283,8 +429,13 @@ struct PyCoverage {
 #[pymethods]
 impl PyCoverage {
     #[new]
-    fn new(covers: Vec<Vec<u32>>, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
+    fn new(covers: &Bound<'_, PyAny>, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", u64::from(u32::MAX))?
+            .into_iter()
+            .map(|c| c.into_iter().map(|e| e as u32).collect())
+            .collect();
         let w = vector(weights, "weights")?;
+        check_weights(w.iter(), "weights")?;
         Ok(Self {
             inner: WeightedCoverage::new(covers, w).map_err(lib("covers/weights"))?,
         })
@@ -311,10 +462,26 @@ enum Cons {
 
 fn constraint(
     n: usize,
-    k: Option<usize>,
-    blocks: Option<Vec<Vec<usize>>>,
-    capacities: Option<Vec<usize>>,
+    k: Option<&Bound<'_, PyAny>>,
+    blocks: Option<&Bound<'_, PyAny>>,
+    capacities: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Cons> {
+    let k = k
+        .map(|k| whole(k, "k", 0, n as u64))
+        .transpose()?
+        .map(|k| k as usize);
+    let blocks = blocks
+        .map(|b| whole_lists(b, "blocks", n.saturating_sub(1) as u64))
+        .transpose()?
+        .map(|b| {
+            b.into_iter()
+                .map(|v| v.into_iter().map(|x| x as usize).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        });
+    let capacities = capacities
+        .map(|c| whole_list(c, "capacities", n as u64))
+        .transpose()?
+        .map(|c| c.into_iter().map(|x| x as usize).collect::<Vec<_>>());
     match (k, blocks, capacities) {
         (Some(k), None, None) => {
             if k > n {
@@ -391,10 +558,10 @@ fn n_items_of(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
 #[pyo3(signature = (objective, k = None, *, w = None, blocks = None, capacities = None, lazy = false))]
 fn greedy(
     objective: &Bound<'_, PyAny>,
-    k: Option<usize>,
+    k: Option<&Bound<'_, PyAny>>,
     w: Option<&Bound<'_, PyAny>>,
-    blocks: Option<Vec<Vec<usize>>>,
-    capacities: Option<Vec<usize>>,
+    blocks: Option<&Bound<'_, PyAny>>,
+    capacities: Option<&Bound<'_, PyAny>>,
     lazy: bool,
 ) -> PyResult<(Vec<usize>, f64)> {
     let n = n_items_of(objective)?;
@@ -416,18 +583,20 @@ fn greedy(
 
 /// Stochastic greedy (Mirzasoleiman et al. 2015) with sample error `delta`.
 #[pyfunction]
-#[pyo3(signature = (objective, k, *, w = None, delta = 0.1, seed = 0))]
+#[pyo3(signature = (objective, k, *, w = None, delta = None, seed = None))]
 fn stochastic(
     objective: &Bound<'_, PyAny>,
-    k: usize,
+    k: &Bound<'_, PyAny>,
     w: Option<&Bound<'_, PyAny>>,
-    delta: f64,
-    seed: u64,
+    delta: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(Vec<usize>, f64)> {
     let n = n_items_of(objective)?;
+    let delta = delta.map_or(Ok(0.1), |d| real(d, "delta"))?;
     if !(delta > 0.0 && delta < 1.0) {
         return Err(bad("delta", format!("{delta} must lie in (0, 1)")));
     }
+    let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     dispatch!(objective, w, constraint(n, Some(k), None, None)?, |o, c| {
         let s = stochastic_greedy(o, c, delta, &mut rng).map_err(lib("objective"))?;
@@ -453,9 +622,14 @@ fn rng_of(seed: u64, b: u64) -> ChaCha8Rng {
 #[pymethods]
 impl PySmoothed {
     #[new]
-    #[pyo3(signature = (epsilon, regularizer = "entropy"))]
-    fn new(epsilon: f64, regularizer: &str) -> PyResult<Self> {
-        let reg = match regularizer {
+    #[pyo3(signature = (epsilon, regularizer = None))]
+    fn new(epsilon: &Bound<'_, PyAny>, regularizer: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let epsilon = real(epsilon, "epsilon")?;
+        let regularizer = match regularizer {
+            Some(r) => text(r, "regularizer")?,
+            None => "entropy".into(),
+        };
+        let reg = match regularizer.as_str() {
             "entropy" => Regularizer::Entropy,
             "quadratic" => Regularizer::Quadratic,
             other => {
@@ -465,8 +639,12 @@ impl PySmoothed {
                 ));
             }
         };
-        if !(epsilon > 0.0 && epsilon.is_finite()) {
-            return Err(bad("epsilon", format!("{epsilon} must be finite and > 0")));
+        // Below 1e-6 the softmax's 1/ε overflows gains of ordinary size (the trainer's bound).
+        if !(1e-6..=1e6).contains(&epsilon) {
+            return Err(bad(
+                "epsilon",
+                format!("{epsilon:e} must lie in [1e-6, 1e6]"),
+            ));
         }
         Ok(Self {
             inner: dol_submod::SmoothedGreedy::new(reg, epsilon).map_err(lib("epsilon"))?,
@@ -480,22 +658,22 @@ impl PySmoothed {
     }
 
     /// `n` samples: `(items (n, k) int64, ln_prob (n,), grad_ln_prob (n, P), features (n, P))`.
-    #[pyo3(signature = (family, w, k, n = 10, seed = 0))]
+    #[pyo3(signature = (family, w, k, n = None, seed = None))]
     fn sample<'py>(
         &self,
         py: Python<'py>,
-        family: &Bound<'py, PyDecayFamily>,
+        family: &Bound<'py, PyAny>,
         w: &Bound<'py, PyAny>,
-        k: usize,
-        n: usize,
-        seed: u64,
+        k: &Bound<'py, PyAny>,
+        n: Option<&Bound<'py, PyAny>>,
+        seed: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let fam = &family.get().inner;
+        let fam = &decay(family)?.get().inner;
         let w = weights_of(w, "w", fam.n_params())?;
+        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
         let cons = card(fam.n_items(), k)?;
-        if n == 0 {
-            return Err(bad("n", "must be at least 1"));
-        }
+        let n = whole_or(n, "n", 10, (1, MAX_SAMPLES))? as usize;
+        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
         let f = fam.with_weights(&w).map_err(lib("w"))?;
         let mut samples = vec![GradSample::default(); n];
         let mut rng = rng_of(seed, 0);
@@ -503,6 +681,8 @@ impl PySmoothed {
             .sample_many_with_gradient(&f, &cons, &mut rng, &mut Scratch::new(), &mut samples)
             .map_err(lib("w"))?;
         let p = fam.n_params();
+        finite_result(samples.iter().map(|s| &s.ln_prob), "w")?;
+        finite_result(samples.iter().flat_map(|s| &s.grad_ln_prob), "w")?;
         let items = Array2::from_shape_fn((n, k), |(i, j)| samples[i].items[j] as i64);
         let ln = Array1::from_iter(samples.iter().map(|s| s.ln_prob));
         let g = Array2::from_shape_fn((n, p), |(i, j)| samples[i].grad_ln_prob[j]);
@@ -522,16 +702,27 @@ impl PySmoothed {
     fn distribution<'py>(
         &self,
         py: Python<'py>,
-        family: &Bound<'py, PyDecayFamily>,
+        family: &Bound<'py, PyAny>,
         w: &Bound<'py, PyAny>,
-        k: usize,
+        k: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let fam = &family.get().inner;
+        let fam = &decay(family)?.get().inner;
         let w = weights_of(w, "w", fam.n_params())?;
+        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
         let cons = card(fam.n_items(), k)?;
         check_enumerable(fam.n_items(), k)?;
         let f = fam.with_weights(&w).map_err(lib("w"))?;
         let out = self.inner.distribution(&f, &cons).map_err(lib("w"))?;
+        let total: f64 = out.iter().map(|o| o.prob).sum();
+        finite_result(out.iter().map(|o| &o.prob), "w")?;
+        if (total - 1.0).abs() > 1e-6 {
+            return Err(bad(
+                "w",
+                format!(
+                    "the probabilities sum to {total}, not 1 (weights too large against epsilon?)"
+                ),
+            ));
+        }
         let items = Array2::from_shape_fn((out.len(), k), |(i, j)| {
             out[i].items.get(j).map_or(-1, |&v| v as i64)
         });
@@ -546,14 +737,15 @@ impl PySmoothed {
     fn expected_value<'py>(
         &self,
         py: Python<'py>,
-        family: &Bound<'py, PyDecayFamily>,
+        family: &Bound<'py, PyAny>,
         w_hat: &Bound<'py, PyAny>,
         w_true: &Bound<'py, PyAny>,
-        k: usize,
+        k: &Bound<'py, PyAny>,
     ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
-        let fam = &family.get().inner;
+        let fam = &decay(family)?.get().inner;
         let wh = weights_of(w_hat, "w_hat", fam.n_params())?;
         let wt = weights_of(w_true, "w_true", fam.n_params())?;
+        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
         let cons = card(fam.n_items(), k)?;
         check_enumerable(fam.n_items(), k)?;
         let f = fam.with_weights(&wh).map_err(lib("w_hat"))?;
@@ -562,6 +754,7 @@ impl PySmoothed {
             truth.value(s).unwrap_or(f64::NAN)
         })
         .map_err(lib("w_hat"))?;
+        finite_result(std::iter::once(&v).chain(&g), "w_hat")?;
         Ok((v, g.into_pyarray(py)))
     }
 
@@ -571,21 +764,29 @@ impl PySmoothed {
     /// leave-one-out baseline. Returns `(loss (B,), grad (B, P))` with `loss = −mean Q` (to
     /// minimise) and `grad = ∂loss/∂ŵ`. Row `b` draws from ChaCha8 stream `b` of `seed`, so the
     /// result does not depend on the number of threads. The GIL is released while sampling.
-    #[pyo3(signature = (family, w_hat, k, *, w_true = None, value = None, samples = 10, seed = 0))]
+    #[pyo3(signature = (family, w_hat, k, *, w_true = None, value = None, samples = None, seed = None))]
     #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
     fn dol_step<'py>(
         &self,
         py: Python<'py>,
-        family: &Bound<'py, PyDecayFamily>,
+        family: &Bound<'py, PyAny>,
         w_hat: &Bound<'py, PyAny>,
-        k: usize,
+        k: &Bound<'py, PyAny>,
         w_true: Option<&Bound<'py, PyAny>>,
         value: Option<&Bound<'py, PyAny>>,
-        samples: usize,
-        seed: u64,
+        samples: Option<&Bound<'py, PyAny>>,
+        seed: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<LossAndGradient<'py>> {
-        let fam = &family.get().inner;
+        let fam = &decay(family)?.get().inner;
         let p = fam.n_params();
+        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
+        let samples = whole_or(samples, "samples", 10, (2, MAX_SAMPLES))? as usize;
+        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
+        if let Some(v) = value
+            && !v.is_callable()
+        {
+            return Err(bad("value", format!("{} is not callable", shown(v))));
+        }
         let wh = matrix(w_hat, "w_hat")?;
         if wh.ncols() != p {
             return Err(bad(
@@ -593,17 +794,18 @@ impl PySmoothed {
                 format!("has {} columns, the family has {p} parameters", wh.ncols()),
             ));
         }
-        if let Some(v) = wh.iter().find(|v| **v < 0.0) {
-            return Err(bad("w_hat", format!("weights must be ≥ 0, got {v}")));
-        }
-        if samples < 2 {
-            return Err(bad(
-                "samples",
-                "must be at least 2 (leave-one-out baseline)",
-            ));
-        }
+        check_weights(wh.iter(), "w_hat")?;
         let cons = card(fam.n_items(), k)?;
         let b = wh.nrows();
+        let entries = b as u128 * samples as u128 * (p + k) as u128;
+        if entries > MAX_STEP_ENTRIES {
+            return Err(bad(
+                "samples",
+                format!(
+                    "{b} rows × {samples} samples × {p} parameters is {entries} numbers in memory, more than {MAX_STEP_ENTRIES}; split the batch"
+                ),
+            ));
+        }
         let wt = match (w_true, value) {
             (Some(t), None) => {
                 let t = matrix(t, "w_true")?;
@@ -613,6 +815,7 @@ impl PySmoothed {
                         format!("has shape {:?}, w_hat has ({b}, {p})", t.dim()),
                     ));
                 }
+                check_weights(t.iter(), "w_true")?;
                 Some(t)
             }
             (None, Some(_)) => None,
@@ -629,54 +832,69 @@ impl PySmoothed {
             let f = fam.with_weights(&row)?;
             sg.sample_many_with_gradient(&f, &cons, &mut rng_of(seed, i as u64), scratch, out)
         };
+        // Rows go in chunks, each without the GIL, with Ctrl-C checked between them (a long
+        // step stops within a chunk's time, not at its end).
+        let chunk = (16 * threads).max(16);
         let grads: Vec<(f64, Vec<f64>)> = if let Some(t) = &wt {
-            // One pass without the GIL: sample, value, score function, per row.
-            py.detach(|| {
-                (0..b)
-                    .into_par_iter()
-                    .with_min_len(min_len)
-                    .map_init(
-                        || {
-                            (
-                                Scratch::new(),
-                                vec![GradSample::default(); samples],
-                                Vec::new(),
+            let mut grads = Vec::with_capacity(b);
+            for start in (0..b).step_by(chunk) {
+                let rows = start..(start + chunk).min(b);
+                // One pass without the GIL: sample, value, score function, per row.
+                let part: Vec<(f64, Vec<f64>)> = py
+                    .detach(|| {
+                        rows.into_par_iter()
+                            .with_min_len(min_len)
+                            .map_init(
+                                || {
+                                    (
+                                        Scratch::new(),
+                                        vec![GradSample::default(); samples],
+                                        Vec::new(),
+                                    )
+                                },
+                                |(scratch, drawn, q), i| {
+                                    draw(i, scratch, drawn)?;
+                                    q.clear();
+                                    q.extend(drawn.iter().map(|x| {
+                                        x.features
+                                            .iter()
+                                            .zip(t.row(i))
+                                            .map(|(a, b)| a * b)
+                                            .sum::<f64>()
+                                    }));
+                                    loss_and_gradient(q, drawn, p)
+                                },
                             )
-                        },
-                        |(scratch, drawn, q), i| {
-                            draw(i, scratch, drawn)?;
-                            q.clear();
-                            q.extend(drawn.iter().map(|x| {
-                                x.features
-                                    .iter()
-                                    .zip(t.row(i))
-                                    .map(|(a, b)| a * b)
-                                    .sum::<f64>()
-                            }));
-                            loss_and_gradient(q, drawn, p)
-                        },
-                    )
-                    .collect::<Result<_, dol_submod::Error>>()
-            })
-            .map_err(lib("w_hat"))?
+                            .collect::<Result<_, dol_submod::Error>>()
+                    })
+                    .map_err(lib("w_hat"))?;
+                grads.extend(part);
+                py.check_signals()?;
+            }
+            grads
         } else {
             let Some(cb) = value else {
                 return Err(bad("w_true", "give exactly one of w_true and value"));
             };
             // Sampling without the GIL, the values from Python, then the gradients.
-            let drawn: Vec<Vec<GradSample>> = py
-                .detach(|| {
-                    (0..b)
-                        .into_par_iter()
-                        .with_min_len(min_len)
-                        .map_init(Scratch::new, |scratch, i| {
-                            let mut s = vec![GradSample::default(); samples];
-                            draw(i, scratch, &mut s)?;
-                            Ok(s)
-                        })
-                        .collect::<Result<_, dol_submod::Error>>()
-                })
-                .map_err(lib("w_hat"))?;
+            let mut drawn: Vec<Vec<GradSample>> = Vec::with_capacity(b);
+            for start in (0..b).step_by(chunk) {
+                let rows = start..(start + chunk).min(b);
+                let part: Vec<Vec<GradSample>> = py
+                    .detach(|| {
+                        rows.into_par_iter()
+                            .with_min_len(min_len)
+                            .map_init(Scratch::new, |scratch, i| {
+                                let mut s = vec![GradSample::default(); samples];
+                                draw(i, scratch, &mut s)?;
+                                Ok(s)
+                            })
+                            .collect::<Result<_, dol_submod::Error>>()
+                    })
+                    .map_err(lib("w_hat"))?;
+                drawn.extend(part);
+                py.check_signals()?;
+            }
             let mut q = Vec::with_capacity(b);
             for (i, s) in drawn.iter().enumerate() {
                 let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
@@ -699,6 +917,9 @@ impl PySmoothed {
             })
             .map_err(lib("value"))?
         };
+        let culprit = if wt.is_some() { "w_hat" } else { "value" };
+        finite_result(grads.iter().map(|g| &g.0), culprit)?;
+        finite_result(grads.iter().flat_map(|g| &g.1), culprit)?;
         let loss = Array1::from_iter(grads.iter().map(|g| g.0));
         let grad = Array2::from_shape_fn((b, p), |(i, j)| grads[i].1[j]);
         Ok((loss.into_pyarray(py), grad.into_pyarray(py)))
@@ -811,9 +1032,26 @@ impl PyWorld {
     /// The world of `setting = (n_a, n_g)` in an experiment config: TOML text, a path to a TOML
     /// file, or `None` for the bundled paper scenario (as `dol generate --config`).
     #[new]
-    #[pyo3(signature = (config = None, setting = (10, 3)))]
-    fn new(config: Option<&str>, setting: (usize, usize)) -> PyResult<Self> {
-        let cfg = match config {
+    #[pyo3(signature = (config = None, setting = None))]
+    fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        setting: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = config.map(|c| text(c, "config")).transpose()?;
+        let setting = match setting {
+            None => (10, 3),
+            Some(s) => {
+                let v = whole_list(s, "setting", u64::MAX)?;
+                let [a, g] = v.as_slice() else {
+                    return Err(bad(
+                        "setting",
+                        format!("{} is not a pair (n_a, n_g)", shown(s)),
+                    ));
+                };
+                (*a as usize, *g as usize)
+            }
+        };
+        let cfg = match config.as_deref() {
             None => dol::config::ReproConfig::default(),
             Some(c) if std::path::Path::new(c).is_file() => {
                 dol::config::load(Some(std::path::Path::new(c)), false)
@@ -896,33 +1134,51 @@ impl PyWorld {
 
     /// The contexts of a cell with seed `seed`, as `dol generate` draws them:
     /// `(train, val, test)` lists with the config's sizes.
-    fn contexts(&self, seed: u64) -> (Vec<PyContext>, Vec<PyContext>, Vec<PyContext>) {
+    fn contexts(
+        &self,
+        seed: &Bound<'_, PyAny>,
+    ) -> PyResult<(Vec<PyContext>, Vec<PyContext>, Vec<PyContext>)> {
+        let seed = whole(seed, "seed", 0, u64::MAX)?;
         let [a, b, c] = dol::pipeline::contexts(&self.world, &self.config.experiment, seed);
         let wrap = |v: Vec<Context>| v.into_iter().map(|inner| PyContext { inner }).collect();
-        (wrap(a), wrap(b), wrap(c))
+        Ok((wrap(a), wrap(b), wrap(c)))
     }
 
     /// Rollouts of `context`: `rollouts` flights of every UAV from the stream `(seed, index)`.
     /// `dol generate` uses index `2 (first + i)` for the fit rollouts of context `i` of a split and
     /// `2 (first + i) + 1` for the test contexts' evaluation, with `first` = 0, 2²⁰, 2²¹ for
     /// train, val, test (`split_offset`).
-    #[pyo3(signature = (context, rollouts, seed = 0, index = 0))]
+    #[pyo3(signature = (context, rollouts, seed = None, index = None))]
     fn simulate(
         &self,
         py: Python<'_>,
-        context: &PyContext,
-        rollouts: usize,
-        seed: u64,
-        index: u64,
+        context: &Bound<'_, PyAny>,
+        rollouts: &Bound<'_, PyAny>,
+        seed: Option<&Bound<'_, PyAny>>,
+        index: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyRollouts> {
+        let context = context.cast::<PyContext>().map_err(|_| {
+            bad(
+                "context",
+                format!("{} is not a dol.Context", shown(context)),
+            )
+        })?;
         let (lo, hi) = dol_sim::config::limits::ROLLOUTS;
-        if !(lo..=hi).contains(&rollouts) {
+        let rollouts = whole(rollouts, "rollouts", lo as u64, hi as u64)? as usize;
+        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
+        let index = whole_or(index, "index", 0, (0, u64::MAX))?;
+        let ctx = context.get().inner.clone();
+        let landings = rollouts as u128 * ctx.circles.len() as u128;
+        if landings > dol::config::limits::LANDINGS {
             return Err(bad(
                 "rollouts",
-                format!("{rollouts} must lie in [{lo}, {hi}]"),
+                format!(
+                    "{rollouts} rollouts of {} UAVs are {landings} landings, more than {} (as dol's configs)",
+                    ctx.circles.len(),
+                    dol::config::limits::LANDINGS
+                ),
             ));
         }
-        let ctx = context.inner.clone();
         let r = py
             .detach(|| dol_sim::simulate(&self.world, &ctx, rollouts, seed, index))
             .map_err(|e| bad("context", e))?;
@@ -932,9 +1188,32 @@ impl PyWorld {
     /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.
     fn expected_recharged(
         &self,
-        rollouts: &PyRollouts,
+        rollouts: &Bound<'_, PyAny>,
         selection: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
+        let rollouts = rollouts.cast::<PyRollouts>().map_err(|_| {
+            bad(
+                "rollouts",
+                format!("{} is not a dol.Rollouts", shown(rollouts)),
+            )
+        })?;
+        let rollouts = rollouts.get();
+        let n = self.world.road().n_vertices();
+        if rollouts.inner.n_uavs != self.setting.n_a
+            || rollouts
+                .inner
+                .landings
+                .iter()
+                .any(|l| l.vertex.is_some_and(|v| v >= n))
+        {
+            return Err(bad(
+                "rollouts",
+                format!(
+                    "these rollouts of {} UAVs are not of this world ({} UAVs over {n} road vertices); simulate them with this World",
+                    rollouts.inner.n_uavs, self.setting.n_a
+                ),
+            ));
+        }
         let s = self::selection(selection, "selection", self.world.tours().len())?;
         let r = &self.world.config().recharge;
         let table = RechargeTable::new(&self.world, &rollouts.inner, r.mode, r.max_wait_s);
@@ -944,9 +1223,9 @@ impl PyWorld {
 
 /// The stream offset of a split's first context (`"train"`, `"val"`, `"test"`).
 #[pyfunction]
-fn split_offset(split: &str) -> PyResult<u64> {
+fn split_offset(split: &Bound<'_, PyAny>) -> PyResult<u64> {
     use dol::pipeline::Split;
-    Ok(match split {
+    Ok(match text(split, "split")?.as_str() {
         "train" => Split::Train,
         "val" => Split::Val,
         "test" => Split::Test,
@@ -958,14 +1237,30 @@ fn split_offset(split: &str) -> PyResult<u64> {
 /// The nonnegative ridge fit `min_{w ≥ 0} ‖Φw − f‖² + ξ‖w‖²` of `dol fit`: `features` (m, P),
 /// `values` (m,). Returns `(w, r2)` (`r2` is NaN when the values do not vary).
 #[pyfunction]
-#[pyo3(signature = (features, values, ridge = 0.01))]
+#[pyo3(signature = (features, values, ridge = None))]
 fn fit_weights<'py>(
     py: Python<'py>,
     features: &Bound<'py, PyAny>,
     values: &Bound<'py, PyAny>,
-    ridge: f64,
+    ridge: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+    let ridge = ridge.map_or(Ok(0.01), |r| real(r, "ridge"))?;
+    let (lo, hi) = dol::config::limits::RIDGE;
+    if !(lo..=hi).contains(&ridge) {
+        return Err(bad("ridge", format!("{ridge} must lie in [{lo}, {hi}]")));
+    }
     let phi = matrix(features, "features")?;
+    // The dual method's m × m system and the normal equations' P × P one bound what a fit may
+    // hold: as dol's largest family (7200 weights from 560 selections) and no more.
+    let (m, p) = phi.dim();
+    if p > 10_000 || m > 100_000 || (m.min(p) as u128).pow(2) > 100_000_000 {
+        return Err(bad(
+            "features",
+            format!(
+                "{m} × {p} is too large to fit here (at most 100 000 rows, 10 000 columns, and min(rows, columns) ≤ 10 000)"
+            ),
+        ));
+    }
     let f = vector(values, "values")?;
     let rows: Vec<Vec<f64>> = phi.outer_iter().map(|r| r.to_vec()).collect();
     let fit = dol_learn::fit_weights(&rows, &f, ridge).map_err(lib("features/values"))?;
