@@ -212,7 +212,7 @@ impl ExperimentConfig {
         let (lo, hi) = RIDGE;
         if !(self.ridge.is_finite() && (lo..=hi).contains(&self.ridge)) {
             bail!(
-                "config field `experiment.ridge`: {} must lie in [{lo}, {hi}]",
+                "config field `experiment.ridge`: {:?} must lie in [{lo}, {hi}]",
                 self.ridge
             );
         }

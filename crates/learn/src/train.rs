@@ -253,7 +253,7 @@ impl TrainConfig {
             if v.is_finite() && v > lo && v <= hi {
                 Ok(())
             } else {
-                bad(field, &format!("{v} must lie in ({lo}, {hi}]"))
+                bad(field, &format!("{v:?} must lie in ({lo}, {hi}]"))
             }
         };
         count("epochs", self.epochs, (1, 100_000))?;

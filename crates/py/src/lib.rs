@@ -1051,6 +1051,15 @@ impl PyWorld {
                 (*a as usize, *g as usize)
             }
         };
+        // A string of one line ending in `.toml` is meant as a path: a missing file is then
+        // named as such, not parsed as TOML.
+        if let Some(c) = config.as_deref()
+            && !c.contains('\n')
+            && c.trim_end().ends_with(".toml")
+            && !std::path::Path::new(c).is_file()
+        {
+            return Err(bad("config", format!("{c} is not a file")));
+        }
         let cfg = match config.as_deref() {
             None => dol::config::ReproConfig::default(),
             Some(c) if std::path::Path::new(c).is_file() => {

@@ -373,7 +373,7 @@ impl WorldConfig {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(config_err(field, format!("{v} must lie in [{lo}, {hi}]")))
+                Err(config_err(field, format!("{v:?} must lie in [{lo}, {hi}]")))
             }
         };
         let count = |field: &str, v: usize, (lo, hi): (usize, usize)| {
