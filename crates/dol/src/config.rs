@@ -266,8 +266,9 @@ impl ReproConfig {
                 "config field `experiment.structured`: the landing family counts a UAV as recharged when a selected tour visits its landing vertex, which is `world.recharge.mode = \"coverage\"`; under timed recharging it also depends on when the UGV passes, which the family does not model. Set `experiment.structured = false` or use coverage mode"
             );
         }
-        for s in &self.experiment.settings {
-            self.check_setting(Setting::of(*s))?;
+        for (i, s) in self.experiment.settings.iter().enumerate() {
+            self.check_setting(Setting::of(*s))
+                .with_context(|| format!("config field `experiment.settings[{i}]`"))?;
         }
         Ok(())
     }

@@ -236,7 +236,7 @@ fn check_scenarios(cells: &Path, scenarios: &[Scenario]) -> Result<()> {
         }
         if !scenarios.iter().any(|s| s.name == name) {
             anyhow::bail!(
-                "{} holds the cells of scenario `{name}`, which this run does not have (its scenarios: {}); shards of one experiment must share its config: choose another --out",
+                "{} holds the cells of scenario `{name}` of another config (this run's scenarios: {}); shards of one experiment must share its config: choose another --out",
                 cells.display(),
                 scenarios
                     .iter()
@@ -268,13 +268,13 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     let text = folder_config(&scenarios, &resolved);
     let cells = args.out.join(folder::CELLS);
-    check_scenarios(&cells, &scenarios)?;
     let total: usize = scenarios
         .iter()
         .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)
         .sum();
     if let Some(shard) = args.shard {
         let _lock = folder::lock_shard(&args.out, "reproduce", &text)?;
+        check_scenarios(&cells, &scenarios)?;
         let mut runner = CellRunner::new(Some(shard));
         let mut bar = progress(total as u64, "cells");
         for (scenario, r) in scenarios.iter().zip(&resolved) {
@@ -295,6 +295,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         return Ok(());
     }
     let staged = Staged::begin(&args.out, "reproduce", &text, true)?;
+    check_scenarios(&cells, &scenarios)?;
     let start = Instant::now();
     let mut runner = CellRunner::new(None);
     let mut bar = progress(total as u64, "cells");

@@ -250,9 +250,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let cell_text = format!("setting = \"{setting}\"\n{config_text}");
     let store =
         CellStore::new(args.out.join(folder::CELLS), "", &cell_text).verified_by(&args.out)?;
-    store.check_all()?;
     if let Some(shard) = args.shard {
         let _lock = folder::lock_shard(&args.out, "sweep", &folder_text)?;
+        store.check_all()?;
         let mut runner = CellRunner::new(Some(shard));
         pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
         println!("{}", runner.summary(&args.out.join(folder::CELLS)));
@@ -262,6 +262,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         return Ok(());
     }
     let staged = Staged::begin(&args.out, "sweep", &folder_text, true)?;
+    store.check_all()?;
     let mut runner = CellRunner::new(None);
     let (points, diffs) =
         pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;

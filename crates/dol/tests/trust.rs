@@ -932,7 +932,7 @@ fn shards_of_two_configs_cannot_share_a_folder() {
             "--out",
             s(&out),
         ],
-        &["cells of scenario `x`"],
+        &["cells of scenario `x` of another config"],
     );
     refused(
         &[
