@@ -567,7 +567,7 @@ fn export_world(data: &Path, world: &World, dc: &DataConfig) -> Result<Vec<Strin
             "recharge_mode": world.config().recharge.mode,
         },
         "model": {
-            "about": "model_{method}.json: standardizer (mean, sd over z's columns), mlp (one hidden ReLU layer; w_hat = softplus(W2 relu(W1 z_std + b1) + b2)), best_epoch, val_value",
+            "about": "model_{method}.json: standardizer (mean, sd over z's columns), network: {\"mlp\": one hidden ReLU layer, w_hat = softplus(W2 relu(W1 z_std + b1) + b2)} or {\"set\": the set encoder, w_hat = softplus(W2 mean_uavs relu(W1 x_std + b1) + b2) over each UAV's row x = (centre x, centre y, radius, wind shape, scale, cos, sin of direction), standardised by its own standardizer}, best_epoch, val_value; model_landing{,-dol}.json: the landing model (per UAV a softmax over the vertices and stranded; w_hat_v = the sum over UAVs of their probabilities of landing at v)",
         },
     });
     write_json(&data.join("layout.json"), &layout)?;
@@ -993,12 +993,19 @@ fn read_model(data: &Path, method: Method, shapes: &Shapes, n_params: usize) -> 
     }
     let dz = shapes.dz();
     let retrain = || format!("retrain it (`dol train --method {}`)", method.key());
-    if model.mlp.inputs() != dz || model.mlp.outputs() != n_params {
+    model
+        .network
+        .check()
+        .map_err(|e| anyhow::anyhow!("{}: {e}; {}", path.display(), retrain()))?;
+    if model.network.inputs().is_some_and(|i| i != dz) || model.network.outputs() != n_params {
         bail!(
             "{} maps {} inputs to {} outputs, but the contexts of this folder have {dz} numbers and its family {n_params} parameters; {}",
             path.display(),
-            model.mlp.inputs(),
-            model.mlp.outputs(),
+            model
+                .network
+                .inputs()
+                .map_or_else(|| "any".to_string(), |i| i.to_string()),
+            model.network.outputs(),
             retrain()
         );
     }
@@ -1148,13 +1155,13 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     }
     let dz = test.first().map_or(0, |p| p.z.len());
     for m in &models {
-        if m.mlp.inputs() != dz {
+        if m.network.inputs().is_some_and(|i| i != dz) {
             bail!(
                 "{} takes {} inputs, but the contexts of {} have {dz}; retrain it (`dol train --method {}`)",
                 args.data
                     .join(format!("model_{}.json", m.method.key()))
                     .display(),
-                m.mlp.inputs(),
+                m.network.inputs().unwrap_or(dz),
                 args.data.join("test_z.npy").display(),
                 m.method.key()
             );

@@ -16,6 +16,7 @@ pub mod fit;
 pub mod landing;
 pub mod loss;
 pub mod mlp;
+pub mod set;
 pub mod train;
 
 pub use error::{LearnError, Result};
@@ -28,7 +29,9 @@ pub use landing::{
 };
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
+pub use set::{Network, SetEncoder};
 pub use train::{
-    EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, SelectionValue,
-    TrainConfig, Trained, TrainingSet, decide, decide_with, run_epoch, train, train_observed,
+    EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, PredictorKind,
+    SelectionValue, TrainConfig, Trained, TrainingSet, decide, decide_with, run_epoch, train,
+    train_observed,
 };

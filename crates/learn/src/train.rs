@@ -141,6 +141,17 @@ impl Method {
     }
 }
 
+/// The network every method of the paper's set-up trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictorKind {
+    /// The paper's one-hidden-layer network on the standardised `z`.
+    #[default]
+    Mlp,
+    /// The set encoder: one network per UAV (its circle, the wind), mean-pooled.
+    Set,
+}
+
 /// How DOL and model-free DOL estimate `∇_ŵ E[Q(S)]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -193,6 +204,9 @@ pub struct TrainConfig {
     /// the decision losses, so its step is chosen on its own, on validation contexts (0.03: the
     /// best of 0.001, 0.003, 0.01 and 0.03 in the paper's and the clustered scenario; README).
     pub landing_lr: f64,
+    /// The network of the paper's rows: `"mlp"` (the paper's, on the whole `z`) or `"set"` (the
+    /// permutation-invariant set encoder over the UAVs, mean-pooled).
+    pub predictor: PredictorKind,
     /// Hidden units of the landing model (its output layer has one unit per road vertex, so on
     /// large networks its size sets its cost; chosen on validation contexts).
     pub landing_hidden: usize,
@@ -222,6 +236,7 @@ impl Default for TrainConfig {
             pfyl_sigma: 0.5,
             landing_lr: 0.03,
             landing_hidden: 64,
+            predictor: PredictorKind::Mlp,
             maximizer: Maximizer::Greedy,
         }
     }

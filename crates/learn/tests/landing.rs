@@ -232,3 +232,44 @@ fn cross_entropy_training_recovers_the_distribution_it_is_trained_on() {
         }
     }
 }
+
+#[test]
+fn the_set_encoder_is_the_same_whatever_the_order_and_its_gradient_matches() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let contexts: Vec<Vec<f64>> = (0..6).map(|_| context(&mut rng, 5)).collect();
+    let refs: Vec<&[f64]> = contexts.iter().map(Vec::as_slice).collect();
+    let enc = dol_learn::SetEncoder::new(&refs, 8, 27, 3).unwrap();
+    let z = &contexts[2];
+    let base = enc.predict(z);
+    assert_eq!(base.len(), 27);
+    assert!(
+        base.iter().all(|w| *w > 0.0),
+        "softplus outputs are positive"
+    );
+    for (a, b) in [(0, 4), (1, 3), (2, 4)] {
+        let p = enc.predict(&swap_uavs(z, a, b));
+        for (x, y) in base.iter().zip(&p) {
+            assert!((x - y).abs() <= 1e-12, "{x} vs {y}");
+        }
+    }
+    assert_eq!(enc.predict(&context(&mut rng, 12)).len(), 27);
+    let upstream: Vec<f64> = (0..27).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut grad = vec![0.0; enc.params().len()];
+    enc.accumulate_gradient(z, &upstream, &mut grad);
+    let n = enc.params().len();
+    for i in (0..n).step_by((n / 40).max(1)).chain([n - 1]) {
+        let h = 1e-6;
+        let (mut plus, mut minus) = (enc.clone(), enc.clone());
+        plus.params_mut()[i] += h;
+        minus.params_mut()[i] -= h;
+        let f = |e: &dol_learn::SetEncoder| -> f64 {
+            e.predict(z).iter().zip(&upstream).map(|(w, u)| w * u).sum()
+        };
+        let fd = (f(&plus) - f(&minus)) / (2.0 * h);
+        assert!(
+            (fd - grad[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
+            "θ[{i}]: finite difference {fd}, gradient {}",
+            grad[i]
+        );
+    }
+}

@@ -25,7 +25,10 @@ pub use structured::{
 };
 
 use anyhow::{Result, bail};
-use dol_learn::{EpochLog, Example, Method, Mlp, Predictor, SelectionValue, Standardizer};
+use dol_learn::{
+    EpochLog, Example, Method, Mlp, Network, Predictor, PredictorKind, SelectionValue, SetEncoder,
+    Standardizer,
+};
 use dol_sim::{RechargeTable, World};
 use dol_submod::{DecayFamily, Maximizer};
 use serde::{Deserialize, Serialize};
@@ -48,10 +51,11 @@ pub fn family_of(world: &World) -> Result<DecayFamily> {
 pub struct Model {
     /// The method that trained it.
     pub method: Method,
-    /// Standardisation of the raw context vector, fitted on the training contexts.
+    /// Standardisation of the raw context vector, fitted on the training contexts (the flat
+    /// network's input; the set encoder standardises its UAV rows itself).
     pub standardizer: Standardizer,
-    /// The network.
-    pub mlp: Mlp,
+    /// The network: the paper's on `z`, or the set encoder (`train.predictor`).
+    pub network: Network,
     /// The epoch whose parameters were kept (0: the initialisation).
     pub best_epoch: usize,
     /// The kept network's validation value.
@@ -62,7 +66,11 @@ impl Model {
     /// `ŵ` for a raw (unstandardised) context vector.
     #[must_use]
     pub fn predict(&self, z: &[f64]) -> Vec<f64> {
-        self.mlp.predict(&self.standardizer.apply(z))
+        if self.network.takes_raw_z() {
+            self.network.predict(z)
+        } else {
+            self.network.predict(&self.standardizer.apply(z))
+        }
     }
 }
 
@@ -75,16 +83,17 @@ impl SelectionValue for TableValue<'_> {
     }
 }
 
-/// The trainer's examples: standardised `z`, fitted `w`, the fit rollouts as the oracle.
+/// The trainer's examples: `z` (standardised for the flat network, raw for the set encoder),
+/// fitted `w`, the fit rollouts as the oracle.
 fn examples<'a>(
-    standardizer: &Standardizer,
+    standardizer: Option<&Standardizer>,
     data: &[Prepared],
     oracles: &'a [TableValue<'a>],
 ) -> Vec<Example<'a>> {
     data.iter()
         .zip(oracles)
         .map(|(c, o)| Example {
-            z: standardizer.apply(&c.z),
+            z: standardizer.map_or_else(|| c.z.clone(), |s| s.apply(&c.z)),
             w_true: c.w_true.clone(),
             oracle: o as &dyn SelectionValue,
         })
@@ -143,33 +152,44 @@ pub fn train_model_observed(
     let oracles_train: Vec<TableValue<'_>> =
         train.iter().map(|c| TableValue(&c.fit_table)).collect();
     let oracles_val: Vec<TableValue<'_>> = val.iter().map(|c| TableValue(&c.fit_table)).collect();
+    let set = config.train.predictor == PredictorKind::Set;
+    let scale = (!set).then_some(&standardizer);
     let (train_ex, val_ex) = (
-        examples(&standardizer, train, &oracles_train),
-        examples(&standardizer, val, &oracles_val),
+        examples(scale, train, &oracles_train),
+        examples(scale, val, &oracles_val),
     );
     let inputs = train_ex.first().map_or(0, |e| e.z.len());
     let init = match warm {
         Some(m) if method.is_decision_focused() => {
-            if m.mlp.outputs() != family.n_params() {
+            if m.network.outputs() != family.n_params() {
                 bail!(
                     "the warm start's two-stage model has {} outputs, but the family has {} parameters; retrain two-stage",
-                    m.mlp.outputs(),
+                    m.network.outputs(),
                     family.n_params()
                 );
             }
-            if m.standardizer != standardizer {
+            if m.standardizer != standardizer || m.network.takes_raw_z() != set {
                 bail!(
-                    "the warm start's two-stage model was standardised on other training contexts than these; retrain two-stage on them"
+                    "the warm start's two-stage model was trained on other training contexts or with another predictor than these; retrain two-stage"
                 );
             }
-            m.mlp.clone()
+            m.network.clone()
         }
-        _ => Mlp::new(
+        _ if set => {
+            let zs: Vec<&[f64]> = train.iter().map(|c| c.z.as_slice()).collect();
+            Network::Set(SetEncoder::new(
+                &zs,
+                config.train.hidden,
+                family.n_params(),
+                seed ^ 0x1217,
+            )?)
+        }
+        _ => Network::Mlp(Mlp::new(
             inputs,
             config.train.hidden,
             family.n_params(),
             seed ^ 0x1217,
-        ),
+        )),
     };
     let mut tc = config.train.clone();
     tc.seed = seed;
@@ -179,7 +199,7 @@ pub fn train_model_observed(
         Model {
             method,
             standardizer,
-            mlp: trained.model,
+            network: trained.model,
             best_epoch: trained.best_epoch,
             val_value: trained.best_val_value,
         },
@@ -495,7 +515,7 @@ mod tests {
             .expect("trains");
             assert!(!log.is_empty(), "{method:?} ran no epoch");
             assert_eq!(m.best_epoch, 0, "{method:?}");
-            assert_eq!(m.mlp.params(), ts.mlp.params(), "{method:?}");
+            assert_eq!(m.network.params(), ts.network.params(), "{method:?}");
             assert_eq!(m.val_value, ts.val_value);
         }
         // Cold, the same method starts elsewhere.
@@ -509,7 +529,7 @@ mod tests {
             None,
         )
         .expect("trains");
-        assert_ne!(cold.mlp.params(), ts.mlp.params());
+        assert_ne!(cold.network.params(), ts.network.params());
     }
 
     #[test]
