@@ -5,8 +5,10 @@ Submodular Maximization for Vehicle Routing Problem") from Python: numpy in, num
 
 - Objectives: :class:`DecayFamily` (the paper's family over the parts of a road network),
   :class:`FeatureBased` (concave over modular), :class:`WeightedCoverage`.
-- Maximisers: :func:`greedy` (``lazy=True`` for lazy greedy), :func:`stochastic`, under a
-  cardinality constraint ``k`` or a partition matroid (``blocks``, ``capacities``).
+- Maximisers: :func:`greedy` (``lazy=True`` for lazy greedy), :func:`stochastic`,
+  :func:`maximize` (``how="exact"``: the optimum by branch and bound; ``"local-search"``: greedy
+  then swaps), under a cardinality constraint ``k`` or a partition matroid (``blocks``,
+  ``capacities``).
 - The smoothed greedy: :class:`SmoothedGreedy` with ``sample`` (selections with
   ``∇_w ln p``), ``distribution`` and ``expected_value`` (exact, small instances) and
   ``dol_step`` (one batched decision-oriented gradient step, on Rust threads).
@@ -29,6 +31,7 @@ from ._core import (
     __version__,
     fit_weights,
     greedy,
+    maximize,
     split_offset,
     stochastic,
 )
@@ -44,6 +47,7 @@ __all__ = [
     "__version__",
     "fit_weights",
     "greedy",
+    "maximize",
     "split_offset",
     "stochastic",
 ]

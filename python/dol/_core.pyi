@@ -62,6 +62,18 @@ def greedy(
     """Greedy (lazy greedy: the same selection) under |S| ≤ k or a partition matroid; w for a
     DecayFamily. Returns (items in the order chosen, value)."""
 
+def maximize(
+    objective: Objective,
+    k: Optional[int] = None,
+    *,
+    w: Optional[ArrayLike] = None,
+    blocks: Optional[Sequence[Sequence[int]]] = None,
+    capacities: Optional[Sequence[int]] = None,
+    how: str = "exact",
+) -> tuple[list[int], float]:
+    """The best selection by how: "exact" (branch and bound over every feasible selection),
+    "local-search" (greedy, then best-improvement swaps) or "greedy". Returns (items, value)."""
+
 def stochastic(
     objective: Objective, k: int, *, w: Optional[ArrayLike] = None, delta: float = 0.1, seed: int = 0
 ) -> tuple[list[int], float]:

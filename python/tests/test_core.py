@@ -368,3 +368,22 @@ def test_a_data_folder_is_read_as_strictly_as_the_cli_reads_it(data, tmp_path):
         DataFolder(copy).load("test_z")
     with pytest.raises(ValueError, match="^path:"):
         DataFolder(tmp_path)
+
+
+def test_exact_and_local_search_from_python_against_brute_force():
+    import itertools
+
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        covers = [list(np.flatnonzero(rng.random(8) < 0.4)) for _ in range(9)]
+        weights = rng.uniform(0, 2, 8)
+        cov = dol.WeightedCoverage(covers, weights)
+        for k in (1, 2, 3):
+            best = max(cov.value(list(s)) for s in itertools.combinations(range(9), k))
+            exact, value = dol.maximize(cov, k)
+            assert value == pytest.approx(best, abs=1e-12) and cov.value(exact) == pytest.approx(best)
+            _, ls = dol.maximize(cov, k, how="local-search")
+            _, gr = dol.maximize(cov, k, how="greedy")
+            assert gr - 1e-12 <= ls <= best + 1e-12
+    with pytest.raises(ValueError, match="^how:"):
+        dol.maximize(cov, 2, how="best")

@@ -581,6 +581,42 @@ fn greedy(
     )
 }
 
+/// The best selection by `how`: `"exact"` (every feasible selection, by branch and bound;
+/// refused beyond 2·10⁷ candidate sets), `"local-search"` (greedy, then best-improvement swaps) or
+/// `"greedy"`, under `k` or a partition matroid. Returns `(items, value)`.
+#[pyfunction]
+#[pyo3(signature = (objective, k = None, *, w = None, blocks = None, capacities = None, how = None))]
+fn maximize(
+    objective: &Bound<'_, PyAny>,
+    k: Option<&Bound<'_, PyAny>>,
+    w: Option<&Bound<'_, PyAny>>,
+    blocks: Option<&Bound<'_, PyAny>>,
+    capacities: Option<&Bound<'_, PyAny>>,
+    how: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(Vec<usize>, f64)> {
+    let how = match how.map(|h| text(h, "how")).transpose()?.as_deref() {
+        None | Some("exact") => dol_submod::Maximizer::Exact,
+        Some("local-search") => dol_submod::Maximizer::LocalSearch,
+        Some("greedy") => dol_submod::Maximizer::Greedy,
+        Some(other) => {
+            return Err(bad(
+                "how",
+                format!("`{other}`: exact, local-search or greedy"),
+            ));
+        }
+    };
+    let n = n_items_of(objective)?;
+    dispatch!(
+        objective,
+        w,
+        constraint(n, k, blocks, capacities)?,
+        |o, c| {
+            let s = dol_submod::maximize(o, c, how).map_err(lib("k"))?;
+            Ok((s.items, s.value))
+        }
+    )
+}
+
 /// Stochastic greedy (Mirzasoleiman et al. 2015) with sample error `delta`.
 #[pyfunction]
 #[pyo3(signature = (objective, k, *, w = None, delta = None, seed = None))]
@@ -1288,6 +1324,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRollouts>()?;
     m.add_function(wrap_pyfunction!(greedy, m)?)?;
     m.add_function(wrap_pyfunction!(stochastic, m)?)?;
+    m.add_function(wrap_pyfunction!(maximize, m)?)?;
     m.add_function(wrap_pyfunction!(fit_weights, m)?)?;
     m.add_function(wrap_pyfunction!(split_offset, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
