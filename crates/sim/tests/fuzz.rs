@@ -247,3 +247,30 @@ proptest! {
 fn names(message: &str, path: &Path) -> bool {
     message.contains(path.file_name().unwrap().to_str().unwrap())
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(cases(200)))]
+
+    /// A fixed-length array in a config file takes exactly its length: `uav.area_m` of any other
+    /// length is an error naming it, never a longer one cut short (the fifth number used to be
+    /// dropped without a word).
+    #[test]
+    fn fixed_length_arrays_take_exactly_their_length(
+        values in proptest::collection::vec(-1e5f64..1e5, 0..9),
+    ) {
+        let text = format!(
+            "[uav]\narea_m = [{}]\n",
+            values.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(", ")
+        );
+        match toml::from_str::<WorldConfig>(&text) {
+            Ok(c) => {
+                prop_assert_eq!(values.len(), 4, "{}", text);
+                prop_assert_eq!(c.uav.area_m.map(|a| a.to_vec()), Some(values));
+            }
+            Err(e) => {
+                prop_assert!(values.len() != 4, "{text}: {e}");
+                prop_assert!(e.to_string().contains("area_m"), "{}", e);
+            }
+        }
+    }
+}
