@@ -11,19 +11,17 @@
 //!
 //! [`CoverageFamily`]: dol_submod::CoverageFamily
 
-use std::time::Instant;
-
 use ndarray::linalg::general_mat_mul;
 use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis};
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
 use crate::mlp::{Adam, Predictor, Standardizer};
-use crate::train::{EarlyStopping, EpochLog, Example, LinearFamily, TrainConfig, Trained};
+use crate::train::{EpochLog, Example, LinearFamily, TrainConfig, Trained};
 
 /// Numbers describing one UAV in its context: its circle's centre and radius, and the wind's
 /// shape, scale, and direction as cosine and sine.
@@ -158,14 +156,7 @@ impl LandingModel {
             ));
         }
         let (d, h, o) = (UAV_FEATURES, hidden, n_vertices + 1);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut theta = Vec::with_capacity(h * d + h + o * h + o);
-        let a1 = (6.0 / (d + h) as f64).sqrt();
-        theta.extend((0..h * d).map(|_| rng.random_range(-a1..a1)));
-        theta.extend(std::iter::repeat_n(0.0, h));
-        let a2 = (6.0 / (h + o) as f64).sqrt();
-        theta.extend((0..o * h).map(|_| rng.random_range(-a2..a2)));
-        theta.extend(std::iter::repeat_n(0.0, o));
+        let theta = crate::mlp::glorot(d, h, o, seed);
         Ok(Self {
             standardizer: Standardizer::fit(&rows),
             hidden,
@@ -420,83 +411,54 @@ pub fn train_landing_model<F: LinearFamily>(
     }
     let train_ex: Vec<&Example<'_>> = train.iter().map(|t| &t.example).collect();
     let val_ex: Vec<&Example<'_>> = val.iter().collect();
-    let how = config.maximizer;
-    // As in `train`: validation by the configured maximiser, the training regret by greedy.
-    let greedy = dol_submod::Maximizer::Greedy;
-    let (opt_train, opt_val) = (
-        crate::train::optima_of(family, k, &train_ex, greedy)?,
-        crate::train::optima_of(family, k, &val_ex, how)?,
-    );
-    let mut model = init;
     let lr = config.landing_lr;
-    let mut adam = Adam::new(model.params().len(), lr);
-    let initial = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?.value;
-    let mut stopping = EarlyStopping::new(config.patience, initial, &model);
-    let mut log = Vec::with_capacity(config.epochs);
+    let mut adam = Adam::new(init.params().len(), lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let n_params = model.params().len();
+    let n_params = init.params().len();
     let mut grads = vec![vec![0.0; n_params]; config.batch.min(order.len())];
     let mut total = vec![0.0; n_params];
-    for epoch in 1..=config.epochs {
-        let start = Instant::now();
-        order.shuffle(&mut shuffle_rng);
-        for (b, batch) in order.chunks(config.batch).enumerate() {
-            let scale = 1.0 / batch.len() as f64;
-            let current = &model;
-            grads[..batch.len()]
-                .par_iter_mut()
-                .zip(batch.par_iter())
-                .try_for_each(|(grad, &i)| -> Result<()> {
-                    grad.fill(0.0);
-                    current.cross_entropy(
-                        &train[i].example.z,
-                        &train[i].landings,
-                        scale,
-                        Some(grad),
-                    )?;
-                    Ok(())
-                })?;
-            total.fill(0.0);
-            for g in &grads[..batch.len()] {
-                for (t, v) in total.iter_mut().zip(g) {
-                    *t += v;
+    crate::train::fit_epochs(
+        (family, k),
+        init,
+        (&train_ex, &val_ex),
+        config,
+        observe,
+        &mut |model: &mut LandingModel, epoch| {
+            order.shuffle(&mut shuffle_rng);
+            for (b, batch) in order.chunks(config.batch).enumerate() {
+                let scale = 1.0 / batch.len() as f64;
+                let current = &*model;
+                grads[..batch.len()]
+                    .par_iter_mut()
+                    .zip(batch.par_iter())
+                    .try_for_each(|(grad, &i)| -> Result<()> {
+                        grad.fill(0.0);
+                        current.cross_entropy(
+                            &train[i].example.z,
+                            &train[i].landings,
+                            scale,
+                            Some(grad),
+                        )?;
+                        Ok(())
+                    })?;
+                total.fill(0.0);
+                for g in &grads[..batch.len()] {
+                    for (t, v) in total.iter_mut().zip(g) {
+                        *t += v;
+                    }
+                }
+                adam.step(model.params_mut(), &total);
+                if model.params().iter().any(|p| !p.is_finite()) {
+                    return Err(LearnError::Diverged {
+                        field: "landing_lr",
+                        epoch,
+                        batch: b,
+                        lr,
+                    });
                 }
             }
-            adam.step(model.params_mut(), &total);
-            if model.params().iter().any(|p| !p.is_finite()) {
-                return Err(LearnError::Diverged {
-                    field: "landing_lr",
-                    epoch,
-                    batch: b,
-                    lr,
-                });
-            }
-        }
-        let seconds = start.elapsed().as_secs_f64();
-        let tr = crate::train::metrics_of(family, k, &model, &train_ex, &opt_train, greedy)?;
-        let va = crate::train::metrics_of(family, k, &model, &val_ex, &opt_val, how)?;
-        log.push(EpochLog {
-            epoch,
-            train_regret: tr.regret,
-            val_regret: va.regret,
-            train_mse: tr.mse,
-            val_mse: va.mse,
-            val_value: va.value,
-            seconds,
-        });
-        if let Some(last) = log.last() {
-            observe(last);
-        }
-        if stopping.observe(epoch, va.value, &model) {
-            break;
-        }
-    }
-    let (model, best_epoch, best_val_value) = stopping.into_best();
-    Ok(Trained {
-        model,
-        log,
-        best_epoch,
-        best_val_value,
-    })
+            Ok(())
+        },
+    )
 }

@@ -78,6 +78,21 @@ impl TryFrom<MlpFile> for Mlp {
     }
 }
 
+/// The parameters `[W₁ (h×d), b₁ (h), W₂ (o×h), b₂ (o)]` of a one-hidden-layer network:
+/// Glorot-uniform weights (W₁ then W₂, row-major, from the ChaCha8 generator of `seed`) and zero
+/// biases. Every network of the crate starts this way.
+pub(crate) fn glorot(d: usize, h: usize, o: usize, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut theta = Vec::with_capacity(h * d + h + o * h + o);
+    let a1 = (6.0 / (d + h) as f64).sqrt();
+    theta.extend((0..h * d).map(|_| rng.random_range(-a1..a1)));
+    theta.extend(std::iter::repeat_n(0.0, h));
+    let a2 = (6.0 / (h + o) as f64).sqrt();
+    theta.extend((0..o * h).map(|_| rng.random_range(-a2..a2)));
+    theta.extend(std::iter::repeat_n(0.0, o));
+    theta
+}
+
 /// `ln(1 + eᵃ)`, stable for large `|a|`.
 #[must_use]
 pub fn softplus(a: f64) -> f64 {
@@ -97,19 +112,11 @@ impl Mlp {
     /// A network with Glorot-uniform weights and zero biases from `seed`.
     #[must_use]
     pub fn new(inputs: usize, hidden: usize, outputs: usize, seed: u64) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut theta = Vec::with_capacity(hidden * inputs + hidden + outputs * hidden + outputs);
-        let a1 = (6.0 / (inputs + hidden) as f64).sqrt();
-        theta.extend((0..hidden * inputs).map(|_| rng.random_range(-a1..a1)));
-        theta.extend(std::iter::repeat_n(0.0, hidden));
-        let a2 = (6.0 / (hidden + outputs) as f64).sqrt();
-        theta.extend((0..outputs * hidden).map(|_| rng.random_range(-a2..a2)));
-        theta.extend(std::iter::repeat_n(0.0, outputs));
         Self {
             inputs,
             hidden,
             outputs,
-            theta,
+            theta: glorot(inputs, hidden, outputs, seed),
         }
     }
 

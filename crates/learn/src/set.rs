@@ -5,8 +5,6 @@
 //!
 //! [`Mlp`]: crate::Mlp
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
@@ -50,14 +48,7 @@ impl SetEncoder {
             ));
         }
         let (d, h, o) = (UAV_FEATURES, hidden, outputs);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut theta = Vec::with_capacity(h * d + h + o * h + o);
-        let a1 = (6.0 / (d + h) as f64).sqrt();
-        theta.extend((0..h * d).map(|_| rng.random_range(-a1..a1)));
-        theta.extend(std::iter::repeat_n(0.0, h));
-        let a2 = (6.0 / (h + o) as f64).sqrt();
-        theta.extend((0..o * h).map(|_| rng.random_range(-a2..a2)));
-        theta.extend(std::iter::repeat_n(0.0, o));
+        let theta = crate::mlp::glorot(d, h, o, seed);
         Ok(Self {
             standardizer: Standardizer::fit(&rows),
             hidden,

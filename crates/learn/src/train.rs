@@ -383,18 +383,6 @@ pub(crate) struct Metrics {
     pub(crate) value: f64,
 }
 
-fn evaluate<F: LinearFamily, P: Predictor>(
-    family: &F,
-    k: usize,
-    model: &P,
-    examples: &[Example<'_>],
-    optimum: &[f64],
-    how: Maximizer,
-) -> Result<Metrics> {
-    let refs: Vec<&Example<'_>> = examples.iter().collect();
-    metrics_of(family, k, model, &refs, optimum, how)
-}
-
 /// Mean regret, weight MSE and simulated value of `model`'s decisions (by `how`) on `examples`,
 /// against each example's `optimum`.
 pub(crate) fn metrics_of<F: LinearFamily, P: Predictor>(
@@ -587,13 +575,6 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
             "training and validation sets must be nonempty".into(),
         ));
     }
-    // Validation decisions (what early stopping keeps) by the configured maximiser; the
-    // training set's regret, a diagnostic of the log, by greedy (cheap at every epoch).
-    let how = config.maximizer;
-    let (opt_train, opt_val) = (
-        optima(family, k, train, Maximizer::Greedy)?,
-        optima(family, k, val, how)?,
-    );
     let weights = train.iter().flat_map(|ex| &ex.w_true);
     let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
     let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
@@ -603,33 +584,68 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
         .par_iter()
         .map(|ex| first.target(ex))
         .collect::<Result<_>>()?;
-    let mut model = init;
-    let mut adam = Adam::new(model.params().len(), config.lr);
-    let initial = evaluate(family, k, &model, val, &opt_val, how)?.value;
-    let mut stopping = EarlyStopping::new(config.patience, initial, &model);
-    let mut log = Vec::with_capacity(config.epochs);
+    let mut adam = Adam::new(init.params().len(), config.lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let (train_refs, val_refs): (Vec<&Example<'_>>, Vec<&Example<'_>>) =
+        (train.iter().collect(), val.iter().collect());
+    fit_epochs(
+        (family, k),
+        init,
+        (&train_refs, &val_refs),
+        config,
+        observe,
+        &mut |model: &mut P, epoch| {
+            order.shuffle(&mut shuffle_rng);
+            let loss = Loss::new(family, k, method, config, config.epsilon_at(epoch), sigma)?;
+            run_epoch(
+                &loss,
+                model,
+                &mut adam,
+                TrainingSet {
+                    examples: train,
+                    targets: &targets,
+                },
+                &order,
+                epoch,
+                config,
+            )
+        },
+    )
+}
+
+/// The epoch loop every trainer shares: up to `config.epochs` calls of `step` (one epoch's
+/// updates of the model, given the epoch's 1-based number), each followed by the metrics of the
+/// model's decisions on the training contexts (by greedy: a diagnostic of the log, cheap at
+/// every epoch) and on the validation ones (by `config.maximizer`), the log's entry, `observe`,
+/// and the early-stopping rule.
+///
+/// # Errors
+/// As `step`, or weights the family rejects.
+pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
+    (family, k): (&F, usize),
+    init: P,
+    (train, val): (&[&Example<'_>], &[&Example<'_>]),
+    config: &TrainConfig,
+    observe: &mut dyn FnMut(&EpochLog),
+    step: &mut dyn FnMut(&mut P, usize) -> Result<()>,
+) -> Result<Trained<P>> {
+    let how = config.maximizer;
+    let (opt_train, opt_val) = (
+        optima_of(family, k, train, Maximizer::Greedy)?,
+        optima_of(family, k, val, how)?,
+    );
+    let mut model = init;
+    let initial = metrics_of(family, k, &model, val, &opt_val, how)?.value;
+    let mut stopping = EarlyStopping::new(config.patience, initial, &model);
+    let mut log = Vec::with_capacity(config.epochs);
     for epoch in 1..=config.epochs {
         let start = Instant::now();
-        order.shuffle(&mut shuffle_rng);
-        let loss = Loss::new(family, k, method, config, config.epsilon_at(epoch), sigma)?;
-        run_epoch(
-            &loss,
-            &mut model,
-            &mut adam,
-            TrainingSet {
-                examples: train,
-                targets: &targets,
-            },
-            &order,
-            epoch,
-            config,
-        )?;
+        step(&mut model, epoch)?;
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
-            evaluate(family, k, &model, train, &opt_train, Maximizer::Greedy)?,
-            evaluate(family, k, &model, val, &opt_val, how)?,
+            metrics_of(family, k, &model, train, &opt_train, Maximizer::Greedy)?,
+            metrics_of(family, k, &model, val, &opt_val, how)?,
         );
         log.push(EpochLog {
             epoch,
@@ -657,17 +673,6 @@ pub fn train_observed<F: LinearFamily, P: Predictor>(
 }
 
 /// `f(decision(w), w)` for each example's true weights: the reference of the regret.
-fn optima<F: LinearFamily>(
-    family: &F,
-    k: usize,
-    examples: &[Example<'_>],
-    how: Maximizer,
-) -> Result<Vec<f64>> {
-    let refs: Vec<&Example<'_>> = examples.iter().collect();
-    optima_of(family, k, &refs, how)
-}
-
-/// [`optima`] over borrowed examples.
 pub(crate) fn optima_of<F: LinearFamily>(
     family: &F,
     k: usize,

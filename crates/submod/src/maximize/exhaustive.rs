@@ -25,31 +25,7 @@ where
     O: Objective + ?Sized,
     C: Constraint + ?Sized,
 {
-    let n = check_sizes(objective, constraint)?;
-    let r = constraint.max_size().min(n);
-    let count = subsets_up_to(n, r, EXHAUSTIVE_LIMIT + 1);
-    if count > EXHAUSTIVE_LIMIT {
-        return Err(Error::TooLarge {
-            what: "exhaustive search",
-            count,
-            limit: EXHAUSTIVE_LIMIT,
-        });
-    }
-    let mut search = Search {
-        objective,
-        constraint,
-        n,
-        r,
-        current: Vec::with_capacity(r),
-        states: vec![objective.empty_state(); r + 1],
-        cstates: vec![constraint.empty_state(); r + 1],
-        best: Selection {
-            items: Vec::new(),
-            value: 0.0,
-            gain_evaluations: 0,
-        },
-        evaluations: 0,
-    };
+    let mut search = Search::new(objective, constraint)?;
     search.visit(0, 0, 0.0);
     search.best.gain_evaluations = search.evaluations;
     Ok(search.best)
@@ -71,7 +47,39 @@ struct Search<'a, O: Objective + ?Sized, C: Constraint + ?Sized> {
     evaluations: u64,
 }
 
-impl<O: Objective + ?Sized, C: Constraint + ?Sized> Search<'_, O, C> {
+impl<'a, O: Objective + ?Sized, C: Constraint + ?Sized> Search<'a, O, C> {
+    /// A walk over every feasible set of at most the constraint's size.
+    ///
+    /// # Errors
+    /// As [`exhaustive`].
+    fn new(objective: &'a O, constraint: &'a C) -> Result<Self> {
+        let n = check_sizes(objective, constraint)?;
+        let r = constraint.max_size().min(n);
+        let count = subsets_up_to(n, r, EXHAUSTIVE_LIMIT + 1);
+        if count > EXHAUSTIVE_LIMIT {
+            return Err(Error::TooLarge {
+                what: "exhaustive search",
+                count,
+                limit: EXHAUSTIVE_LIMIT,
+            });
+        }
+        Ok(Self {
+            objective,
+            constraint,
+            n,
+            r,
+            current: Vec::with_capacity(r),
+            states: vec![objective.empty_state(); r + 1],
+            cstates: vec![constraint.empty_state(); r + 1],
+            best: Selection {
+                items: Vec::new(),
+                value: 0.0,
+                gain_evaluations: 0,
+            },
+            evaluations: 0,
+        })
+    }
+
     /// Visits the set `current` (of size `depth`, value `value`, states at `depth`) and every
     /// set extending it by items from `start` on.
     fn visit(&mut self, depth: usize, start: usize, value: f64) {
@@ -127,32 +135,10 @@ where
     O: Objective + ?Sized,
     C: Constraint + ?Sized,
 {
-    let n = check_sizes(objective, constraint)?;
-    let r = constraint.max_size().min(n);
-    let count = subsets_up_to(n, r, EXHAUSTIVE_LIMIT + 1);
-    if count > EXHAUSTIVE_LIMIT {
-        return Err(Error::TooLarge {
-            what: "exhaustive search",
-            count,
-            limit: EXHAUSTIVE_LIMIT,
-        });
-    }
+    let inner = Search::new(objective, constraint)?;
+    let (n, r) = (inner.n, inner.r);
     let mut search = Bounded {
-        inner: Search {
-            objective,
-            constraint,
-            n,
-            r,
-            current: Vec::with_capacity(r),
-            states: vec![objective.empty_state(); r + 1],
-            cstates: vec![constraint.empty_state(); r + 1],
-            best: Selection {
-                items: Vec::new(),
-                value: 0.0,
-                gain_evaluations: 0,
-            },
-            evaluations: 0,
-        },
+        inner,
         candidates: vec![Vec::with_capacity(n); r + 1],
         suffix: vec![Vec::with_capacity(n + 1); r + 1],
         top: Vec::with_capacity(r),
