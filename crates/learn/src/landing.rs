@@ -56,6 +56,38 @@ pub fn uav_rows(z: &[f64]) -> Result<Vec<[f64; UAV_FEATURES]>> {
         .collect())
 }
 
+/// Every UAV row of `contexts` (raw context vectors): what a per-UAV network's inputs are
+/// standardised over.
+///
+/// # Errors
+/// A malformed context vector.
+pub(crate) fn all_uav_rows(contexts: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
+    let mut rows = Vec::new();
+    for z in contexts {
+        rows.extend(uav_rows(z)?.into_iter().map(|r| r.to_vec()));
+    }
+    Ok(rows)
+}
+
+/// Checks a per-UAV network's saved standardiser: [`UAV_FEATURES`] finite means and standard
+/// deviations of at least `1e-12`.
+///
+/// # Errors
+/// A description of the fault.
+pub(crate) fn check_uav_standardizer(st: &Standardizer) -> std::result::Result<(), String> {
+    let d = UAV_FEATURES;
+    if st.mean.len() != d
+        || st.sd.len() != d
+        || st.mean.iter().any(|v| !v.is_finite())
+        || st.sd.iter().any(|v| !(v.is_finite() && *v >= 1e-12))
+    {
+        return Err(format!(
+            "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
+        ));
+    }
+    Ok(())
+}
+
 /// Where the UAVs of one training context landed: for each UAV, the share of rollouts ending at
 /// each outcome (vertex index, or `n_vertices` for stranded), as sparse `(outcome, share)` pairs.
 #[derive(Debug, Clone, PartialEq)]
@@ -146,10 +178,7 @@ impl LandingModel {
     /// # Errors
     /// A malformed context vector, or no contexts.
     pub fn new(contexts: &[&[f64]], n_vertices: usize, hidden: usize, seed: u64) -> Result<Self> {
-        let mut rows = Vec::new();
-        for z in contexts {
-            rows.extend(uav_rows(z)?.into_iter().map(|r| r.to_vec()));
-        }
+        let rows = all_uav_rows(contexts)?;
         if rows.is_empty() || n_vertices == 0 || hidden == 0 {
             return Err(LearnError::Data(
                 "the landing model needs contexts, vertices and hidden units".into(),
@@ -196,17 +225,7 @@ impl LandingModel {
         if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
             return Err(format!("theta[{i}] is not finite"));
         }
-        let st = &self.standardizer;
-        if st.mean.len() != d
-            || st.sd.len() != d
-            || st.mean.iter().any(|v| !v.is_finite())
-            || st.sd.iter().any(|v| !(v.is_finite() && *v >= 1e-12))
-        {
-            return Err(format!(
-                "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
-            ));
-        }
-        Ok(())
+        check_uav_standardizer(&self.standardizer)
     }
 
     fn views(&self) -> (ArrayView2<'_, f64>, &[f64], ArrayView2<'_, f64>, &[f64]) {

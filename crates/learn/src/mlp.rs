@@ -99,7 +99,7 @@ pub fn softplus(a: f64) -> f64 {
     a.max(0.0) + (-a.abs()).exp().ln_1p()
 }
 
-fn sigmoid(a: f64) -> f64 {
+pub(crate) fn sigmoid(a: f64) -> f64 {
     if a >= 0.0 {
         1.0 / (1.0 + (-a).exp())
     } else {

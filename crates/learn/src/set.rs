@@ -8,8 +8,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::landing::{UAV_FEATURES, uav_rows};
-use crate::mlp::{Mlp, Predictor, Standardizer, softplus};
+use crate::landing::{UAV_FEATURES, all_uav_rows, check_uav_standardizer, uav_rows};
+use crate::mlp::{Mlp, Predictor, Standardizer, sigmoid, softplus};
 
 /// `ŵ = softplus(W₂ mean_a relu(W₁ x̂_a + b₁) + b₂)` over the UAVs `a` of a context (`x̂_a` the
 /// UAV's [`uav_rows`] standardised). Parameters `[W₁ (h×7), b₁ (h), W₂ (o×h), b₂ (o)]`. It takes
@@ -22,15 +22,6 @@ pub struct SetEncoder {
     theta: Vec<f64>,
 }
 
-fn sigmoid(a: f64) -> f64 {
-    if a >= 0.0 {
-        1.0 / (1.0 + (-a).exp())
-    } else {
-        let e = a.exp();
-        e / (1.0 + e)
-    }
-}
-
 impl SetEncoder {
     /// An encoder with `hidden` units and `outputs` weights, Glorot-uniform weights and zero
     /// biases from `seed`, its inputs standardised over every UAV of `contexts` (raw vectors).
@@ -38,10 +29,7 @@ impl SetEncoder {
     /// # Errors
     /// A malformed context vector, no contexts, or zero units or outputs.
     pub fn new(contexts: &[&[f64]], hidden: usize, outputs: usize, seed: u64) -> Result<Self> {
-        let mut rows = Vec::new();
-        for z in contexts {
-            rows.extend(uav_rows(z)?.into_iter().map(|r| r.to_vec()));
-        }
+        let rows = all_uav_rows(contexts)?;
         if rows.is_empty() || hidden == 0 || outputs == 0 {
             return Err(LearnError::Data(
                 "the set encoder needs contexts, hidden units and outputs".into(),
@@ -81,17 +69,7 @@ impl SetEncoder {
         if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
             return Err(format!("theta[{i}] is not finite"));
         }
-        let st = &self.standardizer;
-        if st.mean.len() != d
-            || st.sd.len() != d
-            || st.mean.iter().any(|v| !v.is_finite())
-            || st.sd.iter().any(|v| !(v.is_finite() && *v >= 1e-12))
-        {
-            return Err(format!(
-                "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
-            ));
-        }
-        Ok(())
+        check_uav_standardizer(&self.standardizer)
     }
 
     fn split(&self) -> (&[f64], &[f64], &[f64], &[f64]) {
