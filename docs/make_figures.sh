@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerates the figures of the README (docs/*.png) from scratch, on 2 cores in about ten
+# Regenerates the figures of the README (docs/*.png) from scratch, on 2 cores in about fifteen
 # minutes: the large world's map, the main result and the loss curves of `dol reproduce`, and a
 # sweep over training-set sizes in the clustered scenario.
 set -euo pipefail
@@ -15,9 +15,10 @@ $dol reproduce --out "$tmp/reproduce"
 cp "$tmp/reproduce/paper/results.png" docs/results_paper.png
 cp "$tmp/reproduce/clustered/results.png" docs/results_clustered.png
 cp "$tmp/reproduce/paper/curves.png" docs/curves_paper.png
-$dol sweep --scenario clustered --sizes 50,200,1000 --seeds 3 --out "$tmp/sweep"
+$dol sweep --scenario clustered --out "$tmp/sweep"
 cp "$tmp/sweep/sweep.png" docs/sweep_clustered.png
-# The large world's results are longer runs, not made here (about 4.5 and 36 minutes):
+# The large world's results are longer runs, not made here (about 34 minutes with the
+# structured rows, and 36 minutes for the per-vertex world without them):
 #   dol reproduce --config configs/large.toml → its results.png as docs/results_large.png
 #   dol reproduce --config configs/large_pervertex.toml → its results.png as docs/results_large_pervertex.png
 echo "figures written to docs/ (runs kept in $tmp)"
