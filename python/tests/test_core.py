@@ -216,6 +216,11 @@ def test_another_worlds_rollouts_and_huge_simulations_are_refused():
     other = dol.World(setting=(10, 3))
     with pytest.raises(ValueError, match="^rollouts:"):
         other.expected_recharged(small.simulate(small.contexts(0)[0][0], 5), [0, 1, 2])
+    # A smaller world's rollouts name only vertices this world has: still refused.
+    tiny = dol.World(config="[world.road]\ngrid_size = 5\nremoved_nodes = 0\n[world.partition]\nn_parts = 3", setting=(6, 3))
+    with pytest.raises(ValueError, match="^rollouts: these rollouts were simulated by a World of another"):
+        small.expected_recharged(tiny.simulate(tiny.contexts(0)[0][0], 20), [0, 1, 2])
+    assert small.expected_recharged(dol.World(setting=(6, 3)).simulate(small.contexts(0)[0][0], 5), [0, 1, 2]) >= 0
     many = dol.World(
         config="[experiment]\ntrain_contexts=1\nval_contexts=1\ntest_contexts=1\nfit_rollouts=1\neval_rollouts=1",
         setting=(10000, 3),

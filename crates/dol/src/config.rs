@@ -380,8 +380,13 @@ pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let mut c = toml::from_str::<ReproConfig>(&text)
-                .with_context(|| format!("config {}", p.display()))?;
+            let mut c = toml::from_str::<ReproConfig>(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "config {}: {}",
+                    p.display(),
+                    dol_sim::config::toml_reason(&e)
+                )
+            })?;
             c.world.resolve_paths(p, "world.")?;
             c
         }

@@ -279,7 +279,7 @@ impl TrainConfig {
         if !(self.epsilon.is_finite() && (1e-6..=1e6).contains(&self.epsilon)) {
             return bad(
                 "epsilon",
-                &format!("{} must lie in [1e-6, 1e6]", self.epsilon),
+                &format!("{:?} must lie in [1e-6, 1e6]", self.epsilon),
             );
         }
         // 4096 hidden units on 10⁵ inputs is 3 GB of parameters and Adam moments.

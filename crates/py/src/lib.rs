@@ -1008,6 +1008,8 @@ struct PyWorld {
     world: dol_sim::World,
     config: dol::config::ReproConfig,
     setting: dol::config::Setting,
+    /// What its rollouts carry to be recognised: a hash of the world's config and setting.
+    fingerprint: u64,
 }
 
 /// A context: the UAVs' circles and the wind.
@@ -1040,6 +1042,8 @@ impl PyContext {
 #[pyclass(name = "Rollouts", module = "dol", frozen)]
 struct PyRollouts {
     inner: Rollouts,
+    /// The fingerprint of the world that simulated them.
+    world: u64,
 }
 
 #[pymethods]
@@ -1116,10 +1120,14 @@ impl PyWorld {
         cfg.check_setting(s)
             .map_err(|e| bad("setting", format!("{e:#}")))?;
         let world = s.world(&cfg).map_err(|e| bad("config", format!("{e:#}")))?;
+        // Within one process: std's SipHash with its fixed keys, over the config as Debug prints it.
+        let mut h = std::hash::DefaultHasher::new();
+        std::hash::Hash::hash(&format!("{:?} {:?}", world.config(), s), &mut h);
         Ok(Self {
             world,
             config: cfg,
             setting: s,
+            fingerprint: std::hash::Hasher::finish(&h),
         })
     }
 
@@ -1227,7 +1235,10 @@ impl PyWorld {
         let r = py
             .detach(|| dol_sim::simulate(&self.world, &ctx, rollouts, seed, index))
             .map_err(|e| bad("context", e))?;
-        Ok(PyRollouts { inner: r })
+        Ok(PyRollouts {
+            inner: r,
+            world: self.fingerprint,
+        })
     }
 
     /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.
@@ -1244,7 +1255,8 @@ impl PyWorld {
         })?;
         let rollouts = rollouts.get();
         let n = self.world.road().n_vertices();
-        if rollouts.inner.n_uavs != self.setting.n_a
+        if rollouts.world != self.fingerprint
+            || rollouts.inner.n_uavs != self.setting.n_a
             || rollouts
                 .inner
                 .landings
@@ -1254,7 +1266,7 @@ impl PyWorld {
             return Err(bad(
                 "rollouts",
                 format!(
-                    "these rollouts of {} UAVs are not of this world ({} UAVs over {n} road vertices); simulate them with this World",
+                    "these rollouts were simulated by a World of another config or setting ({} UAVs; this World has {} UAVs over {n} road vertices); simulate them with this World",
                     rollouts.inner.n_uavs, self.setting.n_a
                 ),
             ));

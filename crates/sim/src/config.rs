@@ -298,6 +298,16 @@ impl Default for RechargeConfig {
     }
 }
 
+/// A TOML error as a user reads it: toml reports a date-time or a table where a number or a
+/// string belongs as "invalid type: map", which names neither.
+#[must_use]
+pub fn toml_reason(e: &toml::de::Error) -> String {
+    e.to_string().replace(
+        "invalid type: map, expected",
+        "found a table or a date-time where the config expects",
+    )
+}
+
 impl WorldConfig {
     /// Parses a TOML config (unknown fields are errors) and validates it.
     ///
@@ -306,7 +316,7 @@ impl WorldConfig {
     pub fn from_toml(text: &str, path: &Path) -> Result<Self> {
         let config: Self = toml::from_str(text).map_err(|e| SimError::ConfigParse {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason: toml_reason(&e),
         })?;
         config.validate()?;
         Ok(config)
