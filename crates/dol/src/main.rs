@@ -1,24 +1,27 @@
 //! `dol`: decision-oriented learning with differentiable submodular maximisation, from the command
 //! line. See `dol --help`.
 
-mod ablation;
-mod bench;
-mod cells;
-mod example;
-mod folder;
-mod npy;
-mod output;
-mod plot;
+//!
+//! The binary is the command line only: the experiment itself (config, pipeline) is the
+//! `dol-experiment` library, which the Python package uses as well.
+//!
+//! - [`commands`]: one file per command;
+//! - [`args`]: the argument types several commands share;
+//! - [`store`]: what dol writes and reads (result and data folders, cells, `.npy`, atomic files);
+//! - [`report`]: tables, statistics and figures;
+//! - [`runtime`]: threads, progress bars and stage lines.
+
+mod args;
+mod commands;
 mod report;
-mod reproduce;
 mod runtime;
-mod simulate;
-mod stats;
-mod steps;
-mod sweep;
+mod store;
 
 use clap::{Parser, Subcommand};
-use dol::{config, pipeline};
+use commands::{
+    ablation, bench, energy, evaluate, example, fit, generate, reproduce, simulate, sweep, train,
+};
+use dol_experiment::{config, pipeline};
 
 /// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
 #[derive(Debug, Parser)]
@@ -40,13 +43,14 @@ enum Command {
     #[command(subcommand)]
     Bench(bench::BenchCommand),
     /// Step 1: contexts and raw simulator values, as `.npy` files in a data folder.
-    Generate(steps::GenerateArgs),
+    Generate(generate::GenerateArgs),
     /// Step 2: the fitted true weights of every context.
-    Fit(steps::DataArgs),
-    /// Step 3: train one predictor (DOL, model-free DOL or two-stage).
-    Train(steps::TrainArgs),
+    Fit(args::DataArgs),
+    /// Step 3: train one predictor (DOL, model-free DOL, two-stage, PFYL, SPO+, or the landing
+    /// model with or without DOL).
+    Train(train::TrainArgs),
     /// Step 4: evaluate the trained predictors and the baselines on the test contexts.
-    Evaluate(steps::EvaluateArgs),
+    Evaluate(evaluate::EvaluateArgs),
     /// DOL against two-stage as the training set grows (one setting; table and plot).
     Sweep(sweep::SweepArgs),
     /// The paper's illustrative examples.
@@ -60,7 +64,7 @@ enum Command {
     /// Simulate one scenario: a map (SVG, PNG) and a summary (JSON) of landings and recharges.
     Simulate(simulate::SimulateArgs),
     /// The energy model at one operating point.
-    Energy(simulate::EnergyArgs),
+    Energy(energy::EnergyArgs),
     /// Print the default config, every field documented, ready to edit.
     Config {
         /// The experiment config of `dol reproduce` (world, experiment and training) instead of
@@ -88,7 +92,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
         Command::Simulate(args) => simulate::run_simulate(&args),
-        Command::Energy(args) => simulate::run_energy(&args),
+        Command::Energy(args) => energy::run_energy(&args),
         Command::Config { experiment } => {
             print!(
                 "{}",
@@ -103,10 +107,10 @@ fn main() -> std::process::ExitCode {
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Ablation(args) => ablation::run(&args),
         Command::Sweep(args) => sweep::run(&args),
-        Command::Generate(args) => steps::generate(&args),
-        Command::Fit(args) => steps::fit(&args),
-        Command::Train(args) => steps::train_cmd(&args),
-        Command::Evaluate(args) => steps::evaluate(&args),
+        Command::Generate(args) => generate::generate(&args),
+        Command::Fit(args) => fit::fit(&args),
+        Command::Train(args) => train::train_cmd(&args),
+        Command::Evaluate(args) => evaluate::evaluate(&args),
         Command::Example(ExampleCommand::Misalignment(args)) => example::run(&args),
     };
     match result {

@@ -32,6 +32,6 @@ pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use set::{Network, SetEncoder};
 pub use train::{
     EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, PredictorKind,
-    SelectionValue, TrainConfig, Trained, TrainingSet, decide, decide_with, run_epoch, train,
-    train_observed,
+    SelectionValue, TrainConfig, Trained, Trainer, TrainingSet, decide, decide_with, run_epoch,
+    train,
 };

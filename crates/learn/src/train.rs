@@ -533,12 +533,71 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
     Ok(())
 }
 
-/// Trains `init` by `method` on `train` with [`run_epoch`], keeping the parameters of the epoch
+/// A training run, built and then run (as argmin's executor is): the family and the number of
+/// items a decision chooses, the options, and an optional observer of each epoch's log.
+///
+/// `Trainer::new(family, k, &config).observe(&mut log_line).run(method, init, &train, &val)`
+/// trains `init` by `method` on `train` with [`run_epoch`], keeping the parameters of the epoch
 /// with the best mean simulator value of its decisions on `val` and stopping after `patience`
 /// epochs without improvement ([`EarlyStopping`], the same rule for every method).
+pub struct Trainer<'a, F> {
+    family: &'a F,
+    k: usize,
+    config: &'a TrainConfig,
+    observe: Option<&'a mut dyn FnMut(&EpochLog)>,
+}
+
+impl<'a, F: LinearFamily> Trainer<'a, F> {
+    /// A run over `family`, choosing `k` items, with `config`.
+    #[must_use]
+    pub fn new(family: &'a F, k: usize, config: &'a TrainConfig) -> Self {
+        Self {
+            family,
+            k,
+            config,
+            observe: None,
+        }
+    }
+
+    /// Calls `observe` with each epoch's log as it ends (for progress lines).
+    #[must_use]
+    pub fn observe(self, observe: &'a mut dyn FnMut(&EpochLog)) -> Self {
+        Self {
+            observe: Some(observe),
+            ..self
+        }
+    }
+
+    /// Trains `init` by `method` on `train`, stopping early on `val`.
+    ///
+    /// # Errors
+    /// Invalid options, empty data, or weights the family rejects.
+    pub fn run<P: Predictor>(
+        self,
+        method: Method,
+        init: P,
+        train: &[Example<'_>],
+        val: &[Example<'_>],
+    ) -> Result<Trained<P>> {
+        let Self {
+            family,
+            k,
+            config,
+            observe,
+        } = self;
+        let mut ignore = |_: &EpochLog| {};
+        let observe: &mut dyn FnMut(&EpochLog) = match observe {
+            Some(o) => o,
+            None => &mut ignore,
+        };
+        run_training(family, k, method, init, (train, val), config, observe)
+    }
+}
+
+/// `Trainer::new(family, k, config).run(method, init, train, val)`.
 ///
 /// # Errors
-/// Invalid options, empty data, or weights the family rejects.
+/// As [`Trainer::run`].
 pub fn train<F: LinearFamily, P: Predictor>(
     family: &F,
     k: usize,
@@ -548,24 +607,16 @@ pub fn train<F: LinearFamily, P: Predictor>(
     val: &[Example<'_>],
     config: &TrainConfig,
 ) -> Result<Trained<P>> {
-    train_observed(family, k, method, init, train, val, config, &mut |_| {})
+    Trainer::new(family, k, config).run(method, init, train, val)
 }
 
-/// [`train`], calling `observe` with each epoch's log as it ends (for progress lines).
-///
-/// # Errors
-/// As [`train`].
-#[expect(
-    clippy::too_many_arguments,
-    reason = "train's arguments and the observer"
-)]
-pub fn train_observed<F: LinearFamily, P: Predictor>(
+/// The body of [`Trainer::run`].
+fn run_training<F: LinearFamily, P: Predictor>(
     family: &F,
     k: usize,
     method: Method,
     init: P,
-    train: &[Example<'_>],
-    val: &[Example<'_>],
+    (train, val): (&[Example<'_>], &[Example<'_>]),
     config: &TrainConfig,
     observe: &mut dyn FnMut(&EpochLog),
 ) -> Result<Trained<P>> {

@@ -29,6 +29,18 @@ fn lib<E: Display>(arg: &'static str) -> impl Fn(E) -> PyErr {
     move |e| bad(arg, e)
 }
 
+/// An error and its causes, as anyhow's `{:#}` prints them: `reading x.toml: No such file`.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}
+
 /// A short `repr` of `x` for messages.
 fn shown(x: &Bound<'_, PyAny>) -> String {
     let r = x.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
@@ -266,7 +278,7 @@ impl PyDecayFamily {
             .collect();
         let g = match gammas {
             Some(g) => vector(g, "gammas")?,
-            None => dol::pipeline::GAMMAS.to_vec(),
+            None => dol_experiment::pipeline::GAMMAS.to_vec(),
         };
         Ok(Self {
             inner: DecayFamily::new(&rows, &g).map_err(lib("counts/gammas"))?,
@@ -1006,8 +1018,8 @@ fn check_enumerable(n: usize, k: usize) -> PyResult<()> {
 #[pyclass(name = "World", module = "dol", frozen)]
 struct PyWorld {
     world: dol_sim::World,
-    config: dol::config::ReproConfig,
-    setting: dol::config::Setting,
+    config: dol_experiment::config::ReproConfig,
+    setting: dol_experiment::config::Setting,
     /// What its rollouts carry to be recognised: a hash of the world's config and setting.
     fingerprint: u64,
 }
@@ -1101,16 +1113,15 @@ impl PyWorld {
             return Err(bad("config", format!("{c} is not a file")));
         }
         let cfg = match config.as_deref() {
-            None => dol::config::ReproConfig::default(),
+            None => dol_experiment::config::ReproConfig::default(),
             Some(c) if std::path::Path::new(c).is_file() => {
-                dol::config::load(Some(std::path::Path::new(c)), false)
-                    .map_err(|e| bad("config", format!("{e:#}")))?
+                dol_experiment::config::load(Some(std::path::Path::new(c)), false)
+                    .map_err(|e| bad("config", chain(&e)))?
             }
             Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
         };
-        cfg.validate()
-            .map_err(|e| bad("config", format!("{e:#}")))?;
-        let s = dol::config::Setting {
+        cfg.validate().map_err(|e| bad("config", chain(&e)))?;
+        let s = dol_experiment::config::Setting {
             n_a: setting.0,
             n_g: setting.1,
         };
@@ -1118,8 +1129,8 @@ impl PyWorld {
             return Err(bad("setting", "n_a and n_g must be at least 1"));
         }
         cfg.check_setting(s)
-            .map_err(|e| bad("setting", format!("{e:#}")))?;
-        let world = s.world(&cfg).map_err(|e| bad("config", format!("{e:#}")))?;
+            .map_err(|e| bad("setting", chain(&e)))?;
+        let world = s.world(&cfg).map_err(|e| bad("config", chain(&e)))?;
         // Within one process: std's SipHash with its fixed keys, over the config as Debug prints it.
         let mut h = std::hash::DefaultHasher::new();
         std::hash::Hash::hash(&format!("{:?} {:?}", world.config(), s), &mut h);
@@ -1181,7 +1192,7 @@ impl PyWorld {
     /// The objective family of this world (the paper's Γ).
     fn family(&self) -> PyResult<PyDecayFamily> {
         Ok(PyDecayFamily {
-            inner: dol::pipeline::family_of(&self.world).map_err(|e| bad("world", e))?,
+            inner: dol_experiment::pipeline::family_of(&self.world).map_err(|e| bad("world", e))?,
         })
     }
 
@@ -1192,7 +1203,8 @@ impl PyWorld {
         seed: &Bound<'_, PyAny>,
     ) -> PyResult<(Vec<PyContext>, Vec<PyContext>, Vec<PyContext>)> {
         let seed = whole(seed, "seed", 0, u64::MAX)?;
-        let [a, b, c] = dol::pipeline::contexts(&self.world, &self.config.experiment, seed);
+        let [a, b, c] =
+            dol_experiment::pipeline::contexts(&self.world, &self.config.experiment, seed);
         let wrap = |v: Vec<Context>| v.into_iter().map(|inner| PyContext { inner }).collect();
         Ok((wrap(a), wrap(b), wrap(c)))
     }
@@ -1222,13 +1234,13 @@ impl PyWorld {
         let index = whole_or(index, "index", 0, (0, u64::MAX))?;
         let ctx = context.get().inner.clone();
         let landings = rollouts as u128 * ctx.circles.len() as u128;
-        if landings > dol::config::limits::LANDINGS {
+        if landings > dol_experiment::config::limits::LANDINGS {
             return Err(bad(
                 "rollouts",
                 format!(
                     "{rollouts} rollouts of {} UAVs are {landings} landings, more than {} (as dol's configs)",
                     ctx.circles.len(),
-                    dol::config::limits::LANDINGS
+                    dol_experiment::config::limits::LANDINGS
                 ),
             ));
         }
@@ -1281,7 +1293,7 @@ impl PyWorld {
 /// The stream offset of a split's first context (`"train"`, `"val"`, `"test"`).
 #[pyfunction]
 fn split_offset(split: &Bound<'_, PyAny>) -> PyResult<u64> {
-    use dol::pipeline::Split;
+    use dol_experiment::pipeline::Split;
     Ok(match text(split, "split")?.as_str() {
         "train" => Split::Train,
         "val" => Split::Val,
@@ -1302,7 +1314,7 @@ fn fit_weights<'py>(
     ridge: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
     let ridge = ridge.map_or(Ok(0.01), |r| real(r, "ridge"))?;
-    let (lo, hi) = dol::config::limits::RIDGE;
+    let (lo, hi) = dol_experiment::config::limits::RIDGE;
     if !(lo..=hi).contains(&ridge) {
         return Err(bad("ridge", format!("{ridge} must lie in [{lo}, {hi}]")));
     }

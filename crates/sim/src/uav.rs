@@ -325,35 +325,46 @@ pub(crate) fn fly<R: Rng + ?Sized>(
     }
     sort_angles(angles);
     let angles = &*angles;
+    let sortie = Sortie {
+        circle,
+        wind,
+        wind_unit,
+    };
     match model {
-        Model::Sorbelli(m) => flight(m, angles, circle, wind, wind_unit, uav, road, rng),
+        Model::Sorbelli(m) => flight(m, angles, &sortie, uav, road, rng),
         Model::Polynomial(m) => {
             let mass = Normal::new(Polynomial::MASS_MEAN_KG, Polynomial::MASS_SD_KG)
                 .map(|n| n.sample(rng))
                 .unwrap_or(Polynomial::MASS_MEAN_KG);
             let energy = m.with_mass(mass);
-            flight(&energy, angles, circle, wind, wind_unit, uav, road, rng)
+            flight(&energy, angles, &sortie, uav, road, rng)
         }
     }
 }
 
+/// One UAV's circle and the context's wind (with [`Wind::unit`], computed once per context).
+struct Sortie<'a> {
+    circle: &'a Circle,
+    wind: &'a Wind,
+    wind_unit: [f64; 2],
+}
+
 /// The flight of [`fly`] once its sorted task angles are drawn, for one energy model (a type
 /// parameter, so that the model's power is inlined into the leg loop).
-#[expect(
-    clippy::too_many_arguments,
-    reason = "fly's arguments, with the drawn angles and the model in place of the config's kind"
-)]
 #[inline]
 fn flight<E: EnergyModel, R: Rng + ?Sized>(
     energy: &E,
     angles: &[f64],
-    circle: &Circle,
-    wind: &Wind,
-    wind_unit: [f64; 2],
+    sortie: &Sortie<'_>,
     uav: &UavConfig,
     road: &RoadNetwork,
     rng: &mut R,
 ) -> crate::error::Result<Landing> {
+    let &Sortie {
+        circle,
+        wind,
+        wind_unit,
+    } = sortie;
     const ON_STACK: usize = 32;
     let n_points = angles.len();
     let mut points_stack = [None; ON_STACK];

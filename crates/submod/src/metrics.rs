@@ -9,7 +9,8 @@ pub fn regret(optimum: f64, achieved: f64) -> f64 {
     optimum - achieved
 }
 
-/// Normalised regret as PyEPO reports it: `Σ_i regret_i / Σ_i optimum_i`.
+/// Normalised regret as PyEPO reports it: `Σ_i regret_i / Σ_i optimum_i`, computed as
+/// `(Σ_i optimum_i − Σ_i achieved_i) / Σ_i optimum_i` (the sums in index order).
 ///
 /// # Errors
 /// [`Error::Empty`], [`Error::Length`], [`Error::NotFinite`] for bad inputs, and
@@ -24,8 +25,8 @@ pub fn normalized_regret_total(optimum: &[f64], achieved: &[f64]) -> Result<f64>
             reason: "must be > 0 to normalise",
         });
     }
-    let total_regret: f64 = optimum.iter().zip(achieved).map(|(o, a)| o - a).sum();
-    Ok(total_regret / total_opt)
+    let total_achieved: f64 = achieved.iter().sum();
+    Ok((total_opt - total_achieved) / total_opt)
 }
 
 /// Normalised regret as the mean of per-instance ratios, `(1/n) Σ_i regret_i / optimum_i`

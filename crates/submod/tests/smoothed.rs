@@ -160,19 +160,15 @@ fn sampler_matches_exact_distribution() {
 
 /// `(mean, MSE against the exact gradient)` of the score-function estimator over `reps`
 /// repetitions with `n` samples each.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "a test helper spelling out every knob of the estimator it measures"
-)]
 fn estimator_runs(
-    sg: &SmoothedGreedy,
-    f: &dol_submod::DecayObjective<'_>,
-    cons: &Cardinality,
-    w_true: &[f64],
+    (sg, f, cons): (
+        &SmoothedGreedy,
+        &dol_submod::DecayObjective<'_>,
+        &Cardinality,
+    ),
+    (w_true, exact): (&[f64], &[f64]),
     baseline: Baseline,
-    n: usize,
-    reps: usize,
-    exact: &[f64],
+    (n, reps): (usize, usize),
     seed: u64,
 ) -> (Vec<f64>, f64) {
     let mut r = rng(seed);
@@ -227,25 +223,17 @@ fn score_function_estimator_is_unbiased_and_loo_reduces_variance() {
         let (_, exact) = exact_gradient(&sg, &f, &card, |s| truth.value(s).unwrap()).unwrap();
         // 10⁵ samples: 10⁴ repetitions of 10.
         let (mean_none, mse_none) = estimator_runs(
-            &sg,
-            &f,
-            &card,
-            &w_true,
+            (&sg, &f, &card),
+            (&w_true, &exact),
             Baseline::None,
-            10,
-            10_000,
-            &exact,
+            (10, 10_000),
             1,
         );
         let (mean_loo, mse_loo) = estimator_runs(
-            &sg,
-            &f,
-            &card,
-            &w_true,
+            (&sg, &f, &card),
+            (&w_true, &exact),
             Baseline::LeaveOneOut,
-            10,
-            10_000,
-            &exact,
+            (10, 10_000),
             2,
         );
         let (e_none, e_loo) = (rel_err(&mean_none, &exact), rel_err(&mean_loo, &exact));

@@ -103,12 +103,30 @@ pub struct Expectation {
 }
 
 /// The state of [`SmoothedGreedy::exact_expectation`]'s walk that every node shares.
+/// A prefix of [`SmoothedGreedy::exact_expectation`]'s walk: the objective's and the
+/// constraint's states after it, its probability, its `∇_w ln p` and its features `φ`.
+struct WalkNode<'a, S, T> {
+    state: &'a S,
+    cstate: &'a T,
+    prob: f64,
+    score: &'a [f64],
+    phi: &'a [f64],
+}
+
 struct Walk<'a, Q> {
     q: &'a mut Q,
     max_outcomes: usize,
     out: Expectation,
     prefix: Vec<usize>,
     chosen: Vec<bool>,
+}
+
+/// What [`SmoothedGreedy::distribution`]'s enumeration carries: the items chosen so far (as
+/// flags and in order) and the outcomes found.
+struct Enumeration {
+    chosen: Vec<bool>,
+    prefix: Vec<usize>,
+    outcomes: Vec<Outcome>,
 }
 
 /// One possible output of the smoothed greedy and its probability.
@@ -786,34 +804,24 @@ impl SmoothedGreedy {
         };
         let score = vec![0.0; dim];
         let phi = vec![0.0; dim];
-        let complete = self.walk(
-            obj,
-            cons,
-            &obj.empty_state(),
-            &cons.empty_state(),
-            1.0,
-            &score,
-            &phi,
-            &mut walk,
-        );
+        let root = WalkNode {
+            state: &obj.empty_state(),
+            cstate: &cons.empty_state(),
+            prob: 1.0,
+            score: &score,
+            phi: &phi,
+        };
+        let complete = self.walk(obj, cons, &root, &mut walk);
         Ok(complete.then_some(walk.out))
     }
 
     /// One node of [`exact_expectation`](Self::exact_expectation)'s walk; false once the outcome
     /// budget is exceeded.
-    #[expect(
-        clippy::too_many_arguments,
-        reason = "the recursion carries the prefix's state, probability, score and features"
-    )]
     fn walk<O, C, Q>(
         &self,
         obj: &O,
         cons: &C,
-        state: &O::State,
-        cstate: &C::State,
-        prob: f64,
-        score: &[f64],
-        phi: &[f64],
+        node: &WalkNode<'_, O::State, C::State>,
         walk: &mut Walk<'_, Q>,
     ) -> bool
     where
@@ -821,6 +829,13 @@ impl SmoothedGreedy {
         C: Constraint + ?Sized,
         Q: FnMut(&[usize], &[f64]) -> f64,
     {
+        let &WalkNode {
+            state,
+            cstate,
+            prob,
+            score,
+            phi,
+        } = node;
         let mut scratch = Scratch::new();
         std::mem::swap(&mut scratch.chosen, &mut walk.chosen);
         let any = Self::candidates(cons, cstate, &mut scratch);
@@ -862,16 +877,14 @@ impl SmoothedGreedy {
             cons.insert(&mut cnext, item);
             walk.chosen[item] = true;
             walk.prefix.push(item);
-            let go_on = self.walk(
-                obj,
-                cons,
-                &next,
-                &cnext,
-                child_prob,
-                &child_score,
-                &child_phi,
-                walk,
-            );
+            let child = WalkNode {
+                state: &next,
+                cstate: &cnext,
+                prob: child_prob,
+                score: &child_score,
+                phi: &child_phi,
+            };
+            let go_on = self.walk(obj, cons, &child, walk);
             walk.prefix.pop();
             walk.chosen[item] = false;
             if !go_on {
@@ -905,47 +918,41 @@ impl SmoothedGreedy {
                 });
             }
         }
-        let mut outcomes = Vec::new();
-        let mut chosen = vec![false; n];
-        let mut prefix = Vec::with_capacity(r);
+        let mut e = Enumeration {
+            chosen: vec![false; n],
+            prefix: Vec::with_capacity(r),
+            outcomes: Vec::new(),
+        };
         self.enumerate(
             obj,
             cons,
-            &obj.empty_state(),
-            &cons.empty_state(),
-            &mut chosen,
-            &mut prefix,
+            (&obj.empty_state(), &cons.empty_state()),
             0.0,
-            &mut outcomes,
+            &mut e,
         );
-        Ok(outcomes)
+        Ok(e.outcomes)
     }
 
-    #[expect(
-        clippy::too_many_arguments,
-        reason = "the recursion carries its whole state: prefix, probability, gradient and the output"
-    )]
+    /// One prefix of [`distribution`](Self::distribution)'s enumeration, of log-probability
+    /// `ln_prob`, with the objective's and the constraint's states after it.
     fn enumerate<O, C>(
         &self,
         obj: &O,
         cons: &C,
-        state: &O::State,
-        cstate: &C::State,
-        chosen: &mut Vec<bool>,
-        prefix: &mut Vec<usize>,
+        (state, cstate): (&O::State, &C::State),
         ln_prob: f64,
-        outcomes: &mut Vec<Outcome>,
+        e: &mut Enumeration,
     ) where
         O: Objective + ?Sized,
         C: Constraint + ?Sized,
     {
         let mut scratch = Scratch::new();
-        std::mem::swap(&mut scratch.chosen, chosen);
+        std::mem::swap(&mut scratch.chosen, &mut e.chosen);
         let any = Self::candidates(cons, cstate, &mut scratch);
-        std::mem::swap(&mut scratch.chosen, chosen);
+        std::mem::swap(&mut scratch.chosen, &mut e.chosen);
         if !any {
-            outcomes.push(Outcome {
-                items: prefix.clone(),
+            e.outcomes.push(Outcome {
+                items: e.prefix.clone(),
                 prob: ln_prob.exp(),
             });
             return;
@@ -961,21 +968,12 @@ impl SmoothedGreedy {
             obj.insert(&mut next, item);
             let mut cnext = cstate.clone();
             cons.insert(&mut cnext, item);
-            chosen[item] = true;
-            prefix.push(item);
+            e.chosen[item] = true;
+            e.prefix.push(item);
             let ln_p = self.ln_p(&dist, scratch.gains[pos], p);
-            self.enumerate(
-                obj,
-                cons,
-                &next,
-                &cnext,
-                chosen,
-                prefix,
-                ln_prob + ln_p,
-                outcomes,
-            );
-            prefix.pop();
-            chosen[item] = false;
+            self.enumerate(obj, cons, (&next, &cnext), ln_prob + ln_p, e);
+            e.prefix.pop();
+            e.chosen[item] = false;
         }
     }
 }

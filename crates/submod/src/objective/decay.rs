@@ -401,23 +401,17 @@ impl Groups {
     /// Fills `out` (`n_groups · span`) with each group's code gains from the per-part tables
     /// `table` (`n_parts × width`): entry `a + width·b (+ width²·c)` is `T_a + T_b (+ T_c)`.
     fn tables(&self, table: &[f64], n_parts: usize, width: usize, out: &mut [f64]) {
-        self.combine(table, n_parts, width, out, self.span, 0.0, |a, b| a + b);
+        self.combine((table, n_parts, width), (out, self.span), 0.0, |a, b| a + b);
     }
 
     /// [`tables`](Self::tables) with the parts' entries combined by `op` (`identity` standing for
-    /// the parts past the last, which no code names): `(T_c op T_b) op T_a`.
+    /// the parts past the last, which no code names): `(T_c op T_b) op T_a`, from the per-part
+    /// tables `(table, n_parts, width)` into `(out, stride)`.
     #[inline(always)]
-    #[expect(
-        clippy::too_many_arguments,
-        reason = "the tables' shapes, the output's stride and the operation"
-    )]
     fn combine(
         &self,
-        table: &[f64],
-        n_parts: usize,
-        width: usize,
-        out: &mut [f64],
-        stride: usize,
+        (table, n_parts, width): (&[f64], usize, usize),
+        (out, stride): (&mut [f64], usize),
         identity: f64,
         op: impl Fn(f64, f64) -> f64,
     ) {
@@ -1025,7 +1019,7 @@ impl LinearObjective for DecayObjective<'_> {
                 *xc = ((tc - high) * inv_eps).exp();
             }
         }
-        groups.combine(factors, p, width, products, stride, 1.0, |a, b| a * b);
+        groups.combine((factors, p, width), (products, stride), 1.0, |a, b| a * b);
         let run = Run {
             weights: &mut *weights,
             cumulative: &mut *cumulative,

@@ -1,14 +1,18 @@
 //! The tables of `dol reproduce`: per setting every row's mean over seeds with its interval, the
 //! paired differences, the fit's quality; the summary of both scenarios and the targets.
 
+pub mod plot;
+pub mod stats;
+
 use std::fmt::Write as _;
 
 use dol_learn::Method;
+use dol_submod::metrics::normalized_regret_total;
 use serde::Serialize;
 
-use crate::config::Setting;
+use crate::config::{Scenario, Setting};
 use crate::pipeline::{CellResult, Row};
-use crate::stats::{Interval, R2Summary, mean_sd};
+use crate::report::stats::{Interval, R2Summary, mean_sd};
 
 /// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -87,9 +91,11 @@ pub struct Cell {
 #[derive(Debug, Clone, Serialize)]
 pub struct Difference {
     /// The row subtracted from.
-    pub a: &'static str,
+    #[serde(serialize_with = "as_label")]
+    pub a: Row,
     /// The row subtracted.
-    pub b: &'static str,
+    #[serde(serialize_with = "as_label")]
+    pub b: Row,
     /// Mean over seeds of the per-seed difference of the test means.
     pub mean: f64,
     /// Its 95 % half-width (`null` from one seed).
@@ -116,10 +122,12 @@ pub struct SettingTable {
     /// Every row.
     pub cells: Vec<Cell>,
     /// The learned row of the paper's set-up with the best validation value (mean over seeds).
-    pub best_learned: &'static str,
+    #[serde(serialize_with = "as_label")]
+    pub best_learned: Row,
     /// The learned row at full strength (the paper's networks decided at full strength, and the
     /// structured rows) with the best full-strength validation value, if there are such rows.
-    pub best_full: Option<&'static str>,
+    #[serde(serialize_with = "as_label_or_null")]
+    pub best_full: Option<Row>,
     /// How the full-strength rows decide (`exact`, `local search`, `greedy`), if there are any.
     pub full_strength: Option<&'static str>,
     /// Paired differences: each learned row − two-stage, and DOL and the best learned row −
@@ -147,8 +155,8 @@ fn paired(cells: &[CellResult], a: Row, b: Row) -> Difference {
         .collect();
     let i = Interval::of(&d);
     Difference {
-        a: a.label(),
-        b: b.label(),
+        a,
+        b,
         mean: i.mean,
         ci95: i.ci95,
     }
@@ -213,9 +221,9 @@ pub fn summarise(
         let nreg: Vec<f64> = cells
             .iter()
             .map(|c| {
-                let opt: f64 = c.evaluation.values(row.oracle()).iter().sum();
-                let got: f64 = c.evaluation.values(row).iter().sum();
-                if opt > 0.0 { (opt - got) / opt } else { 0.0 }
+                // No regret where the oracle recharges no one (nothing to normalise by).
+                normalized_regret_total(c.evaluation.values(row.oracle()), c.evaluation.values(row))
+                    .unwrap_or(0.0)
             })
             .collect();
         let i = Interval::of(&means);
@@ -274,8 +282,8 @@ pub fn summarise(
         seeds,
         test_contexts,
         cells: rows.into_iter().map(cell_of).collect(),
-        best_learned: best.label(),
-        best_full: best_full.map(Row::label),
+        best_learned: Row::Trained(best),
+        best_full,
         full_strength: best_full.and(full_strength),
         differences,
         fit_r2: R2Summary::of(&r2),
@@ -288,12 +296,25 @@ pub fn summarise(
 }
 
 impl SettingTable {
-    fn cell(&self, row: &str) -> Option<&Cell> {
-        self.cells.iter().find(|c| c.row == row)
+    fn cell(&self, row: Row) -> Option<&Cell> {
+        self.cells.iter().find(|c| c.kind == row)
     }
 
-    fn difference(&self, a: &str, b: &str) -> Option<&Difference> {
+    fn difference(&self, a: Row, b: Row) -> Option<&Difference> {
         self.differences.iter().find(|d| d.a == a && d.b == b)
+    }
+}
+
+/// A row in JSON as its label (`"DOL"`), as the tables name it.
+fn as_label<S: serde::Serializer>(row: &Row, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(row.label())
+}
+
+/// [`as_label`], or `null`.
+fn as_label_or_null<S: serde::Serializer>(row: &Option<Row>, s: S) -> Result<S::Ok, S::Error> {
+    match row {
+        Some(r) => s.serialize_str(r.label()),
+        None => s.serialize_none(),
     }
 }
 
@@ -393,10 +414,36 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
     out
 }
 
+/// What a scenario is, for the targets it is judged on: a bundled one, the large world of
+/// `configs/large.toml`, or a config of the user's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScenarioKind {
+    /// `paper` or `clustered`.
+    Bundled(Scenario),
+    /// `reproduce --config configs/large.toml` (a config file named `large`).
+    Large,
+    /// Any other config.
+    Other,
+}
+
+impl ScenarioKind {
+    /// The kind of a `--config` run, by the config file's name.
+    #[must_use]
+    pub fn of_config_named(name: &str) -> Self {
+        if name == "large" {
+            Self::Large
+        } else {
+            Self::Other
+        }
+    }
+}
+
 /// One scenario's results, for the summary.
 pub struct ScenarioTables<'a> {
     /// Its name (`paper`, `clustered`, or a config's).
     pub name: &'a str,
+    /// What it is.
+    pub kind: ScenarioKind,
     /// Its tables.
     pub tables: &'a [SettingTable],
 }
@@ -416,9 +463,9 @@ pub struct Target {
 /// printed, not tests).
 #[must_use]
 pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) -> Vec<Target> {
-    let dol = Method::Dol.label();
-    let two = Method::TwoStage.label();
-    let cf = Row::ContextFree.label();
+    let dol = Row::Trained(Method::Dol);
+    let two = Row::Trained(Method::TwoStage);
+    let cf = Row::ContextFree;
     let all: Vec<(&str, &SettingTable)> = scenarios
         .iter()
         .flat_map(|s| s.tables.iter().map(move |t| (s.name, t)))
@@ -457,7 +504,10 @@ pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) ->
         met: above >= needed,
         evidence: format!("{above} of {}", all.len()),
     });
-    for s in scenarios.iter().filter(|s| s.name == "clustered") {
+    for s in scenarios
+        .iter()
+        .filter(|s| s.kind == ScenarioKind::Bundled(Scenario::Clustered))
+    {
         let beats: Vec<String> = s
             .tables
             .iter()
@@ -501,7 +551,10 @@ pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) ->
                 .join("; "),
         });
     }
-    for s in scenarios.iter().filter(|s| s.name == "paper") {
+    for s in scenarios
+        .iter()
+        .filter(|s| s.kind == ScenarioKind::Bundled(Scenario::Paper))
+    {
         out.push(Target {
             what: "paper: DOL ≥ context-free in every setting".into(),
             met: s
@@ -536,34 +589,33 @@ pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) ->
 /// learned row against context-free, the landing model + DOL's normalised regret, and DOL's
 /// fine-tuning against its own start.
 fn full_strength_targets(scenarios: &[ScenarioTables<'_>]) -> Vec<Target> {
-    let cf = Row::ContextFreeFull.label();
-    let (lm, ld) = (
-        Row::Landing(Method::TwoStage).label(),
-        Row::Landing(Method::Dol).label(),
-    );
+    let cf = Row::ContextFreeFull;
+    let (lm, ld) = (Row::Landing(Method::TwoStage), Row::Landing(Method::Dol));
     let mut out = Vec::new();
     let with_full: Vec<&ScenarioTables<'_>> = scenarios
         .iter()
         .filter(|s| s.tables.iter().all(|t| t.best_full.is_some()))
         .collect();
     for s in &with_full {
-        let (gain, regret) = match s.name {
-            "paper" => (Some(0.20), 0.02),
-            "clustered" => (None, 0.02),
-            "large" => (Some(2.0), 0.04),
-            _ => continue,
+        let (gain, regret) = match s.kind {
+            ScenarioKind::Bundled(Scenario::Paper) => (Some(0.20), 0.02),
+            ScenarioKind::Bundled(Scenario::Clustered) => (None, 0.02),
+            ScenarioKind::Large => (Some(2.0), 0.04),
+            ScenarioKind::Other => continue,
         };
         if let Some(gain) = gain {
             let evidence: Vec<String> = s
                 .tables
                 .iter()
                 .map(|t| {
-                    let best = t.best_full.unwrap_or("—");
                     format!(
-                        "({}, {}) {best} − context-free {}",
+                        "({}, {}) {} − context-free {}",
                         t.n_a,
                         t.n_g,
-                        t.difference(best, cf).map_or_else(|| "—".into(), signed)
+                        t.best_full.map_or("—", Row::label),
+                        t.best_full
+                            .and_then(|b| t.difference(b, cf))
+                            .map_or_else(|| "—".into(), signed)
                     )
                 })
                 .collect();
@@ -662,9 +714,9 @@ pub fn summary_markdown(
     };
     for s in scenarios {
         for t in s.tables {
-            let dol = Method::Dol.label();
-            let two = Method::TwoStage.label();
-            let cf = Row::ContextFree.label();
+            let dol = Row::Trained(Method::Dol);
+            let two = Row::Trained(Method::TwoStage);
+            let cf = Row::ContextFree;
             let _ = writeln!(
                 out,
                 "| {} | ({}, {}) | {} | {} | {}: {} | {} | {} | {} | {} | {:.3} |",
@@ -676,7 +728,7 @@ pub fn summary_markdown(
                 t.best_learned,
                 fmt(t.cell(t.best_learned)),
                 fmt(t.cell(cf)),
-                fmt(t.cell(Row::OracleSimulator.label())),
+                fmt(t.cell(Row::OracleSimulator)),
                 t.difference(dol, two).map_or_else(|| "—".into(), signed),
                 t.difference(t.best_learned, cf)
                     .map_or_else(|| "—".into(), signed),
@@ -690,27 +742,26 @@ pub fn summary_markdown(
         .filter(|(_, t)| t.best_full.is_some())
         .collect();
     if !full.is_empty() {
-        let cf = Row::ContextFreeFull.label();
-        let (lm, ld) = (
-            Row::Landing(Method::TwoStage).label(),
-            Row::Landing(Method::Dol).label(),
-        );
+        let cf = Row::ContextFreeFull;
+        let (lm, ld) = (Row::Landing(Method::TwoStage), Row::Landing(Method::Dol));
         out.push_str("\n### At full strength\n\nEvery row here decides by the same maximiser (exact where the selections can be enumerated, greedy then swap local search beyond): the paper's networks, the structured rows, context-free (the best fixed selection on the training contexts) and the simulator oracle (the best selection on the test context's own fit rollouts).\n\n");
         out.push_str("| scenario | setting | maximiser | best learned (by validation) | landing model | landing model + DOL | context-free | simulator oracle | best − context-free | + DOL − landing model | + DOL normalised regret |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (name, t) in full {
-            let best = t.best_full.unwrap_or("—");
+            let best = t.best_full;
             let _ = writeln!(
                 out,
-                "| {name} | ({}, {}) | {} | {best}: {} | {} | {} | {} | {} | {} | {} | {:.3} |",
+                "| {name} | ({}, {}) | {} | {}: {} | {} | {} | {} | {} | {} | {} | {:.3} |",
                 t.n_a,
                 t.n_g,
                 t.full_strength.unwrap_or("—"),
-                fmt(t.cell(best)),
+                best.map_or("—", Row::label),
+                fmt(best.and_then(|b| t.cell(b))),
                 fmt(t.cell(lm)),
                 fmt(t.cell(ld)),
                 fmt(t.cell(cf)),
-                fmt(t.cell(Row::OracleSimulatorFull.label())),
-                t.difference(best, cf).map_or_else(|| "—".into(), signed),
+                fmt(t.cell(Row::OracleSimulatorFull)),
+                best.and_then(|b| t.difference(b, cf))
+                    .map_or_else(|| "—".into(), signed),
                 t.difference(ld, lm).map_or_else(|| "—".into(), signed),
                 t.cell(ld).map_or(f64::NAN, |c| c.normalized_regret)
             );

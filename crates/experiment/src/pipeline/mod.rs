@@ -12,22 +12,27 @@
 
 mod data;
 mod evaluate;
+mod model;
+mod row;
 mod structured;
 
 pub use data::{Evaluated, Prepared, RawContext, Split, contexts, fit_all, generate, prepare};
 pub use evaluate::{
-    EvalSetup, Evaluation, Row, coverage_of, evaluate, evaluate_model, merged_coverage_of,
+    EvalSetup, Evaluation, coverage_of, evaluate, evaluate_model, merged_coverage_of,
     simulator_best,
 };
+use model::TableValue;
+pub use model::{Model, Splits, TrainingRecord};
+pub use row::Row;
 pub use structured::{
     LandingTrained, StructuredSetup, landing_family, landing_weights, train_landing,
     train_landing_dol, train_structured,
 };
 
-use anyhow::{Result, bail};
+use crate::error::{ExperimentError, Result};
 use dol_learn::{
-    EpochLog, Example, Method, Mlp, Network, Predictor, PredictorKind, SelectionValue, SetEncoder,
-    Standardizer,
+    EpochLog, Example, Method, Mlp, Network, PredictorKind, SelectionValue, SetEncoder,
+    Standardizer, Trainer,
 };
 use dol_sim::{RechargeTable, World};
 use dol_submod::{DecayFamily, Maximizer};
@@ -44,43 +49,6 @@ pub const GAMMAS: [f64; 3] = [0.001, 0.5, 1.0];
 /// A world without tours or parts.
 pub fn family_of(world: &World) -> Result<DecayFamily> {
     Ok(DecayFamily::new(&world.count_vectors(), &GAMMAS)?)
-}
-
-/// A trained predictor with the input standardisation it was trained with.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Model {
-    /// The method that trained it.
-    pub method: Method,
-    /// Standardisation of the raw context vector, fitted on the training contexts (the flat
-    /// network's input; the set encoder standardises its UAV rows itself).
-    pub standardizer: Standardizer,
-    /// The network: the paper's on `z`, or the set encoder (`train.predictor`).
-    pub network: Network,
-    /// The epoch whose parameters were kept (0: the initialisation).
-    pub best_epoch: usize,
-    /// The kept network's validation value.
-    pub val_value: f64,
-}
-
-impl Model {
-    /// `ŵ` for a raw (unstandardised) context vector.
-    #[must_use]
-    pub fn predict(&self, z: &[f64]) -> Vec<f64> {
-        if self.network.takes_raw_z() {
-            self.network.predict(z)
-        } else {
-            self.network.predict(&self.standardizer.apply(z))
-        }
-    }
-}
-
-/// The simulator's value of a selection from a recharge table (the training oracle).
-pub(crate) struct TableValue<'a>(pub(crate) &'a RechargeTable);
-
-impl SelectionValue for TableValue<'_> {
-    fn value(&self, selection: &[usize]) -> f64 {
-        self.0.expected(selection)
-    }
 }
 
 /// The trainer's examples: `z` (standardised for the flat network, raw for the set encoder),
@@ -100,15 +68,6 @@ fn examples<'a>(
         .collect()
 }
 
-/// The contexts a trainer learns from.
-#[derive(Clone, Copy)]
-pub struct Splits<'a> {
-    /// Training contexts.
-    pub train: &'a [Prepared],
-    /// Validation contexts (early stopping).
-    pub val: &'a [Prepared],
-}
-
 /// Trains one predictor by `method` on the prepared training and validation contexts: inputs
 /// standardised on the training contexts, the network initialised from `seed` — or, for a
 /// decision-focused method given `warm` (two-stage's model, under `train.warm_start`), from that
@@ -126,85 +85,108 @@ pub fn train_model(
     seed: u64,
     warm: Option<&Model>,
 ) -> Result<(Model, Vec<EpochLog>)> {
-    train_model_observed(family, n_g, method, data, config, seed, warm, &mut |_| {})
+    ModelTrainer {
+        family,
+        n_g,
+        config,
+        seed,
+        warm,
+    }
+    .run(method, data, &mut |_| {})
 }
 
-/// [`train_model`], calling `observe` with each epoch's log as it ends.
-///
-/// # Errors
-/// As [`train_model`].
-#[expect(
-    clippy::too_many_arguments,
-    reason = "train_model's arguments and the observer"
-)]
-pub fn train_model_observed(
-    family: &DecayFamily,
-    n_g: usize,
-    method: Method,
-    data: Splits<'_>,
-    config: &ReproConfig,
-    seed: u64,
-    warm: Option<&Model>,
-    observe: &mut dyn FnMut(&EpochLog),
-) -> Result<(Model, Vec<EpochLog>)> {
-    let Splits { train, val } = data;
-    let standardizer = Standardizer::fit(&train.iter().map(|c| c.z.clone()).collect::<Vec<_>>());
-    let oracles_train: Vec<TableValue<'_>> =
-        train.iter().map(|c| TableValue(&c.fit_table)).collect();
-    let oracles_val: Vec<TableValue<'_>> = val.iter().map(|c| TableValue(&c.fit_table)).collect();
-    let set = config.train.predictor == PredictorKind::Set;
-    let scale = (!set).then_some(&standardizer);
-    let (train_ex, val_ex) = (
-        examples(scale, train, &oracles_train),
-        examples(scale, val, &oracles_val),
-    );
-    let inputs = train_ex.first().map_or(0, |e| e.z.len());
-    let init = match warm {
-        Some(m) if method.is_decision_focused() => {
-            if m.network.outputs() != family.n_params() {
-                bail!(
-                    "the warm start's two-stage model has {} outputs, but the family has {} parameters; retrain two-stage",
-                    m.network.outputs(),
-                    family.n_params()
-                );
+/// [`train_model`]'s inputs besides the method and the data, to train with an observer.
+pub struct ModelTrainer<'a> {
+    /// The paper's family.
+    pub family: &'a DecayFamily,
+    /// Tours chosen per decision.
+    pub n_g: usize,
+    /// The options.
+    pub config: &'a ReproConfig,
+    /// The seed of the network's initialisation and of every draw of the trainer.
+    pub seed: u64,
+    /// Two-stage's model, to start a decision-focused method from.
+    pub warm: Option<&'a Model>,
+}
+
+impl ModelTrainer<'_> {
+    /// [`train_model`], calling `observe` with each epoch's log as it ends.
+    ///
+    /// # Errors
+    /// As [`train_model`].
+    pub fn run(
+        &self,
+        method: Method,
+        data: Splits<'_>,
+        observe: &mut dyn FnMut(&EpochLog),
+    ) -> Result<(Model, Vec<EpochLog>)> {
+        let &Self {
+            family,
+            n_g,
+            config,
+            seed,
+            warm,
+        } = self;
+        let Splits { train, val } = data;
+        let standardizer =
+            Standardizer::fit(&train.iter().map(|c| c.z.clone()).collect::<Vec<_>>());
+        let oracles_train: Vec<TableValue<'_>> =
+            train.iter().map(|c| TableValue(&c.fit_table)).collect();
+        let oracles_val: Vec<TableValue<'_>> =
+            val.iter().map(|c| TableValue(&c.fit_table)).collect();
+        let set = config.train.predictor == PredictorKind::Set;
+        let scale = (!set).then_some(&standardizer);
+        let (train_ex, val_ex) = (
+            examples(scale, train, &oracles_train),
+            examples(scale, val, &oracles_val),
+        );
+        let inputs = train_ex.first().map_or(0, |e| e.z.len());
+        let init = match warm {
+            Some(m) if method.is_decision_focused() => {
+                if m.network.outputs() != family.n_params() {
+                    return Err(ExperimentError::Data(format!(
+                        "the warm start's two-stage model has {} outputs, but the family has {} parameters; retrain two-stage",
+                        m.network.outputs(),
+                        family.n_params()
+                    )));
+                }
+                if m.standardizer != standardizer || m.network.takes_raw_z() != set {
+                    return Err(ExperimentError::Data("the warm start's two-stage model was trained on other training contexts or with another predictor than these; retrain two-stage".to_string()));
+                }
+                m.network.clone()
             }
-            if m.standardizer != standardizer || m.network.takes_raw_z() != set {
-                bail!(
-                    "the warm start's two-stage model was trained on other training contexts or with another predictor than these; retrain two-stage"
-                );
+            _ if set => {
+                let zs: Vec<&[f64]> = train.iter().map(|c| c.z.as_slice()).collect();
+                Network::Set(SetEncoder::new(
+                    &zs,
+                    config.train.hidden,
+                    family.n_params(),
+                    seed ^ 0x1217,
+                )?)
             }
-            m.network.clone()
-        }
-        _ if set => {
-            let zs: Vec<&[f64]> = train.iter().map(|c| c.z.as_slice()).collect();
-            Network::Set(SetEncoder::new(
-                &zs,
+            _ => Network::Mlp(Mlp::new(
+                inputs,
                 config.train.hidden,
                 family.n_params(),
                 seed ^ 0x1217,
-            )?)
-        }
-        _ => Network::Mlp(Mlp::new(
-            inputs,
-            config.train.hidden,
-            family.n_params(),
-            seed ^ 0x1217,
-        )),
-    };
-    let mut tc = config.train.clone();
-    tc.seed = seed;
-    let trained =
-        dol_learn::train_observed(family, n_g, method, init, &train_ex, &val_ex, &tc, observe)?;
-    Ok((
-        Model {
-            method,
-            standardizer,
-            network: trained.model,
-            best_epoch: trained.best_epoch,
-            val_value: trained.best_val_value,
-        },
-        trained.log,
-    ))
+            )),
+        };
+        let mut tc = config.train.clone();
+        tc.seed = seed;
+        let trained = Trainer::new(family, n_g, &tc)
+            .observe(observe)
+            .run(method, init, &train_ex, &val_ex)?;
+        Ok((
+            Model {
+                method,
+                standardizer,
+                network: trained.model,
+                best_epoch: trained.best_epoch,
+                val_value: trained.best_val_value,
+            },
+            trained.log,
+        ))
+    }
 }
 
 /// The mean simulated value (fit rollouts) of `model`'s decisions by `how` on the validation
@@ -248,39 +230,6 @@ pub struct CellResult {
     pub training: Vec<TrainingRecord>,
     /// The DOL decision (or the first method's) on the first test context (for the map).
     pub first_test_decision: Vec<usize>,
-}
-
-/// One trainer's history in a cell.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainingRecord {
-    /// The method.
-    pub method: Method,
-    /// One entry per epoch run.
-    pub log: Vec<EpochLog>,
-    /// The epoch kept.
-    pub best_epoch: usize,
-    /// The kept network's validation value (mean simulated value of its validation decisions).
-    pub val_value: f64,
-    /// Whether this is a structured row's record (the landing model, or DOL on it).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub landing: bool,
-    /// The kept network's validation value with its decisions made at full strength (what the
-    /// best full-strength row is chosen on).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub val_value_full: Option<f64>,
-}
-
-impl TrainingRecord {
-    /// The row this record trained (`DOL`, …, `landing model`, `landing model + DOL`).
-    #[must_use]
-    pub fn label(&self) -> &'static str {
-        if self.landing {
-            Row::Landing(self.method).label()
-        } else {
-            self.method.label()
-        }
-    }
 }
 
 /// Trains `methods` (in table order) on `data`. Two-stage is trained first when warm starts need
@@ -465,6 +414,8 @@ pub fn run_cell(
 
 #[cfg(test)]
 mod tests {
+    use dol_learn::Predictor as _;
+
     use super::*;
 
     fn small() -> (ReproConfig, World, Setting) {

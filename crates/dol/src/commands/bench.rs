@@ -7,8 +7,9 @@
 use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
+use dol_sim::{Context, World, WorldConfig, simulate};
 use dol_submod::{
     Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Layout,
     LinearObjective as _, Regularizer, Scratch, SmoothedGreedy, greedy, lazy_greedy,
@@ -19,6 +20,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::args::{ModelArg, Repetitions, count};
+
 /// The benches.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
@@ -28,18 +31,12 @@ pub enum BenchCommand {
     /// Greedy maximisation of Σ_d √(Σ_{i∈S} x_id) over integer features 0..=5.
     Greedy(GreedyArgs),
     /// Monte Carlo rollouts of one scenario: rollouts per second.
-    Simulate(crate::simulate::BenchSimArgs),
+    Simulate(BenchSimArgs),
     /// The weight fit of one context on the decay family's rows (single tours and random
     /// `k`-subsets): the fit `dol` uses (the normal-equations active set, or the dual Newton
     /// method for more weights than rows) against the `nnls` crate on the augmented system, in the
     /// same command, with the optimality (KKT) residual of the answer.
     Fit(FitArgs),
-}
-
-/// A whole number in `[lo, hi]` for a bench flag: a bench allocates by its sizes, and must not
-/// be told to allocate without bound.
-pub fn count(lo: u64, hi: u64) -> clap::builder::RangedU64ValueParser<usize> {
-    clap::builder::RangedU64ValueParser::<usize>::new().range(lo..=hi)
 }
 
 /// Refuses sizes whose product (what a bench holds in memory) exceeds `limit`.
@@ -309,18 +306,6 @@ pub struct SmoothedArgs {
     json: bool,
 }
 
-/// Timed repetitions and the output format, shared by the benches whose default is five
-/// repetitions.
-#[derive(Debug, Args)]
-pub struct Repetitions {
-    /// Timed repetitions (the median is reported).
-    #[arg(long, default_value_t = 5, value_parser = count(1, 100_000))]
-    pub reps: usize,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
-}
-
 /// The regularisers, for the command line.
 #[derive(Debug, Clone, Copy, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -384,7 +369,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::SmoothedGreedy(args) => smoothed(&args),
         BenchCommand::Greedy(args) => greedy_bench(&args),
-        BenchCommand::Simulate(args) => crate::simulate::run_bench_simulate(&args),
+        BenchCommand::Simulate(args) => run_bench_simulate(&args),
         BenchCommand::Fit(args) => fit_bench(&args),
     }
 }
@@ -735,6 +720,96 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
             .map(usize::to_string)
             .collect();
         println!("  selected   {} …", head.join(", "));
+    }
+    Ok(())
+}
+
+/// Arguments of `dol bench simulate`.
+#[derive(Debug, Args)]
+pub struct BenchSimArgs {
+    /// UAVs per rollout.
+    #[arg(long, default_value_t = 10, value_parser = crate::args::count(1, 10_000))]
+    uavs: usize,
+    /// Rollouts per repetition.
+    #[arg(long, default_value_t = 2000, value_parser = crate::args::count(1, 100_000))]
+    rollouts: usize,
+    /// Energy model.
+    #[arg(long, value_enum, default_value_t = ModelArg::Sorbelli)]
+    model: ModelArg,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1, value_parser = crate::args::count(1, 1024))]
+    threads: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    out: crate::args::Repetitions,
+}
+
+#[derive(Serialize)]
+struct BenchSimReport {
+    bench: &'static str,
+    uavs: usize,
+    rollouts: usize,
+    model: ModelArg,
+    threads: usize,
+    reps: usize,
+    seconds: f64,
+    rollouts_per_s: f64,
+    legs_per_rollout: f64,
+}
+
+/// Runs `dol bench simulate`.
+pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
+    if args.uavs == 0 || args.rollouts == 0 || args.out.reps == 0 || args.threads == 0 {
+        bail!("--uavs, --rollouts, --reps and --threads must be at least 1");
+    }
+    let mut cfg = WorldConfig::default();
+    cfg.uav.n_uavs = args.uavs;
+    cfg.energy.model = match args.model {
+        ModelArg::Sorbelli => dol_sim::EnergyModelKind::Sorbelli,
+        ModelArg::Polynomial => dol_sim::EnergyModelKind::Polynomial,
+    };
+    let world = World::new(&cfg)?;
+    let context = Context::sample(&world, &mut ChaCha8Rng::seed_from_u64(args.seed));
+    let (pool, _) = crate::runtime::thread_pool(Some(args.threads))?;
+    let mut times = Vec::with_capacity(args.out.reps);
+    let mut legs = 0.0;
+    pool.install(|| -> Result<()> {
+        for rep in 0..args.out.reps {
+            let start = Instant::now();
+            let r = simulate(&world, &context, args.rollouts, args.seed, rep as u64)?;
+            times.push(start.elapsed().as_secs_f64());
+            legs = r.landings.iter().map(|l| l.legs as f64).sum::<f64>() / args.rollouts as f64;
+        }
+        Ok(())
+    })?;
+    times.sort_by(f64::total_cmp);
+    let seconds = times[times.len() / 2];
+    let report = BenchSimReport {
+        bench: "simulate",
+        uavs: args.uavs,
+        rollouts: args.rollouts,
+        model: args.model,
+        threads: args.threads,
+        reps: args.out.reps,
+        seconds,
+        rollouts_per_s: args.rollouts as f64 / seconds,
+        legs_per_rollout: legs,
+    };
+    if args.out.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "simulate: {} UAVs, {} rollouts, {:?} model, {} thread(s): {:.1} ms → {:.0} rollouts/s ({:.0} legs per rollout)",
+            args.uavs,
+            args.rollouts,
+            args.model,
+            args.threads,
+            seconds * 1e3,
+            report.rollouts_per_s,
+            legs
+        );
     }
     Ok(())
 }

@@ -18,8 +18,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use crate::folder::{self, sha256_hex};
-use crate::output::write_json;
+use crate::store::folder::{self, sha256_hex};
+use crate::store::output::write_json;
 
 /// `--shard I/N`: this process computes the cells whose index `k` (0-based, in the run's order)
 /// has `k mod N = I − 1`.

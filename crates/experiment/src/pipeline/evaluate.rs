@@ -2,8 +2,8 @@
 
 use std::collections::HashMap;
 
-use anyhow::{Context as _, Result};
-use dol_learn::{Method, decide, decide_with};
+use crate::error::{ExperimentError, Result};
+use dol_learn::{decide, decide_with};
 use dol_sim::RechargeTable;
 use dol_submod::{
     Cardinality, CoverageFamily, DecayFamily, Maximizer, WeightedCoverage, lazy_greedy, maximize,
@@ -13,91 +13,11 @@ use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::data::Prepared;
+use super::model::Model;
 use super::structured::LandingTrained;
-use super::{Model, Prepared};
 
-/// A row of the results table: a trained method or a baseline. Each has one name, here.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub enum Row {
-    /// A network trained by this method; greedy on its `ŵ`.
-    Trained(Method),
-    /// `n_g` tours uniformly at random (mean over `random_selections` draws per context).
-    Random,
-    /// The one selection best on average over the training contexts (ignores the context).
-    ContextFree,
-    /// Greedy on the fitted true `w` of the test context (the learned methods' oracle).
-    OracleFittedW,
-    /// Greedy on the simulator's expected value of the test context's fit rollouts.
-    OracleSimulator,
-    /// A network of the paper's set-up trained by this method, its `ŵ` decided at full strength.
-    Full(Method),
-    /// A structured predictor at full strength: the landing model trained by cross-entropy on
-    /// the raw landings (`TwoStage`) or by DOL on the landing family from there (`Dol`).
-    Landing(Method),
-    /// The one selection best on average over the training contexts, at full strength.
-    ContextFreeFull,
-    /// The fitted true `w` of the test context, decided at full strength.
-    OracleFittedWFull,
-    /// The best selection on the test context's fit rollouts, at full strength (the oracle of
-    /// the full-strength rows).
-    OracleSimulatorFull,
-}
-
-impl Row {
-    /// The name tables print.
-    #[must_use]
-    pub fn label(self) -> &'static str {
-        match self {
-            Self::Trained(m) => m.label(),
-            Self::Random => "random",
-            Self::ContextFree => "context-free",
-            Self::OracleFittedW => "oracle: greedy on fitted w",
-            Self::OracleSimulator => "oracle: greedy on simulator",
-            Self::Full(m) => match m {
-                Method::Dol => "DOL, full strength",
-                Method::ModelFree => "model-free DOL, full strength",
-                Method::TwoStage => "two-stage, full strength",
-                Method::Pfyl => "PFYL, full strength",
-                Method::SpoPlus => "SPO+, full strength",
-            },
-            Self::Landing(Method::Dol) => "landing model + DOL",
-            Self::Landing(_) => "landing model",
-            Self::ContextFreeFull => "context-free, full strength",
-            Self::OracleFittedWFull => "oracle: fitted w, full strength",
-            Self::OracleSimulatorFull => "oracle: simulator, full strength",
-        }
-    }
-
-    /// Whether the row decides at full strength (else by the paper's greedy).
-    #[must_use]
-    pub fn is_full_strength(self) -> bool {
-        matches!(
-            self,
-            Self::Full(_)
-                | Self::Landing(_)
-                | Self::ContextFreeFull
-                | Self::OracleFittedWFull
-                | Self::OracleSimulatorFull
-        )
-    }
-
-    /// The simulator oracle the row's normalised regret is measured against: the one that
-    /// decides as the row does.
-    #[must_use]
-    pub fn oracle(self) -> Self {
-        if self.is_full_strength() {
-            Self::OracleSimulatorFull
-        } else {
-            Self::OracleSimulator
-        }
-    }
-
-    /// Whether the row is a trained predictor (its validation value chose it).
-    #[must_use]
-    pub fn is_learned(self) -> bool {
-        matches!(self, Self::Trained(_) | Self::Full(_) | Self::Landing(_))
-    }
-}
+use super::row::Row;
 
 /// What step 4 needs besides the trained models: the family and setting, the test contexts,
 /// the training contexts' tables (for context-free), and how the full-strength rows decide.
@@ -168,9 +88,9 @@ pub fn evaluate(
     let eval: Vec<&RechargeTable> = test
         .iter()
         .map(|c| {
-            c.eval_table
-                .as_ref()
-                .context("a test context has no evaluation rollouts")
+            c.eval_table.as_ref().ok_or_else(|| {
+                ExperimentError::Data("a test context has no evaluation rollouts".into())
+            })
         })
         .collect::<Result<_>>()?;
     let mut rows = Vec::new();
@@ -269,10 +189,9 @@ pub fn evaluate_model(
 ) -> Result<Vec<f64>> {
     test.iter()
         .map(|c| {
-            let t = c
-                .eval_table
-                .as_ref()
-                .context("a test context has no evaluation rollouts")?;
+            let t = c.eval_table.as_ref().ok_or_else(|| {
+                ExperimentError::Data("a test context has no evaluation rollouts".into())
+            })?;
             Ok(t.expected(&decide(family, n_g, &model.predict(&c.z))?))
         })
         .collect()
@@ -312,7 +231,10 @@ pub fn merged_coverage_of(tables: &[&RechargeTable]) -> Result<WeightedCoverage>
     let mut covers: Vec<Vec<u32>> = vec![Vec::new(); n_tours];
     for t in tables {
         if t.n_tours() != n_tours {
-            anyhow::bail!("recharge tables of {} and {n_tours} tours", t.n_tours());
+            return Err(ExperimentError::Data(format!(
+                "recharge tables of {} and {n_tours} tours",
+                t.n_tours()
+            )));
         }
         let mut by_landing: Vec<Vec<u32>> = vec![Vec::new(); t.n_landings()];
         for k in 0..n_tours {

@@ -13,12 +13,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::folder::Staged;
-use crate::output::write_json;
-use crate::plot::{
+use crate::report::plot::{
     Figure, Geometry, Legend, PALETTE, Rect, Swatch, Ticks, draw_legend, frame, real_label,
     save_figure,
 };
+use crate::store::folder::Staged;
+use crate::store::output::write_json;
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -30,7 +30,7 @@ pub struct MisalignmentArgs {
     #[arg(long, default_value_t = 0.05)]
     epsilon: f64,
     /// Gradient steps of the decision-oriented training.
-    #[arg(long, default_value_t = 3000, value_parser = crate::bench::count(1, 1_000_000))]
+    #[arg(long, default_value_t = 3000, value_parser = crate::args::count(1, 1_000_000))]
     steps: usize,
 }
 
@@ -439,12 +439,12 @@ mod tests {
     #[test]
     fn the_misalignment_figure_names_every_line_and_keeps_its_legend_off_the_data() {
         let (zs, betas, report) = compute(0.05, 200).unwrap();
-        let g = crate::plot::tests::render_png(&Plot {
+        let g = crate::report::plot::tests::render_png(&Plot {
             zs: &zs,
             betas: &betas,
             report: &report,
         });
-        crate::plot::tests::check("misalignment", &g);
+        crate::report::plot::tests::check("misalignment", &g);
         for name in [
             "MSE: ŵ₂(z) (falling)",
             "DOL: ŵ₂(z) (falling)",

@@ -4,10 +4,11 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-use anyhow::{Context as _, Result, bail};
 use dol_learn::TrainConfig;
 use dol_sim::{World, WorldConfig};
 use serde::{Deserialize, Serialize};
+
+use crate::error::{ExperimentError, Result};
 
 /// The experiment's own options.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,10 +74,15 @@ impl Decide {
             Self::Auto | Self::LocalSearch => Maximizer::LocalSearch,
             Self::Greedy => Maximizer::Greedy,
             Self::Exact if count <= limits::EXACT_SELECTIONS => Maximizer::Exact,
-            Self::Exact => bail!(
-                "config field `experiment.decide`: \"exact\" would enumerate C({n_tours}, {n_g}) = {count} selections, more than {}; use \"auto\" or \"local-search\"",
-                limits::EXACT_SELECTIONS
-            ),
+            Self::Exact => {
+                return Err(ExperimentError::config(
+                    "experiment.decide",
+                    format!(
+                        "\"exact\" would enumerate C({n_tours}, {n_g}) = {count} selections, more than {}; use \"auto\" or \"local-search\"",
+                        limits::EXACT_SELECTIONS
+                    ),
+                ));
+            }
         })
     }
 }
@@ -161,60 +167,80 @@ impl ExperimentConfig {
         ];
         for (field, v, (lo, hi)) in counts {
             if !(lo..=hi).contains(&v) {
-                bail!("config field `{field}`: {v} must be a whole number in [{lo}, {hi}]");
+                return Err(ExperimentError::config(
+                    field.to_string(),
+                    format!("{v} must be a whole number in [{lo}, {hi}]"),
+                ));
             }
         }
         if self.first_seed.checked_add(self.seeds as u64 - 1).is_none() {
-            bail!(
-                "config field `experiment.first_seed`: {} + {} seeds runs past the largest seed {}",
-                self.first_seed,
-                self.seeds,
-                u64::MAX
-            );
+            return Err(ExperimentError::config(
+                "experiment.first_seed",
+                format!(
+                    "{} + {} seeds runs past the largest seed {}",
+                    self.first_seed,
+                    self.seeds,
+                    u64::MAX
+                ),
+            ));
         }
         if self.settings.is_empty() {
-            bail!("config field `experiment.settings`: needs at least one [n_a, n_g] pair");
+            return Err(ExperimentError::config(
+                "experiment.settings",
+                "needs at least one [n_a, n_g] pair".to_string(),
+            ));
         }
         if self.settings.len() > SETTINGS {
-            bail!(
-                "config field `experiment.settings`: {} settings, more than {SETTINGS}",
-                self.settings.len()
-            );
+            return Err(ExperimentError::config(
+                "experiment.settings",
+                format!("{} settings, more than {SETTINGS}", self.settings.len()),
+            ));
         }
         for (i, s) in self.settings.iter().enumerate() {
             if let Some(j) = self.settings[..i].iter().position(|t| t == s) {
-                bail!(
-                    "config field `experiment.settings[{i}]`: {s:?} is settings[{j}] again (each setting is run once; give it more seeds instead)"
-                );
+                return Err(ExperimentError::config(
+                    format!("experiment.settings[{i}]"),
+                    format!(
+                        "{s:?} is settings[{j}] again (each setting is run once; give it more seeds instead)"
+                    ),
+                ));
             }
         }
         let (lo, hi) = dol_sim::config::limits::UAVS;
         for (i, s) in self.settings.iter().enumerate() {
             if s[0] == 0 || s[1] == 0 {
-                bail!("config field `experiment.settings[{i}]`: n_a and n_g must be at least 1");
+                return Err(ExperimentError::config(
+                    format!("experiment.settings[{i}]"),
+                    "n_a and n_g must be at least 1".to_string(),
+                ));
             }
             if !(lo..=hi).contains(&s[0]) {
-                bail!(
-                    "config field `experiment.settings[{i}]`: n_a = {} must lie in [{lo}, {hi}]",
-                    s[0]
-                );
+                return Err(ExperimentError::config(
+                    format!("experiment.settings[{i}]"),
+                    format!("n_a = {} must lie in [{lo}, {hi}]", s[0]),
+                ));
             }
             let contexts = (self.train_contexts + self.val_contexts + self.test_contexts) as u128;
             let landings = (contexts * self.fit_rollouts as u128
                 + self.test_contexts as u128 * self.eval_rollouts as u128)
                 * s[0] as u128;
             if landings > LANDINGS {
-                bail!(
-                    "config fields `experiment.*_contexts`, `fit_rollouts`, `eval_rollouts` and `settings[{i}]`: a cell would hold {landings} landings in memory, more than {LANDINGS}"
-                );
+                return Err(ExperimentError::Config {
+                    field: format!(
+                        "experiment.*_contexts`, `fit_rollouts`, `eval_rollouts` and `settings[{i}]"
+                    ),
+                    reason: format!(
+                        "a cell would hold {landings} landings in memory, more than {LANDINGS}"
+                    ),
+                });
             }
         }
         let (lo, hi) = RIDGE;
         if !(self.ridge.is_finite() && (lo..=hi).contains(&self.ridge)) {
-            bail!(
-                "config field `experiment.ridge`: {:?} must lie in [{lo}, {hi}]",
-                self.ridge
-            );
+            return Err(ExperimentError::config(
+                "experiment.ridge",
+                format!("{:?} must lie in [{lo}, {hi}]", self.ridge),
+            ));
         }
         Ok(())
     }
@@ -253,7 +279,7 @@ impl ReproConfig {
     pub fn validate(&self) -> Result<()> {
         self.world.validate().map_err(|e| match e {
             dol_sim::SimError::Config { field, reason } => {
-                anyhow::anyhow!("config field `world.{field}`: {reason}")
+                ExperimentError::config(format!("world.{field}"), reason)
             }
             other => other.into(),
         })?;
@@ -262,13 +288,17 @@ impl ReproConfig {
         if self.experiment.structured
             && self.world.recharge.mode != dol_sim::config::RechargeMode::Coverage
         {
-            bail!(
-                "config field `experiment.structured`: the landing family counts a UAV as recharged when a selected tour visits its landing vertex, which is `world.recharge.mode = \"coverage\"`; under timed recharging it also depends on when the UGV passes, which the family does not model. Set `experiment.structured = false` or use coverage mode"
-            );
+            return Err(ExperimentError::config(
+                "experiment.structured",
+                "the landing family counts a UAV as recharged when a selected tour visits its landing vertex, which is `world.recharge.mode = \"coverage\"`; under timed recharging it also depends on when the UGV passes, which the family does not model. Set `experiment.structured = false` or use coverage mode".to_string(),
+            ));
         }
         for (i, s) in self.experiment.settings.iter().enumerate() {
             self.check_setting(Setting::of(*s))
-                .with_context(|| format!("config field `experiment.settings[{i}]`"))?;
+                .map_err(|e| ExperimentError::InField {
+                    field: format!("experiment.settings[{i}]"),
+                    inner: Box::new(e),
+                })?;
         }
         Ok(())
     }
@@ -281,17 +311,24 @@ impl ReproConfig {
     pub fn check_setting(&self, setting: Setting) -> Result<()> {
         let (lo, hi) = dol_sim::config::limits::UAVS;
         if !(lo..=hi).contains(&setting.n_a) {
-            bail!(
-                "setting {setting}: n_a = {} must be a whole number in [{lo}, {hi}]",
-                setting.n_a
-            );
+            return Err(ExperimentError::Setting {
+                n_a: setting.n_a,
+                n_g: setting.n_g,
+                reason: format!(
+                    "n_a = {} must be a whole number in [{lo}, {hi}]",
+                    setting.n_a
+                ),
+            });
         }
         if setting.n_g > self.world.tours.n_candidates {
-            bail!(
-                "setting {setting}: n_g = {} exceeds the {} candidate tours (`world.tours.n_candidates`)",
-                setting.n_g,
-                self.world.tours.n_candidates
-            );
+            return Err(ExperimentError::Setting {
+                n_a: setting.n_a,
+                n_g: setting.n_g,
+                reason: format!(
+                    "n_g = {} exceeds the {} candidate tours (`world.tours.n_candidates`)",
+                    setting.n_g, self.world.tours.n_candidates
+                ),
+            });
         }
         self.experiment
             .decide
@@ -314,7 +351,8 @@ impl ReproConfig {
 pub const CLUSTERED_CONFIG: &str = include_str!("../../../configs/clustered.toml");
 
 /// The bundled scenarios.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Scenario {
     /// The paper's: UAV circles anywhere in the area, 9 parts (`configs/reproduce.toml`).
     Paper,
@@ -344,7 +382,10 @@ impl Scenario {
         Ok(match self {
             Self::Paper => ReproConfig::default(),
             Self::Clustered => {
-                toml::from_str(CLUSTERED_CONFIG).context("the bundled configs/clustered.toml")?
+                toml::from_str(CLUSTERED_CONFIG).map_err(|e| ExperimentError::Parse {
+                    name: "the bundled configs/clustered.toml".into(),
+                    reason: dol_sim::config::toml_reason(&e),
+                })?
             }
         })
     }
@@ -378,15 +419,15 @@ pub fn named(
 pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
     let config = match path {
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let mut c = toml::from_str::<ReproConfig>(&text).map_err(|e| {
-                anyhow::anyhow!(
-                    "config {}: {}",
-                    p.display(),
-                    dol_sim::config::toml_reason(&e)
-                )
+            let text = std::fs::read_to_string(p).map_err(|source| ExperimentError::Io {
+                path: p.to_path_buf(),
+                source,
             })?;
+            let mut c =
+                toml::from_str::<ReproConfig>(&text).map_err(|e| ExperimentError::Parse {
+                    name: format!("config {}", p.display()),
+                    reason: dol_sim::config::toml_reason(&e),
+                })?;
             c.world.resolve_paths(p, "world.")?;
             c
         }

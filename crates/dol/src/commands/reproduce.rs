@@ -11,14 +11,14 @@ use dol_learn::Method;
 use dol_sim::{World, simulate};
 use serde::Serialize;
 
-use crate::cells::{CellLog, CellRunner, CellStore, Shard};
 use crate::config::{self, ReproConfig};
-use crate::folder::{self, Staged};
-use crate::output::{ensure_dir, write_atomic, write_csv, write_json};
 use crate::pipeline::{self, CellResult};
-use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
-use crate::report::{self, ScenarioTables, SettingTable};
+use crate::report::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
+use crate::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 use crate::runtime::{progress, thread_pool};
+use crate::store::cells::{CellLog, CellRunner, CellStore, Shard};
+use crate::store::folder::{self, Staged};
+use crate::store::output::{ensure_dir, write_atomic, write_csv, write_json};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
@@ -57,6 +57,7 @@ const BUDGET_S: f64 = 300.0;
 /// a single `--config` run).
 struct Scenario {
     name: String,
+    kind: ScenarioKind,
     config: ReproConfig,
     sub: PathBuf,
 }
@@ -133,6 +134,7 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
             .file_stem()
             .map_or_else(|| "custom".into(), |s| s.to_string_lossy().into_owned());
         return Ok(vec![Scenario {
+            kind: ScenarioKind::of_config_named(&name),
             name,
             config: finish(config::load(Some(path), false)?)?,
             sub: PathBuf::new(),
@@ -143,6 +145,7 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
         .map(|s| {
             Ok(Scenario {
                 name: s.name().into(),
+                kind: ScenarioKind::Bundled(s),
                 config: finish(s.config()?)?,
                 sub: PathBuf::from(s.name()),
             })
@@ -187,7 +190,13 @@ fn run_cells(
             &keys,
             |i| {
                 progress.set_message(format!("{}: {setting}, seed {}", scenario.name, seeds[i]));
-                pipeline::run_cell(config, &world, setting, seeds[i], &Method::ALL)
+                Ok(pipeline::run_cell(
+                    config,
+                    &world,
+                    setting,
+                    seeds[i],
+                    &Method::ALL,
+                )?)
             },
             |cell: &CellResult| {
                 crate::runtime::detail(cell_line(&scenario.name, cell));
@@ -211,7 +220,7 @@ fn cell_line(scenario: &str, cell: &CellResult) -> String {
             format!(
                 "{} {:.2}",
                 r.label(),
-                crate::stats::mean_sd(cell.evaluation.values(r)).0
+                crate::report::stats::mean_sd(cell.evaluation.values(r)).0
             )
         })
         .collect();
@@ -329,7 +338,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
                 report::summarise(
                     &r.cells,
                     c.experiment.test_contexts,
-                    scenario.name != config::Scenario::Clustered.name(),
+                    scenario.kind != ScenarioKind::Bundled(config::Scenario::Clustered),
                     how,
                 )
             })
@@ -352,6 +361,7 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         .zip(&all_tables)
         .map(|(s, t)| ScenarioTables {
             name: &s.name,
+            kind: s.kind,
             tables: t,
         })
         .collect();

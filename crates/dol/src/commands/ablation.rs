@@ -12,11 +12,11 @@ use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario};
-use crate::folder::Staged;
-use crate::output::{write_atomic, write_csv, write_json};
 use crate::pipeline::{PreparedCell, evaluate_model, train_model};
+use crate::report::stats::{Interval, mean_sd};
 use crate::runtime::{progress, thread_pool};
-use crate::stats::{Interval, mean_sd};
+use crate::store::folder::Staged;
+use crate::store::output::{write_atomic, write_csv, write_json};
 
 /// Arguments of `dol ablation`.
 #[derive(Debug, Args)]

@@ -25,7 +25,7 @@ use anyhow::{Context as _, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest as _, Sha256};
 
-use crate::output::write_json;
+use crate::store::output::write_json;
 
 /// The manifest's file name.
 pub const MANIFEST: &str = "manifest.json";
@@ -631,7 +631,7 @@ fn files_under(dir: &Path, flag: &str) -> Result<Vec<String>> {
     Ok(out)
 }
 
-/// A temporary file of [`crate::output::render_atomic`] that a killed run left (`.NAME.tmpXXXX…`).
+/// A temporary file of [`crate::store::output::render_atomic`] that a killed run left (`.NAME.tmpXXXX…`).
 fn is_leftover_temporary(rel: &str) -> bool {
     rel.rsplit('/')
         .next()

@@ -1,6 +1,6 @@
 //! Steps 1 and 2: contexts and their simulated values, then the fitted true weights.
 
-use anyhow::{Result, bail};
+use crate::error::{ExperimentError, Result};
 use dol_learn::{Fit, fit_weights};
 use dol_sim::{Context, RechargeTable, Rollouts, World, simulate};
 use dol_submod::{DecayFamily, LinearObjective};
@@ -214,7 +214,11 @@ pub fn prepare(family: &DecayFamily, raw: Vec<RawContext>, ridge: f64) -> Result
         ridge,
     )?;
     if fits.len() != raw.len() {
-        bail!("{} fits for {} contexts", fits.len(), raw.len());
+        return Err(ExperimentError::Data(format!(
+            "{} fits for {} contexts",
+            fits.len(),
+            raw.len()
+        )));
     }
     Ok(raw
         .into_iter()

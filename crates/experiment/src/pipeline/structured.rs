@@ -2,16 +2,17 @@
 //! expected landings), the landing model trained on the raw landings by per-UAV cross-entropy,
 //! and DOL on the landing family started from it.
 
-use anyhow::{Result, bail};
+use crate::error::{ExperimentError, Result};
 use dol_learn::{
     EpochLog, Example, LandingExample, LandingModel, Landings, Method, Predictor, SelectionValue,
-    decide_with, train_landing_model,
+    Trainer, decide_with, train_landing_model,
 };
 use dol_sim::World;
 use dol_submod::{CoverageFamily, Maximizer};
 use serde::{Deserialize, Serialize};
 
-use super::{Prepared, Splits, TableValue, TrainingRecord};
+use super::data::Prepared;
+use super::model::{Splits, TableValue, TrainingRecord};
 use crate::config::ReproConfig;
 
 /// The landing family of a world: each tour covers the road vertices it visits. With a
@@ -142,9 +143,7 @@ pub struct StructuredSetup<'a> {
 impl StructuredSetup<'_> {
     fn check(&self) -> Result<()> {
         if self.world.config().recharge.mode != dol_sim::config::RechargeMode::Coverage {
-            bail!(
-                "the structured rows need `world.recharge.mode = \"coverage\"` (set `experiment.structured = false` for timed recharging)"
-            );
+            return Err(ExperimentError::Data("the structured rows need `world.recharge.mode = \"coverage\"` (set `experiment.structured = false` for timed recharging)".to_string()));
         }
         Ok(())
     }
@@ -212,10 +211,10 @@ pub fn train_landing_dol(
     setup.check()?;
     let n_vertices = setup.family.n_elements();
     if start.model.n_vertices() != n_vertices {
-        bail!(
+        return Err(ExperimentError::Data(format!(
             "the landing model to start from predicts over {} vertices, the world has {n_vertices}",
             start.model.n_vertices()
-        );
+        )));
     }
     let oracles_train: Vec<TableValue<'_>> = data
         .train
@@ -226,16 +225,9 @@ pub fn train_landing_dol(
         data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices)?;
     let tc = setup.train_config();
-    let dol = dol_learn::train_observed(
-        setup.family,
-        setup.n_g,
-        Method::Dol,
-        start.model.clone(),
-        &d.train,
-        &d.val,
-        &tc,
-        observe,
-    )?;
+    let dol = Trainer::new(setup.family, setup.n_g, &tc)
+        .observe(observe)
+        .run(Method::Dol, start.model.clone(), &d.train, &d.val)?;
     Ok(finish(Method::Dol, dol))
 }
 

@@ -1,0 +1,242 @@
+//! `dol evaluate`, step 4: the trained predictors and the baselines on a data folder's test
+//! contexts, or a user's own weights or selections.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result, bail};
+use clap::Args;
+use ndarray::Array2;
+use serde::Serialize;
+
+use crate::pipeline::{self, Prepared, Row, Split, family_of};
+use crate::report::stats::mean_sd;
+use crate::runtime::stage;
+use crate::store::data::{
+    Shapes, read_data_config, read_landings, read_models, read_prepared, report_dropped, tables,
+};
+use crate::store::folder::DataFolder;
+use crate::store::output::{write_atomic, write_csv, write_json};
+
+/// Arguments of `dol evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// Data folder (from `dol generate`, `dol fit` and `dol train`).
+    #[arg(long, default_value = "out/data")]
+    data: PathBuf,
+    /// Any predictor's weights: a `.npy` of shape (test contexts × params), part-major as
+    /// `layout.json` describes; scored as an extra row (greedy on each row's weights, then the
+    /// same fresh rollouts as every other row).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Any decisions: a `.npy` of shape (test contexts × n_g) of tour indices; scored as an
+    /// extra row through the same fresh rollouts.
+    #[arg(long)]
+    selections: Option<PathBuf>,
+    /// Print the rows as JSON on stdout instead of Markdown.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One row of `evaluation.{md,csv,json}`.
+#[derive(Serialize)]
+struct EvalRow {
+    row: String,
+    mean: f64,
+    sd: f64,
+}
+
+/// The values, on each test context's fresh rollouts, of a user's weights (greedy on each row)
+/// or a user's selections.
+fn user_row(
+    path: &Path,
+    family: &dol_submod::DecayFamily,
+    n_g: usize,
+    test: &[Prepared],
+    weights: bool,
+) -> Result<Vec<f64>> {
+    let what = if weights { "weights" } else { "selections" };
+    let a: Array2<f64> = if weights {
+        crate::store::npy::read(path, &format!("--weights {}", path.display()))?
+    } else {
+        let raw: Array2<i64> = crate::store::npy::read(
+            path,
+            &format!("--selections {} (int64 expected)", path.display()),
+        )?;
+        raw.mapv(|v| v as f64)
+    };
+    let cols = if weights { family.n_params() } else { n_g };
+    if a.dim() != (test.len(), cols) {
+        bail!(
+            "--{what} {} has shape {:?}; expected ({} test contexts, {cols})",
+            path.display(),
+            a.dim(),
+            test.len()
+        );
+    }
+    if let Some(((i, j), v)) = a
+        .indexed_iter()
+        .find(|(_, v)| !v.is_finite() || (weights && **v < 0.0))
+    {
+        bail!(
+            "--{what} {}: entry [{i}, {j}] = {num} is not a finite{} number",
+            path.display(),
+            if weights { " non-negative" } else { "" },
+            num = crate::store::npy::number(*v),
+        );
+    }
+    // Sums of weights near f64's largest overflow to infinity and tie every tour; decisions
+    // do not depend on the weights' scale, so a larger one is refused rather than misread.
+    if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| weights && **v > 1e100) {
+        bail!(
+            "--weights {}: entry [{i}, {j}] = {} exceeds 1e100, where sums of weights overflow; divide the weights by a common factor (the decisions do not change)",
+            path.display(),
+            crate::store::npy::number(*v)
+        );
+    }
+    test.iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let table = c.eval_table.as_ref().context("a test context has no evaluation rollouts")?;
+            let row = a.row(i).to_vec();
+            let selection = if weights {
+                dol_learn::decide(family, n_g, &row)?
+            } else {
+                let mut s = Vec::with_capacity(n_g);
+                for &v in &row {
+                    if v < 0.0 || v.fract() != 0.0 || v >= family.n_items() as f64 || s.contains(&(v as usize)) {
+                        bail!("--selections {}: row {i} holds {v}, not a distinct tour index in 0..{}", path.display(), family.n_items());
+                    }
+                    s.push(v as usize);
+                }
+                s
+            };
+            Ok(table.expected(&selection))
+        })
+        .collect()
+}
+
+/// Runs `dol evaluate`: [`pipeline::evaluate`] on the saved test contexts and trained models.
+pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
+    let folder = DataFolder::open(&args.data, "evaluate")?;
+    let (cfg, world) = read_data_config(&args.data)?;
+    let family = family_of(&world)?;
+    stage(format!("evaluate: reading {}", args.data.display()));
+    let shapes = Shapes::of(&cfg, &world);
+    let test = read_prepared(&args.data, &world, &shapes, Split::Test)?;
+    let train_tables = tables(
+        &args.data,
+        &world,
+        Split::Train.name(),
+        [
+            shapes.contexts(Split::Train),
+            shapes.fit_rollouts,
+            shapes.n_a,
+        ],
+    )?;
+    let models = read_models(&args.data, &shapes, family.n_params())?;
+    if models.is_empty()
+        && !args.data.join("model_landing.json").exists()
+        && args.weights.is_none()
+        && args.selections.is_none()
+    {
+        bail!(
+            "no model_*.json in {}: run `dol train --method …` first, or score your own with --weights or --selections",
+            args.data.display()
+        );
+    }
+    let dz = test.first().map_or(0, |p| p.z.len());
+    for m in &models {
+        if m.network.inputs().is_some_and(|i| i != dz) {
+            bail!(
+                "{} takes {} inputs, but the contexts of {} have {dz}; retrain it (`dol train --method {}`)",
+                args.data
+                    .join(format!("model_{}.json", m.method.key()))
+                    .display(),
+                m.network.inputs().unwrap_or(dz),
+                args.data.join("test_z.npy").display(),
+                m.method.key()
+            );
+        }
+    }
+    let how = cfg
+        .config
+        .experiment
+        .decide
+        .maximizer(world.tours().len(), cfg.n_g)?;
+    let full =
+        (how != dol_submod::Maximizer::Greedy || cfg.config.experiment.structured).then_some(how);
+    let cover = pipeline::landing_family(&world)?;
+    let landing = read_landings(&args.data, cover.n_elements())?;
+    let evaluation = pipeline::evaluate(
+        &pipeline::EvalSetup {
+            family: &family,
+            n_g: cfg.n_g,
+            test: &test,
+            train_tables: &train_tables.iter().collect::<Vec<_>>(),
+            random_selections: cfg.config.experiment.random_selections,
+            seed: cfg.seed,
+            full,
+            landing: Some(&cover),
+        },
+        &models,
+        &landing,
+    )?;
+    let mut out_rows: Vec<EvalRow> = evaluation
+        .rows()
+        .map(|row: Row| {
+            let (mean, sd) = mean_sd(evaluation.values(row));
+            EvalRow {
+                row: row.label().into(),
+                mean,
+                sd,
+            }
+        })
+        .collect();
+    for (path, weights) in [(&args.weights, true), (&args.selections, false)] {
+        if let Some(p) = path {
+            let values = user_row(p, &family, cfg.n_g, &test, weights)?;
+            let (mean, sd) = mean_sd(&values);
+            out_rows.push(EvalRow {
+                row: format!(
+                    "{}: {}",
+                    if weights {
+                        "your weights"
+                    } else {
+                        "your selections"
+                    },
+                    p.file_name()
+                        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+                ),
+                mean,
+                sd,
+            });
+        }
+    }
+    let mut md = format!(
+        "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}.\n\n| method | recharged |\n|---|---|\n",
+        test.len(),
+        cfg.setting(),
+        cfg.seed
+    );
+    for r in &out_rows {
+        let _ = writeln!(md, "| {} | {:.3} ± {:.3} |", r.row, r.mean, r.sd);
+    }
+    write_atomic(&folder.out().join("evaluation.md"), md.as_bytes())?;
+    write_csv(&folder.out().join("evaluation.csv"), &out_rows)?;
+    write_json(&folder.out().join("evaluation.json"), &out_rows)?;
+    report_dropped(
+        &args.data,
+        &folder.finish(&[
+            "evaluation.md".into(),
+            "evaluation.csv".into(),
+            "evaluation.json".into(),
+        ])?,
+    );
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out_rows)?);
+    } else {
+        print!("{md}");
+    }
+    Ok(())
+}

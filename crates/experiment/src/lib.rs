@@ -1,0 +1,11 @@
+//! The experiment of `dol` as a library: the configuration ([`config`]) and the pipeline of one
+//! (setting, seed) cell ([`pipeline`]: generate, fit, train, evaluate), with one typed error
+//! ([`ExperimentError`]). The `dol` binary runs them from the command line; the Python package
+//! (`crates/py`) calls them, so that Python and the command line draw the same contexts and give
+//! the same numbers from the same seed.
+
+pub mod config;
+mod error;
+pub mod pipeline;
+
+pub use error::{ExperimentError, Result};
