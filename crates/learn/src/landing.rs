@@ -21,7 +21,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
 use crate::mlp::{Adam, Predictor, Standardizer};
-use crate::train::{EpochLog, Example, LinearFamily, TrainConfig, Trained};
+use crate::spec::{Example, LinearFamily, TrainConfig};
+use crate::train::{EpochLog, Trained};
 
 /// Numbers describing one UAV in its context: its circle's centre and radius, and the wind's
 /// shape, scale, and direction as cosine and sine.

@@ -6,10 +6,10 @@
 //!   standardisation;
 //! - [`landing`]: the landing model, one network shared by the UAVs predicting where each lands,
 //!   trained by cross-entropy on raw landings or by any decision loss;
+//! - [`spec`]: what a trainer is given: any objective family linear in its weights
+//!   ([`LinearFamily`]) and its decisions, the examples, the methods and the options;
 //! - [`loss`]: each method's per-example gradient `∂L/∂ŵ`;
-//! - [`train`]: the loop shared by the DOL, model-free DOL and two-stage trainers (one epoch, the
-//!   early-stopping rule), generic over any objective family linear in its weights
-//!   ([`LinearFamily`]).
+//! - [`train`]: the loop every trainer shares (one epoch, the early-stopping rule).
 
 mod error;
 pub mod fit;
@@ -17,6 +17,7 @@ pub mod landing;
 pub mod loss;
 pub mod mlp;
 pub mod set;
+pub mod spec;
 pub mod train;
 
 pub use error::{LearnError, Result};
@@ -30,8 +31,8 @@ pub use landing::{
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
 pub use set::{Network, SetEncoder};
-pub use train::{
-    EarlyStopping, EpochLog, Example, GradientKind, LinearFamily, Method, PredictorKind,
-    SelectionValue, TrainConfig, Trained, Trainer, TrainingSet, decide, decide_with, run_epoch,
-    train,
+pub use spec::{
+    Example, GradientKind, LinearFamily, Method, PredictorKind, SelectionValue, TrainConfig,
+    decide, decide_with,
 };
+pub use train::{EarlyStopping, EpochLog, Trained, Trainer, TrainingSet, run_epoch, train};

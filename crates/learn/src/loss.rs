@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::Result;
-use crate::train::{Example, GradientKind, LinearFamily, Method, TrainConfig};
+use crate::spec::{Example, GradientKind, LinearFamily, Method, TrainConfig};
 
 thread_local! {
     /// [`Loss`]'s smoothed-greedy scratch and samples, one set per thread.

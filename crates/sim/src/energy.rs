@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use crate::config::EnergyModelKind;
+
 /// Power drawn by a UAV flying at a ground speed in a wind, and its battery.
 ///
 /// `relative_wind_rad` is the angle between the UAV's heading and the direction the wind blows
@@ -365,6 +367,29 @@ impl EnergyModel for Polynomial {
 
     fn battery_j(&self) -> f64 {
         self.battery_energy_j
+    }
+}
+
+/// The energy model of a config (the polynomial model's mass drawn per flight; Sorbelli's
+/// tabulated at the UAVs' speed).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Model {
+    Sorbelli(SorbelliAtSpeed),
+    Polynomial(Polynomial),
+}
+
+impl Model {
+    pub(crate) fn new(kind: EnergyModelKind, payload_kg: f64, speed_mps: f64) -> Self {
+        match kind {
+            EnergyModelKind::Sorbelli => Self::Sorbelli(SorbelliAtSpeed::new(
+                Sorbelli {
+                    payload_kg,
+                    ..Sorbelli::default()
+                },
+                speed_mps,
+            )),
+            EnergyModelKind::Polynomial => Self::Polynomial(Polynomial::default()),
+        }
     }
 }
 

@@ -7,11 +7,10 @@ use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal, Weibull};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{EnergyModelKind, UavConfig};
-use crate::energy::{EnergyModel, Polynomial, Sorbelli, SorbelliAtSpeed};
+use crate::config::UavConfig;
+use crate::energy::{EnergyModel, Model, Polynomial};
 use crate::error::SimError;
 use crate::road::{RoadNetwork, distance};
-use crate::world::World;
 
 /// A UAV's task circle.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -73,27 +72,6 @@ impl LegWinds {
     }
 }
 
-/// A point uniform in the intersection of the disc (`centre`, `r`) and the box `a` (which holds
-/// `centre`), by rejection from the box's part of the disc's bounding square: each quadrant of
-/// that part lies at least π/4 inside the disc, so a draw is accepted with probability ≥ π/4.
-/// After 256 rejections (probability below 10⁻¹⁷⁰) the centre itself is returned.
-fn uniform_in_disc_and_box<R: Rng + ?Sized>(
-    rng: &mut R,
-    centre: [f64; 2],
-    r: f64,
-    a: [f64; 4],
-) -> [f64; 2] {
-    let (x0, x1) = ((centre[0] - r).max(a[0]), (centre[0] + r).min(a[2]));
-    let (y0, y1) = ((centre[1] - r).max(a[1]), (centre[1] + r).min(a[3]));
-    for _ in 0..256 {
-        let p = [uniform(rng, x0, x1), uniform(rng, y0, y1)];
-        if distance(p, centre) <= r {
-            return p;
-        }
-    }
-    centre
-}
-
 /// What can be observed of a scenario: the UAVs' task circles and the wind parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Context {
@@ -108,37 +86,6 @@ pub struct Context {
 }
 
 impl Context {
-    /// Draws a context: centres uniform in the world's area (or, with `uav.mission_radius_m`,
-    /// uniform in the disc of that radius around a mission centre drawn uniformly in the area,
-    /// clipped to the area), radii uniform in the configured range, wind shape and scale uniform in
-    /// their ranges, direction uniform on [0, 2π).
-    pub fn sample<R: Rng + ?Sized>(world: &World, rng: &mut R) -> Self {
-        let (u, w) = (&world.config().uav, &world.config().wind);
-        let a = world.area_m();
-        let mission = u
-            .mission_radius_m
-            .map(|r| ([uniform(rng, a[0], a[2]), uniform(rng, a[1], a[3])], r));
-        let circles = (0..u.n_uavs)
-            .map(|_| Circle {
-                centre_m: match mission {
-                    None => [uniform(rng, a[0], a[2]), uniform(rng, a[1], a[3])],
-                    Some((centre, r)) => uniform_in_disc_and_box(rng, centre, r, a),
-                },
-                radius_m: uniform(rng, u.radius_min_m, u.radius_max_m),
-            })
-            .collect();
-        let wind = Wind {
-            shape: uniform(rng, w.shape_min, w.shape_max),
-            scale_mps: uniform(rng, w.scale_min_mps, w.scale_max_mps),
-            direction_rad: rng.random_range(0.0..TAU),
-        };
-        Self {
-            circles,
-            wind,
-            mission_centre_m: mission.map(|m| m.0),
-        }
-    }
-
     /// Checks the context's numbers (for contexts built by hand or read from files).
     ///
     /// # Errors
@@ -210,14 +157,6 @@ fn sort_angles(angles: &mut [f64]) {
     }
 }
 
-fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
-    if hi > lo {
-        rng.random_range(lo..hi)
-    } else {
-        lo
-    }
-}
-
 /// How a flight ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -264,29 +203,6 @@ impl Landing {
 
 /// Longest flight simulated, in legs.
 pub const MAX_LEGS: usize = 1_000_000;
-
-/// The energy model of a config (the polynomial model's mass drawn per flight; Sorbelli's
-/// tabulated at the UAVs' speed).
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) enum Model {
-    Sorbelli(SorbelliAtSpeed),
-    Polynomial(Polynomial),
-}
-
-impl Model {
-    pub(crate) fn new(kind: EnergyModelKind, payload_kg: f64, speed_mps: f64) -> Self {
-        match kind {
-            EnergyModelKind::Sorbelli => Self::Sorbelli(SorbelliAtSpeed::new(
-                Sorbelli {
-                    payload_kg,
-                    ..Sorbelli::default()
-                },
-                speed_mps,
-            )),
-            EnergyModelKind::Polynomial => Self::Polynomial(Polynomial::default()),
-        }
-    }
-}
 
 /// Simulates one UAV: the task points are `task_points` angles drawn uniformly on [0, 2π) (equally
 /// spaced from 0 if `random_angles` is off), visited

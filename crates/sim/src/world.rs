@@ -1,15 +1,18 @@
 //! The static world: road network, partition and candidate UGV tours, built once from a config.
 
+use std::f64::consts::TAU;
+
 use rand::seq::index::sample;
-use rand::{RngExt, SeedableRng};
+use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::WorldConfig;
+use crate::energy::Model;
 use crate::error::{Result, config_err};
 use crate::partition::{Partition, partition};
-use crate::road::{RoadNetwork, ShortestPaths};
+use crate::road::{RoadNetwork, ShortestPaths, distance};
 use crate::tsp;
-use crate::uav::Model;
+use crate::uav::{Circle, Context, Wind};
 
 /// Networks up to this size get all-pairs shortest paths (`V²` distances); larger ones get
 /// shortest-path trees from the tour stops only.
@@ -247,5 +250,70 @@ pub fn build_tour(
         length_m,
         duration_s: length_m / speed_mps,
         times_s,
+    }
+}
+
+/// Contexts are drawn in a world (its UAV and wind ranges and its area); the rest of
+/// [`Context`] is in `uav.rs`.
+impl Context {
+    /// Draws a context: centres uniform in the world's area (or, with `uav.mission_radius_m`,
+    /// uniform in the disc of that radius around a mission centre drawn uniformly in the area,
+    /// clipped to the area), radii uniform in the configured range, wind shape and scale uniform in
+    /// their ranges, direction uniform on [0, 2π).
+    pub fn sample<R: Rng + ?Sized>(world: &World, rng: &mut R) -> Self {
+        let (u, w) = (&world.config().uav, &world.config().wind);
+        let a = world.area_m();
+        let mission = u
+            .mission_radius_m
+            .map(|r| ([uniform(rng, a[0], a[2]), uniform(rng, a[1], a[3])], r));
+        let circles = (0..u.n_uavs)
+            .map(|_| Circle {
+                centre_m: match mission {
+                    None => [uniform(rng, a[0], a[2]), uniform(rng, a[1], a[3])],
+                    Some((centre, r)) => uniform_in_disc_and_box(rng, centre, r, a),
+                },
+                radius_m: uniform(rng, u.radius_min_m, u.radius_max_m),
+            })
+            .collect();
+        let wind = Wind {
+            shape: uniform(rng, w.shape_min, w.shape_max),
+            scale_mps: uniform(rng, w.scale_min_mps, w.scale_max_mps),
+            direction_rad: rng.random_range(0.0..TAU),
+        };
+        Self {
+            circles,
+            wind,
+            mission_centre_m: mission.map(|m| m.0),
+        }
+    }
+}
+
+/// A point uniform in the intersection of the disc (`centre`, `r`) and the box `a` (which holds
+/// `centre`), by rejection from the box's part of the disc's bounding square: each quadrant of
+/// that part lies at least π/4 inside the disc, so a draw is accepted with probability ≥ π/4.
+/// After 256 rejections (probability below 10⁻¹⁷⁰) the centre itself is returned.
+fn uniform_in_disc_and_box<R: Rng + ?Sized>(
+    rng: &mut R,
+    centre: [f64; 2],
+    r: f64,
+    a: [f64; 4],
+) -> [f64; 2] {
+    let (x0, x1) = ((centre[0] - r).max(a[0]), (centre[0] + r).min(a[2]));
+    let (y0, y1) = ((centre[1] - r).max(a[1]), (centre[1] + r).min(a[3]));
+    for _ in 0..256 {
+        let p = [uniform(rng, x0, x1), uniform(rng, y0, y1)];
+        if distance(p, centre) <= r {
+            return p;
+        }
+    }
+    centre
+}
+
+/// `U[lo, hi)`, or `lo` for an empty range.
+fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
+    if hi > lo {
+        rng.random_range(lo..hi)
+    } else {
+        lo
     }
 }
