@@ -12,7 +12,7 @@
 //!   [`LinearObjective`] (`f(S, w) = w · φ(S)`), with the paper's [`DecayFamily`],
 //!   [`FeatureBased`] concave-over-modular functions and [`WeightedCoverage`].
 //! - [`constraint`]: [`Cardinality`], [`PartitionMatroid`], [`OracleMatroid`].
-//! - [`maximize`]: [`greedy`], [`lazy_greedy`], [`stochastic_greedy`], [`exhaustive`] and
+//! - [`maximize`](mod@maximize): [`greedy`], [`lazy_greedy`], [`stochastic_greedy`], [`exhaustive`] and
 //!   [`SmoothedGreedy`].
 //! - [`estimator`]: the score-function gradient ([`score_function`]) and the exact gradient by
 //!   enumeration ([`exact_gradient`]).

@@ -10,10 +10,8 @@ mod stochastic;
 pub use exhaustive::{EXHAUSTIVE_LIMIT, branch_and_bound, exhaustive};
 pub use greedy::{greedy, lazy_greedy};
 pub use local_search::{LOCAL_SEARCH_MAX_SWAPS, Maximizer, binomial, local_search, maximize};
-pub use smoothed::{
-    DISTRIBUTION_LIMIT, Expectation, GradSample, Outcome, Regularizer, Sample, Scratch,
-    SmoothedGreedy,
-};
+pub use smoothed::exact::{DISTRIBUTION_LIMIT, Expectation, Outcome};
+pub use smoothed::{GradSample, Regularizer, Sample, Scratch, SmoothedGreedy};
 pub use stochastic::stochastic_greedy;
 
 use crate::constraint::Constraint;
