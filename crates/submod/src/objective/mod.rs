@@ -20,7 +20,8 @@ pub use decay::geometric_basis;
 mod feature;
 
 pub use coverage::{CoverageFamily, CoverageObjective, CoverageState, WeightedCoverage};
-pub use decay::{DecayFamily, DecayObjective, DecayState, Layout};
+pub use decay::objective::{DecayObjective, DecayState};
+pub use decay::{DecayFamily, Layout};
 pub use feature::{Concave, FeatureBased, FeatureState};
 
 use crate::error::{Result, check_selection};
