@@ -1,6 +1,7 @@
 """Type stubs of the Rust core (crates/py). Arrays are numpy; every bad argument is a ValueError
 naming it."""
 
+import os
 from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
@@ -130,7 +131,15 @@ class World:
     """The world of setting (n_a, n_g) of an experiment config (TOML text, a file, or None for the
     bundled paper scenario)."""
 
-    def __init__(self, config: Optional[str] = None, setting: tuple[int, int] = (10, 3)) -> None: ...
+    def __init__(self, config: Optional[str] = None, setting: tuple[int, int] = (10, 3)) -> None:
+        """config: a path when a file of that name exists (or one line ending in .toml), else TOML
+        text; from_file and from_toml say which without guessing."""
+    @staticmethod
+    def from_file(path: Union[str, "os.PathLike[str]"], setting: tuple[int, int] = (10, 3)) -> "World":
+        """The world of an experiment config file; its road CSV paths are relative to it."""
+    @staticmethod
+    def from_toml(text: str, setting: tuple[int, int] = (10, 3)) -> "World":
+        """The world of an experiment config given as TOML text."""
     @property
     def n_vertices(self) -> int: ...
     @property

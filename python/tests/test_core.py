@@ -392,3 +392,28 @@ def test_exact_and_local_search_from_python_against_brute_force():
             assert gr - 1e-12 <= ls <= best + 1e-12
     with pytest.raises(ValueError, match="^how:"):
         dol.maximize(cov, 2, how="best")
+
+
+def test_world_from_file_and_from_toml_say_what_they_were_given(tmp_path):
+    import pathlib
+    text = "[world.road]\ngrid_size = 9\n[world.partition]\nn_parts = 5\n"
+    path = tmp_path / "w.toml"
+    path.write_text(text)
+    a = dol.World.from_file(path, setting=(6, 3))                 # os.PathLike
+    b = dol.World.from_file(str(path), setting=(6, 3))
+    c = dol.World.from_toml(text, setting=(6, 3))
+    d = dol.World(config=str(path), setting=(6, 3))
+    za = [x.features() for x in a.contexts(0)[0]]
+    for w in (b, c, d):
+        assert w.n_vertices == a.n_vertices
+        assert all(np.array_equal(x.features(), y) for x, y in zip((ctx for ctx in w.contexts(0)[0]), za))
+    assert dol.World.from_toml("").n_vertices == dol.World().n_vertices
+    # A missing file is named as one; text is never read as a path, nor a path as text.
+    with pytest.raises(ValueError, match=r"^path: .*missing\.toml is not a file"):
+        dol.World.from_file(tmp_path / "missing.toml")
+    with pytest.raises(ValueError, match=r"^text: TOML parse error"):
+        dol.World.from_toml(str(path))
+    with pytest.raises(ValueError, match=r"^path: 5 is not a path"):
+        dol.World.from_file(5)
+    with pytest.raises(ValueError, match=r"^setting: "):
+        dol.World.from_toml(text, setting=(6, 99))

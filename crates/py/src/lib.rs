@@ -1079,17 +1079,18 @@ impl PyRollouts {
     }
 }
 
-#[pymethods]
+/// An experiment config read from the file `path`, errors naming `arg`.
+fn config_file(path: &str, arg: &'static str) -> PyResult<dol_experiment::config::ReproConfig> {
+    dol_experiment::config::load(Some(std::path::Path::new(path)), false)
+        .map_err(|e| bad(arg, chain(&e)))
+}
+
 impl PyWorld {
-    /// The world of `setting = (n_a, n_g)` in an experiment config: TOML text, a path to a TOML
-    /// file, or `None` for the bundled paper scenario (as `dol generate --config`).
-    #[new]
-    #[pyo3(signature = (config = None, setting = None))]
-    fn new(
-        config: Option<&Bound<'_, PyAny>>,
+    /// The world of `setting` (default `(10, 3)`) in `cfg`, checked as the CLI checks it.
+    fn build(
+        cfg: dol_experiment::config::ReproConfig,
         setting: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = config.map(|c| text(c, "config")).transpose()?;
         let setting = match setting {
             None => (10, 3),
             Some(s) => {
@@ -1102,23 +1103,6 @@ impl PyWorld {
                 };
                 (*a as usize, *g as usize)
             }
-        };
-        // A string of one line ending in `.toml` is meant as a path: a missing file is then
-        // named as such, not parsed as TOML.
-        if let Some(c) = config.as_deref()
-            && !c.contains('\n')
-            && c.trim_end().ends_with(".toml")
-            && !std::path::Path::new(c).is_file()
-        {
-            return Err(bad("config", format!("{c} is not a file")));
-        }
-        let cfg = match config.as_deref() {
-            None => dol_experiment::config::ReproConfig::default(),
-            Some(c) if std::path::Path::new(c).is_file() => {
-                dol_experiment::config::load(Some(std::path::Path::new(c)), false)
-                    .map_err(|e| bad("config", chain(&e)))?
-            }
-            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
         };
         cfg.validate().map_err(|e| bad("config", chain(&e)))?;
         let s = dol_experiment::config::Setting {
@@ -1140,6 +1124,62 @@ impl PyWorld {
             setting: s,
             fingerprint: std::hash::Hasher::finish(&h),
         })
+    }
+}
+
+#[pymethods]
+impl PyWorld {
+    /// The world of `setting = (n_a, n_g)` in an experiment config: TOML text, a path to a TOML
+    /// file, or `None` for the bundled paper scenario (as `dol generate --config`). A string is
+    /// a path when a file of that name exists (or when it is one line ending in `.toml`), else
+    /// TOML text; `World.from_file` and `World.from_toml` say which without guessing.
+    #[new]
+    #[pyo3(signature = (config = None, setting = None))]
+    fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        setting: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = config.map(|c| text(c, "config")).transpose()?;
+        // A string of one line ending in `.toml` is meant as a path: a missing file is then
+        // named as such, not parsed as TOML.
+        if let Some(c) = config.as_deref()
+            && !c.contains('\n')
+            && c.trim_end().ends_with(".toml")
+            && !std::path::Path::new(c).is_file()
+        {
+            return Err(bad("config", format!("{c} is not a file")));
+        }
+        let cfg = match config.as_deref() {
+            None => dol_experiment::config::ReproConfig::default(),
+            Some(c) if std::path::Path::new(c).is_file() => config_file(c, "config")?,
+            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
+        };
+        Self::build(cfg, setting)
+    }
+
+    /// The world of `setting` in the experiment config file `path` (a `str` or `os.PathLike`);
+    /// road CSV paths in it are relative to the file, as for `dol reproduce --config`.
+    #[staticmethod]
+    #[pyo3(signature = (path, setting = None))]
+    fn from_file(path: &Bound<'_, PyAny>, setting: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let os = path.py().import("os")?;
+        let fspath = os
+            .call_method1("fspath", (path,))
+            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+        let p = text(&fspath, "path")?;
+        if !std::path::Path::new(&p).is_file() {
+            return Err(bad("path", format!("{p} is not a file")));
+        }
+        Self::build(config_file(&p, "path")?, setting)
+    }
+
+    /// The world of `setting` in an experiment config given as TOML text.
+    #[staticmethod]
+    #[pyo3(signature = (text, setting = None))]
+    fn from_toml(text: &Bound<'_, PyAny>, setting: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let t = self::text(text, "text")?;
+        let cfg = toml::from_str(&t).map_err(|e| bad("text", dol_sim::config::toml_reason(&e)))?;
+        Self::build(cfg, setting)
     }
 
     /// Number of road vertices.
