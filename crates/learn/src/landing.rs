@@ -7,7 +7,7 @@
 //! `f(S, ŵ)` is then the predicted expected number of UAVs whose landing vertex a selected tour
 //! visits. Trained two ways: by cross-entropy on the raw landings ([`train_landing_model`], the
 //! two-stage way) and, as any [`Predictor`], on a decision loss through the smoothed greedy
-//! ([`crate::train`]).
+//! ([`crate::train()`]).
 //!
 //! [`CoverageFamily`]: dol_submod::CoverageFamily
 
@@ -408,7 +408,7 @@ pub struct LandingExample<'a> {
 /// Trains `init` by cross-entropy on the training contexts' raw landings (Adam, batches of
 /// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
 /// validation decisions (`config.maximizer` on `family` with the predicted weights) recharge
-/// most on average — the rule every method shares ([`EarlyStopping`]). `observe` sees each
+/// most on average — the rule every method shares ([`EarlyStopping`](crate::EarlyStopping)). `observe` sees each
 /// epoch's log; its regret and MSE columns are those of the decisions and weights, as for the
 /// other trainers.
 ///

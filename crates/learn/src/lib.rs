@@ -9,7 +9,7 @@
 //! - [`spec`]: what a trainer is given: any objective family linear in its weights
 //!   ([`LinearFamily`]) and its decisions, the examples, the methods and the options;
 //! - [`loss`]: each method's per-example gradient `∂L/∂ŵ`;
-//! - [`train`]: the loop every trainer shares (one epoch, the early-stopping rule).
+//! - [`train`](mod@train): the loop every trainer shares (one epoch, the early-stopping rule).
 
 mod error;
 pub mod fit;

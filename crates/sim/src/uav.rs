@@ -89,7 +89,7 @@ impl Context {
     /// Checks the context's numbers (for contexts built by hand or read from files).
     ///
     /// # Errors
-    /// [`SimError::Config`](crate::SimError::Config) naming the field.
+    /// [`SimError::Config`] naming the field.
     pub fn validate(&self) -> crate::Result<()> {
         let bad = |field: String, reason: &str| Err(crate::error::config_err(&field, reason));
         if self.circles.is_empty() {

@@ -16,7 +16,9 @@ mod model;
 mod row;
 mod structured;
 
-pub use data::{Evaluated, Prepared, RawContext, Split, contexts, fit_all, generate, prepare};
+pub use data::{
+    Evaluated, Prepared, RawContext, RawData, Split, contexts, fit_all, generate, prepare,
+};
 pub use evaluate::{
     EvalSetup, Evaluation, coverage_of, evaluate, evaluate_model, merged_coverage_of,
     simulator_best,

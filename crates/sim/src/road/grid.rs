@@ -15,7 +15,7 @@ impl RoadNetwork {
     /// `row * size + column` of the full grid.
     ///
     /// # Errors
-    /// [`SimError::Config`] if `size` or `spacing_m` lies outside its [`limits`](crate::config::limits), or `removed` nodes cannot
+    /// [`SimError::Config`](crate::SimError::Config) if `size` or `spacing_m` lies outside its [`limits`](crate::config::limits), or `removed` nodes cannot
     /// be removed while keeping the grid connected.
     pub fn grid<R: Rng + ?Sized>(
         size: usize,

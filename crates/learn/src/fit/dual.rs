@@ -1,0 +1,205 @@
+//! The fit with more weights than rows: the dual, an `m`-variable strongly convex piecewise
+//! quadratic in the residual, solved by semismooth Newton (with a dense Cholesky solve per step).
+
+use crate::error::{LearnError, Result};
+
+use super::problem::{Fit, check, quality};
+
+/// The fit through its dual, for more parameters than rows (a per-vertex family: 7200 weights
+/// from 560 selections), where the `d × d` Gram matrix is the wrong tool.
+///
+/// With `α = f − Φw` the optimality conditions read `w = max(Φᵀα, 0)/ξ` and
+/// `F(α) = α + Φ max(Φᵀα, 0)/ξ − f = 0`: `F` is the gradient of the strongly convex, piecewise
+/// quadratic `θ(α) = ½‖α‖² + ‖max(Φᵀα, 0)‖²/(2ξ) − fᵀα` over `m` variables. Semismooth Newton
+/// solves it: the step solves `(I + Φ_A Φ_Aᵀ/ξ) Δ = −F` for the columns `A` with `(Φᵀα)_j > 0`
+/// (an `m × m` system, built from each column's nonzeros, `O(Σ_j nnz(φ_j)²)`), with a backtracking
+/// line search on `θ`; once `A` stops changing, a full step solves the problem exactly. Φ is
+/// read column by column through its nonzeros (a tour touches a few dozen of the vertices).
+///
+/// # Errors
+/// As [`fit_weights`](crate::fit::fit_weights), and [`LearnError::Data`] for `ξ = 0` (the dual needs `ξ > 0`) or an
+/// iteration that does not settle within 200 steps (not seen; [`fit_weights`](crate::fit::fit_weights) then solves the
+/// primal).
+pub fn fit_weights_dual(features: &[Vec<f64>], values: &[f64], xi: f64) -> Result<Fit> {
+    let d = check(features, values, xi)?;
+    if xi == 0.0 {
+        return Err(LearnError::Data("the dual fit needs a ridge ξ > 0".into()));
+    }
+    let w = dual_newton(features, values, xi, d).ok_or_else(|| {
+        LearnError::Data("the dual fit's Newton iteration did not settle in 200 steps".into())
+    })?;
+    Ok(quality(features, values, w))
+}
+
+/// Φ by columns: each column's `(row, value)` nonzeros.
+fn columns(features: &[Vec<f64>], d: usize) -> Vec<Vec<(usize, f64)>> {
+    let mut cols = vec![Vec::new(); d];
+    for (i, row) in features.iter().enumerate() {
+        for (col, &v) in cols.iter_mut().zip(row) {
+            if v != 0.0 {
+                col.push((i, v));
+            }
+        }
+    }
+    cols
+}
+
+/// Semismooth Newton on the dual of [`fit_weights_dual`]; `None` if it does not settle within its
+/// iteration budget or a system is not positive definite.
+fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Option<Vec<f64>> {
+    let m = values.len();
+    let cols = columns(features, d);
+    let inv_xi = 1.0 / xi;
+    // u = Φᵀα.
+    let project = |alpha: &[f64]| -> Vec<f64> {
+        cols.iter()
+            .map(|c| c.iter().map(|&(i, v)| v * alpha[i]).sum())
+            .collect()
+    };
+    // θ(α) and F(α) = ∇θ(α), from u = Φᵀα.
+    let theta = |alpha: &[f64], u: &[f64]| -> f64 {
+        let quad: f64 = u.iter().map(|&x| x.max(0.0).powi(2)).sum();
+        alpha
+            .iter()
+            .zip(values)
+            .map(|(a, f)| 0.5 * a * a - f * a)
+            .sum::<f64>()
+            + 0.5 * inv_xi * quad
+    };
+    // F(α) and the size of its terms (‖α − f‖ + ‖Φw‖), against which it is small.
+    let residual = |alpha: &[f64], u: &[f64]| -> (Vec<f64>, f64) {
+        let mut g: Vec<f64> = alpha.iter().zip(values).map(|(a, f)| a - f).collect();
+        let mut fitted = vec![0.0; m];
+        for (c, &uj) in cols.iter().zip(u) {
+            if uj > 0.0 {
+                let wj = uj * inv_xi;
+                for &(i, v) in c {
+                    fitted[i] += v * wj;
+                }
+            }
+        }
+        let size = g.iter().chain(&fitted).map(|x| x * x).sum::<f64>().sqrt();
+        for (gi, fi) in g.iter_mut().zip(&fitted) {
+            *gi += fi;
+        }
+        (g, size.max(f64::MIN_POSITIVE))
+    };
+    // Adds `sign · φ_j φ_jᵀ / ξ` to the upper triangle of `j` (rows of a column are increasing).
+    let add_column = |jac: &mut [f64], c: &[(usize, f64)], sign: f64| {
+        for (k, &(i, vi)) in c.iter().enumerate() {
+            let line = &mut jac[i * m..(i + 1) * m];
+            let scale = sign * inv_xi * vi;
+            for &(l, vl) in &c[k..] {
+                line[l] += scale * vl;
+            }
+        }
+    };
+    let mut alpha = values.to_vec();
+    let mut u = project(&alpha);
+    let mut active = vec![false; d];
+    // Σ_{j∈A} φ_j φ_jᵀ / ξ (upper triangle), kept up to date as columns enter and leave A.
+    let mut gram_a = vec![0.0; m * m];
+    let mut jac = vec![0.0; m * m];
+    let mut settled = false;
+    for _ in 0..200 {
+        let (g, size) = residual(&alpha, &u);
+        let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if settled || norm <= 1e-15 * size {
+            break;
+        }
+        // J = I + Φ_A Φ_Aᵀ / ξ: the columns that entered or left A since the last step update
+        // the kept sum (the rounding this accumulates can only slow the iteration, not move its
+        // answer: F is computed afresh from Φ), then it is copied, mirrored.
+        for ((c, was), &uj) in cols.iter().zip(active.iter_mut()).zip(&u) {
+            let now = uj > 0.0;
+            if now != *was {
+                add_column(&mut gram_a, c, if now { 1.0 } else { -1.0 });
+                *was = now;
+            }
+        }
+        for i in 0..m {
+            jac[i * m + i] = 1.0 + gram_a[i * m + i];
+            for l in i + 1..m {
+                let v = gram_a[i * m + l];
+                jac[i * m + l] = v;
+                jac[l * m + i] = v;
+            }
+        }
+        let step = cholesky_solve(&mut jac, m, &g)?;
+        // Backtracking on θ along −step (a descent direction: J is positive definite).
+        let slope: f64 = -g.iter().zip(&step).map(|(a, b)| a * b).sum::<f64>();
+        let here = theta(&alpha, &u);
+        let mut t = 1.0;
+        let (next, next_u) = loop {
+            let trial: Vec<f64> = alpha.iter().zip(&step).map(|(a, s)| a - t * s).collect();
+            let trial_u = project(&trial);
+            if theta(&trial, &trial_u) <= here + 1e-4 * t * slope || t < 1e-12 {
+                break (trial, trial_u);
+            }
+            t *= 0.5;
+        };
+        alpha = next;
+        u = next_u;
+        // A full step that leaves the active set as it was solved the problem on it exactly.
+        settled = t == 1.0 && u.iter().zip(&active).all(|(&x, &a)| (x > 0.0) == a);
+    }
+    let (g, size) = residual(&alpha, &u);
+    let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (norm <= 1e-9 * size).then(|| u.iter().map(|&x| x.max(0.0) * inv_xi).collect())
+}
+
+/// `a · b` with four partial sums, so that the additions are not one chain of latencies.
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
+/// Solves `A x = b` for a symmetric positive definite `A` (`n × n`, row-major, overwritten by its
+/// lower Cholesky factor); `None` if a pivot is not positive.
+fn cholesky_solve(a: &mut [f64], n: usize, b: &[f64]) -> Option<Vec<f64>> {
+    for j in 0..n {
+        let (done, rest) = a.split_at_mut(j * n);
+        let row_j = &mut rest[..n];
+        // L[j][k] for k < j, from the rows above; then the pivot.
+        for k in 0..j {
+            let row_k = &done[k * n..k * n + k];
+            let dot = dot4(&row_j[..k], row_k);
+            row_j[k] = (row_j[k] - dot) / done[k * n + k];
+        }
+        let pivot = row_j[j] - dot4(&row_j[..j], &row_j[..j]);
+        if pivot.is_nan() || pivot <= 0.0 {
+            return None;
+        }
+        row_j[j] = pivot.sqrt();
+    }
+    // L y = b, then Lᵀ x = y.
+    let mut y = b.to_vec();
+    for i in 0..n {
+        let dot: f64 = a[i * n..i * n + i]
+            .iter()
+            .zip(&y[..i])
+            .map(|(l, v)| l * v)
+            .sum();
+        y[i] = (y[i] - dot) / a[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = y[i];
+        for k in i + 1..n {
+            v -= a[k * n + i] * y[k];
+        }
+        y[i] = v / a[i * n + i];
+    }
+    Some(y)
+}
