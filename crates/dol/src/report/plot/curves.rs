@@ -1,0 +1,129 @@
+//! The loss curves of one run (the paper's Fig. 4): training and validation regret per epoch.
+
+use anyhow::{Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::frame::{
+    Figure, Geometry, PALETTE, Rect, Ticks, count_label, frame, padded, real_label,
+};
+use super::legend::{Legend, Swatch, draw_legend, marker_of, swatch_of};
+
+/// The loss curves of one run (the paper's Fig. 4): validation and training regret per epoch of
+/// each trainer.
+pub struct Curves<'a>(pub &'a crate::pipeline::CellResult);
+
+impl Figure for Curves<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
+    where
+        DB::ErrorType: 'static,
+    {
+        curves_on(root, self.0)
+    }
+}
+
+fn curves_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &crate::pipeline::CellResult,
+) -> Result<Geometry>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the curves: {e}");
+    let title = format!(
+        "decision loss per epoch ({}, seed {})",
+        run.setting, run.seed
+    );
+    let (mut geometry, area, panel) = frame(root, &title, 270)?;
+    // The paper's Fig. 4: the networks of its set-up (the structured rows' regret is of another
+    // family, on another scale; their logs are in curves.csv).
+    let training: Vec<&crate::pipeline::TrainingRecord> =
+        run.training.iter().filter(|t| !t.landing).collect();
+    let epochs = training
+        .iter()
+        .map(|t| t.log.len())
+        .max()
+        .unwrap_or(1)
+        .max(2) as i32;
+    let values: Vec<f64> = training
+        .iter()
+        .flat_map(|t| &t.log)
+        .flat_map(|l| [l.train_regret, l.val_regret])
+        .filter(|v| v.is_finite())
+        .collect();
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let ys = if lo.is_finite() {
+        padded(lo, hi, 1e-3)
+    } else {
+        0.0..1.0
+    };
+    let y_step = (ys.end - ys.start) / 8.0;
+    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
+    let mut chart = ChartBuilder::on(&area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.5..f64::from(epochs) + 0.5, ys)
+        .map_err(err)?;
+    // Whole epochs only: about ten labels, at a whole step.
+    let every = (epochs as usize).div_ceil(10).max(1);
+    chart
+        .configure_mesh()
+        .x_desc("epoch")
+        .y_desc("regret f(S*(w), w) − f(Ŝ, w)")
+        .label_style(("sans-serif", 14))
+        .x_labels(4 * epochs as usize + 1)
+        .x_label_formatter(&|v| {
+            let l = count_label(*v);
+            let keep = l
+                .parse::<usize>()
+                .is_ok_and(|e| e >= 1 && (e - 1) % every == 0);
+            x_ticks.note(if keep { l } else { String::new() })
+        })
+        .y_label_formatter(&|v| y_ticks.note(real_label(*v, y_step)))
+        .draw()
+        .map_err(err)?;
+    let mut legend = Legend::default();
+    let m = training.len() as f64;
+    for (k, t) in training.iter().enumerate() {
+        let (colour, log, name) = (PALETTE[k % PALETTE.len()], &t.log, t.method.label());
+        // Methods that coincide (a warm start begins where two-stage is) stay apart: each is
+        // offset a little along the epoch axis and has its own marker.
+        let dx = (k as f64 - (m - 1.0) / 2.0) * 0.06;
+        let val: Vec<(f64, f64)> = log
+            .iter()
+            .map(|l| (l.epoch as f64 + dx, l.val_regret))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(val.iter().copied(), colour.stroke_width(2)))
+            .map_err(err)?;
+        chart
+            .draw_series(val.iter().map(|&p| marker_of::<DB>(k, p, colour)))
+            .map_err(err)?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                log.iter().map(|l| (l.epoch as f64 + dx, l.train_regret)),
+                5,
+                4,
+                colour.mix(0.6).stroke_width(1),
+            ))
+            .map_err(err)?;
+        for (label, swatch) in [
+            (format!("{name} (validation)"), swatch_of(k, colour)),
+            (
+                format!("{name} (training)"),
+                Swatch::Dashed(colour.mix(0.6), 1),
+            ),
+        ] {
+            legend.add(&label, swatch);
+            geometry.series.push(label);
+        }
+    }
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    geometry.x_counts = true;
+    draw_legend(&panel, &legend, &mut geometry)?;
+    Ok(geometry)
+}

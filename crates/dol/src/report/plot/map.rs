@@ -1,0 +1,272 @@
+//! The map of a world: roads, the chosen tours on top, the UAVs' circles and landings.
+
+use anyhow::{Result, anyhow};
+use dol_sim::{Context, Fate, Rollouts, World};
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use super::frame::{CHOSEN, Figure, Geometry, PALETTE, Rect, Ticks, frame, real_label};
+use super::legend::{Legend, Swatch, draw_legend};
+
+/// What the map shows.
+pub struct MapData<'a> {
+    /// The world.
+    pub world: &'a World,
+    /// The scenario's context.
+    pub context: &'a Context,
+    /// Its rollouts (landing points are drawn).
+    pub rollouts: &'a Rollouts,
+    /// The tours chosen, drawn thick, on top.
+    pub chosen: &'a [usize],
+    /// Title.
+    pub title: String,
+}
+
+impl Figure for MapData<'_> {
+    const SIZE: (u32, u32) = (1200, 900);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
+    where
+        DB::ErrorType: 'static,
+    {
+        map_on(root, self)
+    }
+}
+
+/// The map's chart: x and y in km.
+type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The extent of the map (km): the road network and the UAV circles, square, with a margin.
+fn map_extent(data: &MapData<'_>) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let mut b = data.world.road().bounds();
+    for c in &data.context.circles {
+        b[0] = b[0].min(c.centre_m[0] - c.radius_m);
+        b[1] = b[1].min(c.centre_m[1] - c.radius_m);
+        b[2] = b[2].max(c.centre_m[0] + c.radius_m);
+        b[3] = b[3].max(c.centre_m[1] + c.radius_m);
+    }
+    let side = (b[2] - b[0]).max(b[3] - b[1]).max(1.0) * 1.06;
+    let (cx, cy) = ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0);
+    (
+        (cx - side / 2.0) / 1e3..(cx + side / 2.0) / 1e3,
+        (cy - side / 2.0) / 1e3..(cy + side / 2.0) / 1e3,
+    )
+}
+
+fn km(p: [f64; 2]) -> (f64, f64) {
+    (p[0] / 1000.0, p[1] / 1000.0)
+}
+
+/// What the map's layers share: the sizes, the legend and the geometry they add to.
+struct Layers {
+    scale: Scale,
+    legend: Legend,
+    geometry: Geometry,
+}
+
+impl Layers {
+    /// A drawn series and its legend entry.
+    fn add(&mut self, label: String, swatch: Swatch) {
+        self.legend.add(&label, swatch);
+        self.geometry.series.push(label);
+    }
+}
+
+/// Marker and line sizes for a network of `n` vertices and `tours` candidates: the paper's 51
+/// vertices get 5-pixel vertices; 2400 get 1-pixel ones.
+struct Scale {
+    vertex: i32,
+    candidate: u32,
+    candidate_alpha: f64,
+    chosen: u32,
+    point: i32,
+}
+
+impl Scale {
+    fn of(n: usize, tours: usize) -> Self {
+        let f = (51.0 / n.max(1) as f64).sqrt().min(1.0);
+        Self {
+            vertex: (5.0 * f).round().clamp(1.0, 5.0) as i32,
+            candidate: if tours > 60 { 1 } else { 3 },
+            candidate_alpha: (6.0 / tours.max(1) as f64).clamp(0.04, 0.35),
+            chosen: if n > 500 { 3 } else { 4 },
+            point: if n > 500 { 1 } else { 2 },
+        }
+    }
+}
+
+fn map_on<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &MapData<'_>) -> Result<Geometry>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let (mut geometry, area, panel) = frame(root, &data.title, 290)?;
+    let (xs, ys) = map_extent(data);
+    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
+    let step = (xs.end - xs.start) / 8.0;
+    let mut chart = ChartBuilder::on(&area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xs, ys)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (km)")
+        .y_desc("y (km)")
+        .label_style(("sans-serif", 14))
+        .light_line_style(WHITE)
+        .x_label_formatter(&|v| x_ticks.note(real_label(*v, step)))
+        .y_label_formatter(&|v| y_ticks.note(real_label(*v, step)))
+        .draw()
+        .map_err(err)?;
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    let mut layers = Layers {
+        scale: Scale::of(data.world.road().n_vertices(), data.world.tours().len()),
+        legend: Legend::default(),
+        geometry,
+    };
+    draw_roads(&mut chart, data, &mut layers)?;
+    draw_uavs(&mut chart, data, &mut layers)?;
+    draw_chosen(&mut chart, data, &mut layers)?;
+    let depot = data.world.road().xy()[data.world.road().depot()];
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new(
+            km(depot),
+            11,
+            BLACK.filled(),
+        )))
+        .map_err(err)?;
+    layers.add("depot".into(), Swatch::Triangle(BLACK.to_rgba(), 7));
+    let Layers {
+        legend,
+        mut geometry,
+        ..
+    } = layers;
+    draw_legend(&panel, &legend, &mut geometry)?;
+    Ok(geometry)
+}
+
+/// Candidate tours (faint), road edges and vertices (muted partition colours).
+fn draw_roads<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    data: &MapData<'_>,
+    layers: &mut Layers,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let (world, xy) = (data.world, data.world.road().xy());
+    let faint = RGBColor(150, 150, 150).mix(layers.scale.candidate_alpha);
+    for tour in world.tours() {
+        chart
+            .draw_series(LineSeries::new(
+                tour.path.iter().map(|&v| km(xy[v])),
+                faint.stroke_width(layers.scale.candidate),
+            ))
+            .map_err(err)?;
+    }
+    let label = format!("candidate tours ({})", world.tours().len());
+    layers.add(label, Swatch::Line(RGBColor(150, 150, 150).mix(0.5), 3));
+    chart
+        .draw_series(world.road().edges().iter().map(|&(a, b, _)| {
+            PathElement::new(vec![km(xy[a]), km(xy[b])], BLACK.mix(0.3).stroke_width(1))
+        }))
+        .map_err(err)?;
+    layers.add("road".into(), Swatch::Line(BLACK.mix(0.3), 1));
+    chart
+        .draw_series(xy.iter().enumerate().map(|(v, &p)| {
+            let colour = PALETTE[world.partition().part[v] % PALETTE.len()].mix(0.35);
+            Circle::new(km(p), layers.scale.vertex, colour.filled())
+        }))
+        .map_err(err)?;
+    let label = format!(
+        "road vertex ({}; muted colour: its part of {})",
+        world.road().n_vertices(),
+        world.partition().n_parts
+    );
+    layers.add(label, Swatch::Dot(PALETTE[0].mix(0.35), 5));
+    Ok(())
+}
+
+/// The chosen tours, on top, in dark colours distinct from the partitions'.
+fn draw_chosen<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    data: &MapData<'_>,
+    layers: &mut Layers,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let xy = data.world.road().xy();
+    for (k, &t) in data.chosen.iter().enumerate() {
+        let colour = CHOSEN[k % CHOSEN.len()];
+        // Shared roads: each later tour a little narrower, so the earlier ones show at its edges.
+        let width = (layers.scale.chosen + 2).saturating_sub((k as u32).min(3));
+        chart
+            .draw_series(LineSeries::new(
+                data.world.tours()[t].path.iter().map(|&v| km(xy[v])),
+                colour.stroke_width(width.max(1)),
+            ))
+            .map_err(err)?;
+        let label = format!("chosen tour {t}");
+        layers.add(label, Swatch::Line(colour.to_rgba(), 3));
+    }
+    Ok(())
+}
+
+/// The UAVs' task circles and every rollout's 30 % SoC point of the UAVs that landed.
+fn draw_uavs<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    data: &MapData<'_>,
+    layers: &mut Layers,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let purple = RGBColor(90, 60, 160);
+    for c in &data.context.circles {
+        let ring: Vec<(f64, f64)> = (0..=96)
+            .map(|k| {
+                let a = std::f64::consts::TAU * f64::from(k) / 96.0;
+                km([
+                    c.centre_m[0] + c.radius_m * a.cos(),
+                    c.centre_m[1] + c.radius_m * a.sin(),
+                ])
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(
+                ring,
+                purple.mix(0.8).stroke_width(layers.scale.point as u32),
+            ))
+            .map_err(err)?;
+    }
+    let label = format!("UAV task circle ({})", data.context.circles.len());
+    layers.add(label, Swatch::Line(purple.to_rgba(), 2));
+    chart
+        .draw_series(
+            data.rollouts
+                .landings
+                .iter()
+                .filter(|l| l.fate == Fate::Landed)
+                .map(|l| {
+                    Circle::new(
+                        km(l.trigger_m),
+                        layers.scale.point,
+                        RGBColor(220, 20, 60).mix(0.45).filled(),
+                    )
+                }),
+        )
+        .map_err(err)?;
+    layers.add(
+        "30 % SoC points (all rollouts)".into(),
+        Swatch::Dot(RGBColor(220, 20, 60).to_rgba(), 3),
+    );
+    Ok(())
+}
