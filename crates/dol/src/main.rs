@@ -2,18 +2,18 @@
 //! line. See `dol --help`.
 
 //!
-//! The binary is the command line only: the experiment itself (config, pipeline) is the
+//! The binary is the command line only: the experiment itself (config, pipeline, tables) is the
 //! `dol-experiment` library, which the Python package uses as well.
 //!
 //! - [`commands`]: one file per command;
 //! - [`args`]: the argument types several commands share;
 //! - [`store`]: what dol writes and reads (result and data folders, cells, `.npy`, atomic files);
-//! - [`report`]: tables, statistics and figures;
+//! - [`plot`]: the figures;
 //! - [`runtime`]: threads, progress bars and stage lines.
 
 mod args;
 mod commands;
-mod report;
+mod plot;
 mod runtime;
 mod store;
 
@@ -21,7 +21,7 @@ use clap::{Parser, Subcommand};
 use commands::{
     ablation, bench, energy, evaluate, example, fit, generate, reproduce, simulate, sweep, train,
 };
-use dol_experiment::{config, pipeline};
+use dol_experiment::{config, pipeline, report, stats};
 
 /// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
 #[derive(Debug, Parser)]

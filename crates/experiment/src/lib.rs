@@ -1,5 +1,6 @@
-//! The experiment of `dol` as a library: the configuration ([`config`]) and the pipeline of one
-//! (setting, seed) cell ([`pipeline`]: generate, fit, train, evaluate), with one typed error
+//! The experiment of `dol` as a library: the configuration ([`config`]), the pipeline of one
+//! (setting, seed) cell ([`pipeline`]: generate, fit, train, evaluate), the tables over seeds
+//! and the targets ([`report`]) with their statistics ([`stats`]), and one typed error
 //! ([`ExperimentError`]). The `dol` binary runs them from the command line; the Python package
 //! (`crates/py`) calls them, so that Python and the command line draw the same contexts and give
 //! the same numbers from the same seed.
@@ -7,5 +8,7 @@
 pub mod config;
 mod error;
 pub mod pipeline;
+pub mod report;
+pub mod stats;
 
 pub use error::{ExperimentError, Result};

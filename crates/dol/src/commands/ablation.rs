@@ -13,8 +13,8 @@ use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario};
 use crate::pipeline::{PreparedCell, evaluate_model, train_model};
-use crate::report::stats::{Interval, mean_sd};
 use crate::runtime::{progress, thread_pool};
+use crate::stats::{Interval, mean_sd};
 use crate::store::folder::Staged;
 use crate::store::output::{write_atomic, write_csv, write_json};
 

@@ -10,8 +10,8 @@ use ndarray::Array2;
 use serde::Serialize;
 
 use crate::pipeline::{self, Prepared, Row, Split, family_of};
-use crate::report::stats::mean_sd;
 use crate::runtime::stage;
+use crate::stats::mean_sd;
 use crate::store::data::{
     Shapes, read_data_config, read_landings, read_models, read_prepared, report_dropped, tables,
 };

@@ -13,7 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::report::plot::{
+use crate::plot::{
     Figure, Geometry, Legend, PALETTE, Rect, Swatch, Ticks, draw_legend, frame, real_label,
     save_figure,
 };
@@ -439,12 +439,12 @@ mod tests {
     #[test]
     fn the_misalignment_figure_names_every_line_and_keeps_its_legend_off_the_data() {
         let (zs, betas, report) = compute(0.05, 200).unwrap();
-        let g = crate::report::plot::tests::render_png(&Plot {
+        let g = crate::plot::tests::render_png(&Plot {
             zs: &zs,
             betas: &betas,
             report: &report,
         });
-        crate::report::plot::tests::check("misalignment", &g);
+        crate::plot::tests::check("misalignment", &g);
         for name in [
             "MSE: ŵ₂(z) (falling)",
             "DOL: ŵ₂(z) (falling)",

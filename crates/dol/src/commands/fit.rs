@@ -7,8 +7,8 @@ use ndarray::{Array1, Array2};
 
 use crate::args::DataArgs;
 use crate::pipeline::{Split, family_of, fit_all};
-use crate::report::stats::mean_sd;
 use crate::runtime::stage;
+use crate::stats::mean_sd;
 use crate::store::data::{Shapes, read_data_config, read_evaluated, report_dropped, save};
 use crate::store::folder::DataFolder;
 

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::config::{self, ReproConfig};
 use crate::pipeline::{self, CellResult};
-use crate::report::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
+use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
 use crate::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 use crate::runtime::{progress, thread_pool};
 use crate::store::cells::{CellLog, CellRunner, CellStore, Shard};
@@ -220,7 +220,7 @@ fn cell_line(scenario: &str, cell: &CellResult) -> String {
             format!(
                 "{} {:.2}",
                 r.label(),
-                crate::report::stats::mean_sd(cell.evaluation.values(r)).0
+                crate::stats::mean_sd(cell.evaluation.values(r)).0
             )
         })
         .collect();

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::args::{RoadArgs, load_config};
-use crate::report::plot::{MapData, save_figure};
+use crate::plot::{MapData, save_figure};
 use crate::store::folder::Staged;
 use crate::store::output::{write_atomic, write_json};
 
@@ -153,7 +153,7 @@ fn recharge_summary(
     let random: Vec<f64> = (0..draws)
         .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))
         .collect();
-    let (mean, sd) = crate::report::stats::mean_sd(&random);
+    let (mean, sd) = crate::stats::mean_sd(&random);
     let (best_single, best_single_value) = (0..n_tours)
         .map(|t| (t, table.expected(&[t])))
         .fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });

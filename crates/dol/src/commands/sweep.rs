@@ -12,12 +12,12 @@ use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario, Setting};
 use crate::pipeline::{Row, run_cell};
-use crate::report::plot::{
+use crate::plot::{
     Figure, Geometry, Legend, PALETTE, Rect, Ticks, draw_legend, frame, marker_of, padded,
     real_label, save_figure, swatch_of,
 };
-use crate::report::stats::{Interval, mean_sd};
 use crate::runtime::{progress, thread_pool};
+use crate::stats::{Interval, mean_sd};
 use crate::store::cells::{CellRunner, CellStore, Shard};
 use crate::store::folder::{self, Staged};
 use crate::store::output::{write_atomic, write_csv, write_json};
@@ -463,11 +463,11 @@ mod tests {
                 points,
                 dol_minus_two_stage: Vec::new(),
             };
-            let g = crate::report::plot::tests::render_png(&Plot {
+            let g = crate::plot::tests::render_png(&Plot {
                 report: &report,
                 sizes: &sizes,
             });
-            crate::report::plot::tests::check("sweep", &g);
+            crate::plot::tests::check("sweep", &g);
             let shown: Vec<&String> = g.x_ticks[0].iter().filter(|t| !t.is_empty()).collect();
             assert_eq!(shown.len(), sizes.len(), "{shown:?}");
             for (t, n) in shown.iter().zip(&sizes) {

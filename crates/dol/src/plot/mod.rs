@@ -32,7 +32,7 @@ pub(crate) mod tests {
     use dol_sim::World;
 
     use super::*;
-    use crate::report::plot::frame::{Rect, render};
+    use crate::plot::frame::{Rect, render};
 
     /// Whether the two rectangles share any pixel.
     fn overlaps(a: &Rect, b: &Rect) -> bool {

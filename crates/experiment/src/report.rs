@@ -1,9 +1,6 @@
 //! The tables of `dol reproduce`: per setting every row's mean over seeds with its interval, the
 //! paired differences, the fit's quality; the summary of both scenarios and the targets.
 
-pub mod plot;
-pub mod stats;
-
 use std::fmt::Write as _;
 
 use dol_learn::Method;
@@ -12,7 +9,7 @@ use serde::Serialize;
 
 use crate::config::{Scenario, Setting};
 use crate::pipeline::{CellResult, Row};
-use crate::report::stats::{Interval, R2Summary, mean_sd};
+use crate::stats::{Interval, R2Summary, mean_sd};
 
 /// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
 #[derive(Debug, Clone, Copy, Serialize)]
