@@ -51,7 +51,7 @@ def dol_loss(
     *,
     w_true: Optional[object] = None,
     value: Optional[Callable[[int, np.ndarray], np.ndarray]] = None,
-    epsilon: float = 0.1,
+    epsilon: float = 0.2,
     samples: int = 10,
     seed: int = 0,
     sampler: Optional[SmoothedGreedy] = None,
@@ -61,7 +61,8 @@ def dol_loss(
 
     Give ``w_true`` (``(B, P)``: ``Q = w_true · φ(S)``, the paper's DOL) or ``value(b, selections)``
     (model-free DOL: any simulator's value of the ``(samples, k)`` selections of row ``b``).
-    Use a new ``seed`` per step for fresh samples.
+    Use a new ``seed`` per step for fresh samples. The defaults (``epsilon = 0.2``, 10 samples)
+    are the Rust trainer's (``TrainConfig``).
     """
     if (w_true is None) == (value is None):
         raise ValueError("w_true: give exactly one of w_true and value")

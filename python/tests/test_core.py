@@ -417,3 +417,18 @@ def test_world_from_file_and_from_toml_say_what_they_were_given(tmp_path):
         dol.World.from_file(5)
     with pytest.raises(ValueError, match=r"^setting: "):
         dol.World.from_toml(text, setting=(6, 99))
+
+
+def test_the_torch_layers_defaults_are_the_trainers():
+    # Read without importing torch: the defaults of dol.torch.dol_loss against the bundled
+    # experiment config's [train] table (which a Rust test keeps equal to TrainConfig's defaults).
+    import ast
+    import tomllib
+
+    root = Path(__file__).resolve().parents[2]
+    tree = ast.parse((root / "python" / "dol" / "torch.py").read_text())
+    fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "dol_loss")
+    defaults = {a.arg: ast.literal_eval(d) for a, d in zip(fn.args.kwonlyargs, fn.args.kw_defaults) if d is not None}
+    train = tomllib.loads((root / "configs" / "reproduce.toml").read_text())["train"]
+    assert defaults["epsilon"] == train["epsilon"]
+    assert defaults["samples"] == train["samples"]
