@@ -2,7 +2,7 @@
 naming it."""
 
 import os
-from typing import Callable, Optional, Sequence, Union
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +17,7 @@ class DecayFamily:
     """The paper's family f(S, w) = Σ_i Σ_j w[i·|Γ|+j] g_γj(ψ_i(S)), ψ_i(S) = Σ_{t∈S} counts[t, i],
     g_γ(ψ) = (1 − γ^ψ)/(1 − γ) (ψ for γ = 1). Weights are part-major."""
 
-    def __init__(self, counts: ArrayLike, gammas: Optional[Sequence[float]] = None) -> None:
+    def __init__(self, counts: ArrayLike, gammas: Sequence[float] | None = None) -> None:
         """counts: (items, parts) non-negative whole numbers; gammas: default (0.001, 0.5, 1)."""
     @property
     def n_items(self) -> int: ...
@@ -35,7 +35,7 @@ class DecayFamily:
 class FeatureBased:
     """f(S) = Σ_d w_d h(Σ_{t∈S} x[t, d]); h: "sqrt", "log1p", "linear", "geometric:γ", "saturate:c"."""
 
-    def __init__(self, x: ArrayLike, concave: str = "sqrt", weights: Optional[ArrayLike] = None) -> None: ...
+    def __init__(self, x: ArrayLike, concave: str = "sqrt", weights: ArrayLike | None = None) -> None: ...
     @property
     def n_items(self) -> int: ...
     def value(self, selection: Sequence[int]) -> float: ...
@@ -49,15 +49,15 @@ class WeightedCoverage:
     def n_items(self) -> int: ...
     def value(self, selection: Sequence[int]) -> float: ...
 
-Objective = Union[DecayFamily, FeatureBased, WeightedCoverage]
+Objective = DecayFamily | FeatureBased | WeightedCoverage
 
 def greedy(
     objective: Objective,
-    k: Optional[int] = None,
+    k: int | None = None,
     *,
-    w: Optional[ArrayLike] = None,
-    blocks: Optional[Sequence[Sequence[int]]] = None,
-    capacities: Optional[Sequence[int]] = None,
+    w: ArrayLike | None = None,
+    blocks: Sequence[Sequence[int]] | None = None,
+    capacities: Sequence[int] | None = None,
     lazy: bool = False,
 ) -> tuple[list[int], float]:
     """Greedy (lazy greedy: the same selection) under |S| ≤ k or a partition matroid; w for a
@@ -65,18 +65,18 @@ def greedy(
 
 def maximize(
     objective: Objective,
-    k: Optional[int] = None,
+    k: int | None = None,
     *,
-    w: Optional[ArrayLike] = None,
-    blocks: Optional[Sequence[Sequence[int]]] = None,
-    capacities: Optional[Sequence[int]] = None,
+    w: ArrayLike | None = None,
+    blocks: Sequence[Sequence[int]] | None = None,
+    capacities: Sequence[int] | None = None,
     how: str = "exact",
 ) -> tuple[list[int], float]:
     """The best selection by how: "exact" (branch and bound over every feasible selection),
     "local-search" (greedy, then best-improvement swaps) or "greedy". Returns (items, value)."""
 
 def stochastic(
-    objective: Objective, k: int, *, w: Optional[ArrayLike] = None, delta: float = 0.1, seed: int = 0
+    objective: Objective, k: int, *, w: ArrayLike | None = None, delta: float = 0.1, seed: int = 0
 ) -> tuple[list[int], float]:
     """Stochastic greedy with sample error delta."""
 
@@ -103,8 +103,8 @@ class SmoothedGreedy:
         w_hat: ArrayLike,
         k: int,
         *,
-        w_true: Optional[ArrayLike] = None,
-        value: Optional[Callable[[int, Ints], ArrayLike]] = None,
+        w_true: ArrayLike | None = None,
+        value: Callable[[int, Ints], ArrayLike] | None = None,
         samples: int = 10,
         seed: int = 0,
     ) -> tuple[Floats, Floats]:
@@ -131,14 +131,14 @@ class World:
     """The world of setting (n_a, n_g) of an experiment config (TOML text, a file, or None for the
     bundled paper scenario)."""
 
-    def __init__(self, config: Optional[str] = None, setting: tuple[int, int] = (10, 3)) -> None:
+    def __init__(self, config: str | None = None, setting: tuple[int, int] = (10, 3)) -> None:
         """config: a path when a file of that name exists (or one line ending in .toml), else TOML
         text; from_file and from_toml say which without guessing."""
     @staticmethod
-    def from_file(path: Union[str, "os.PathLike[str]"], setting: tuple[int, int] = (10, 3)) -> "World":
+    def from_file(path: str | os.PathLike[str], setting: tuple[int, int] = (10, 3)) -> World:
         """The world of an experiment config file; its road CSV paths are relative to it."""
     @staticmethod
-    def from_toml(text: str, setting: tuple[int, int] = (10, 3)) -> "World":
+    def from_toml(text: str, setting: tuple[int, int] = (10, 3)) -> World:
         """The world of an experiment config given as TOML text."""
     @property
     def n_vertices(self) -> int: ...

@@ -18,10 +18,15 @@ import argparse
 import statistics
 import sys
 import time
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
+import numpy.typing as npt
 
 import dol
+
+if TYPE_CHECKING:
+    import torch
 
 B, SAMPLES, PARTS, EPSILON = 40, 10, 9, 0.2
 GAMMAS = (0.001, 0.5, 1.0)
@@ -29,14 +34,14 @@ GAMMAS = (0.001, 0.5, 1.0)
 N, K = 30, 3
 
 
-def instance(seed: int = 0):
+def instance(seed: int = 0) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     rng = np.random.default_rng(seed)
     counts = rng.integers(0, 6, size=(N, PARTS))
     p = PARTS * len(GAMMAS)
     return counts, rng.uniform(0, 1, (B, p)), rng.uniform(0, 1, (B, p))
 
 
-def median_ms(step, reps: int) -> float:
+def median_ms(step: Callable[[int], object], reps: int) -> float:
     step(-1)  # warm-up
     times = []
     for r in range(reps):
@@ -75,17 +80,17 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
     class DecayUtility(BaseUtility):
         """The paper's family as the peer's utility: f(X) = Σ_ij w_ij g_γj(ψ_i(X))."""
 
-        def set_params(self, theta):
+        def set_params(self, theta: torch.Tensor) -> None:
             self.w = theta.reshape(len(theta), PARTS, len(GAMMAS)).to(torch.float64)
 
-        def get_n_items(self):
+        def get_n_items(self) -> int:
             return N
 
-        def forward(self, X):
+        def forward(self, X: torch.Tensor) -> torch.Tensor:
             psi = X.to(torch.float64) @ c
             return (self.w * basis(psi)).sum(dim=(1, 2))
 
-        def compute_marginal_gain(self, X, candidates):
+        def compute_marginal_gain(self, X: torch.Tensor, candidates: object) -> torch.Tensor:
             psi = X.to(torch.float64) @ c  # (B, parts)
             now = (self.w * basis(psi)).sum(dim=(1, 2))
             after = psi[:, None, :] + c[None, :, :]  # (B, n, parts)
@@ -110,7 +115,7 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
     except ImportError:
         selector = SmoothedGreedySelector(utility, constraint, epsilon=EPSILON)
 
-        def loss_fn(theta_hat, theta_true):
+        def loss_fn(theta_hat: torch.Tensor, theta_true: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             # ReinforceLoss.forward of the peer, line for line.
             rewards, log_probs = [], []
             selector.train()
@@ -128,7 +133,7 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
 
     theta_true = torch.tensor(w_true, dtype=torch.float32)
 
-    def step(r):
+    def step(r: int) -> None:
         torch.manual_seed(r + 1)
         theta_hat = torch.tensor(w_hat, dtype=torch.float32, requires_grad=True)
         loss, _ = loss_fn(theta_hat, theta_true)
@@ -138,7 +143,7 @@ def peer(directory: str, reps: int) -> tuple[float, str]:
     return median_ms(step, reps), how
 
 
-def main(argv=None) -> None:
+def main(argv: list[str] | None = None) -> None:
     global N, K
     parser = argparse.ArgumentParser(prog="python -m dol.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--peer", help="a checkout of neonnnnn/differentiable-greedy (needs torch)")

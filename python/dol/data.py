@@ -57,7 +57,8 @@ class DataFolder:
         checked against the manifest."""
         import io
 
-        return np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
+        array: np.ndarray = np.load(io.BytesIO(self._read(f"{name}.npy")), allow_pickle=False)
+        return array
 
     def decide(self, w: np.ndarray) -> list[int]:
         """Greedy on weights ``w``: the decision a predictor's weights lead to."""

@@ -15,9 +15,10 @@ score-function gradient with the leave-one-out baseline, computed by the Rust co
 
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Any, Callable
 
 import numpy as np
+import numpy.typing as npt
 import torch
 
 from . import DecayFamily, SmoothedGreedy
@@ -25,7 +26,17 @@ from . import DecayFamily, SmoothedGreedy
 
 class _DolLoss(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, w_hat, family, k, w_true, value, sampler, samples, seed):  # type: ignore[override]
+    def forward(  # type: ignore[override, unused-ignore]
+        ctx: Any,
+        w_hat: torch.Tensor,
+        family: DecayFamily,
+        k: int,
+        w_true: npt.ArrayLike | None,
+        value: Callable[[int, npt.NDArray[np.int64]], npt.ArrayLike] | None,
+        sampler: SmoothedGreedy,
+        samples: int,
+        seed: int,
+    ) -> torch.Tensor:
         loss, grad = sampler.dol_step(
             family,
             w_hat.detach().cpu().double().numpy(),
@@ -39,7 +50,7 @@ class _DolLoss(torch.autograd.Function):
         return torch.from_numpy(loss).to(dtype=w_hat.dtype, device=w_hat.device)
 
     @staticmethod
-    def backward(ctx, grad_output):  # type: ignore[override]
+    def backward(ctx: Any, grad_output: torch.Tensor) -> tuple[Any, ...]:  # type: ignore[override, unused-ignore]
         (grad,) = ctx.saved_tensors
         return grad_output[:, None] * grad, None, None, None, None, None, None, None
 
@@ -49,12 +60,12 @@ def dol_loss(
     family: DecayFamily,
     k: int,
     *,
-    w_true: Optional[object] = None,
-    value: Optional[Callable[[int, np.ndarray], np.ndarray]] = None,
+    w_true: object | None = None,
+    value: Callable[[int, npt.NDArray[np.int64]], npt.ArrayLike] | None = None,
     epsilon: float = 0.2,
     samples: int = 10,
     seed: int = 0,
-    sampler: Optional[SmoothedGreedy] = None,
+    sampler: SmoothedGreedy | None = None,
 ) -> torch.Tensor:
     """The decision loss ``-E[Q(S)]`` per row of ``w_hat`` (shape ``(B,)``), ``S`` drawn by the
     smoothed greedy under ``w_hat``, differentiable in ``w_hat`` through the score function.
