@@ -1,5 +1,6 @@
-//! Trainers: decision-oriented (DOL), model-free DOL and two-stage, with identical data, network,
-//! optimiser, epochs and early-stopping rule.
+//! The loop every trainer shares (DOL, model-free DOL, two-stage, PFYL, SPO+ and the landing
+//! model): one epoch in batches, the early-stopping rule, and [`Trainer`], which joins them, with
+//! identical data, network, optimiser, epochs and stopping rule for every method.
 
 use std::time::Instant;
 

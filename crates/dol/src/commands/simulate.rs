@@ -1,4 +1,5 @@
-//! `dol simulate`, `dol energy` and `dol bench simulate`: the simulator from the command line.
+//! `dol simulate`: one scenario simulated, with a map (SVG, PNG) and a summary of landings and
+//! recharges.
 
 use std::path::PathBuf;
 
