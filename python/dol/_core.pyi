@@ -140,6 +140,12 @@ class World:
     @staticmethod
     def from_toml(text: str, setting: tuple[int, int] = (10, 3)) -> World:
         """The world of an experiment config given as TOML text."""
+    @staticmethod
+    def from_data_folder(path: str | os.PathLike[str]) -> World:
+        """The world a data folder of `dol generate` was made in (its config.toml)."""
+    def recharged(self, landing_vertex: ArrayLike, landing_time_s: ArrayLike, selection: Sequence[int]) -> float:
+        """Expected UAVs recharged by `selection` over (rollouts, uavs) landings (vertex, −1 where
+        stranded; time in s), under this world's recharge.mode, as `dol evaluate` counts them."""
     @property
     def n_vertices(self) -> int: ...
     @property

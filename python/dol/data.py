@@ -1,9 +1,12 @@
 """Reading a data folder of ``dol generate`` / ``dol fit`` and scoring decisions without the CLI.
 
 Everything here is numpy on the exported files (``layout.json`` describes them): the tours' vertex
-lists (``tours.json``), the test contexts' fresh landings (``test_eval_landing_vertex.npy``) and
-the objective family (``counts.npy`` with the Γ of ``layout.json``). ``dol evaluate --weights
-FILE.npy`` scores the same weights through the same rollouts; the two agree (tested).
+lists (``tours.json``), the test contexts' fresh landings (``test_eval_landing_vertex.npy`` and
+``test_eval_landing_time_s.npy``) and the objective family (``counts.npy`` with the Γ of
+``layout.json``). A landing is counted by the world the folder was made in
+(:meth:`dol.World.recharged`), under its ``recharge.mode``: ``dol evaluate --weights FILE.npy``
+scores the same weights through the same rollouts, and the two agree in coverage and in timed
+mode (tested).
 
 Every file is checked against the folder's ``manifest.json`` before it is read, as the CLI does:
 a file edited, replaced or copied in after ``dol`` wrote it is a ``ValueError`` naming it.
@@ -17,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import DecayFamily, greedy
+from . import DecayFamily, World, greedy
 
 
 class DataFolder:
@@ -35,6 +38,7 @@ class DataFolder:
         self.tours = json.loads(self._read("tours.json"))
         self.n_g: int = self.layout["selections"]["n_g"]
         self.family = DecayFamily(self.load("counts"), self.layout["w"]["gammas"])
+        self._world: World | None = None
 
     def _read(self, name: str) -> bytes:
         """The bytes of ``name``, after checking them against the manifest."""
@@ -64,14 +68,24 @@ class DataFolder:
         """Greedy on weights ``w``: the decision a predictor's weights lead to."""
         return greedy(self.family, self.n_g, w=w)[0]
 
-    def recharged(self, landing_vertex: np.ndarray, selection: list[int]) -> float:
-        """Expected UAVs recharged by the tours ``selection`` over ``(rollouts, uavs)`` landing
-        vertices: a landing is recharged when a chosen tour visits its vertex (−1: never landed)."""
-        covered = set()
-        for t in selection:
-            covered.update(self.tours[t]["vertices"])
-        hit = np.isin(landing_vertex, sorted(covered)) & (landing_vertex >= 0)
-        return float(hit.sum(axis=1).mean())
+    @property
+    def world(self) -> World:
+        """The world the folder was made in (its ``config.toml``), built once."""
+        if self._world is None:
+            self._world = World.from_data_folder(self.path)
+        return self._world
+
+    def recharged(
+        self, landing_vertex: np.ndarray, selection: list[int], landing_time_s: np.ndarray | None = None
+    ) -> float:
+        """Expected UAVs recharged by the tours ``selection`` over ``(rollouts, uavs)`` landings
+        (vertex, −1 where stranded; time in seconds), counted as ``dol evaluate`` counts them under
+        the folder's ``recharge.mode``. The times may be left out in coverage mode only."""
+        if landing_time_s is None:
+            if self.layout["landings"].get("recharge_mode", "coverage") != "coverage":
+                raise ValueError("landing_time_s: needed under timed recharging (when the UGV passes matters)")
+            landing_time_s = np.zeros(np.shape(landing_vertex))
+        return self.world.recharged(landing_vertex, landing_time_s, selection)
 
     def score_weights(self, weights: np.ndarray) -> np.ndarray:
         """The expected number recharged on each test context (fresh rollouts) by greedy on each
@@ -82,7 +96,8 @@ class DataFolder:
             raise ValueError(
                 f"weights: shape {weights.shape}, expected ({landings.shape[0]} test contexts, {self.family.n_params})"
             )
-        return np.array([self.recharged(landings[i], self.decide(w)) for i, w in enumerate(weights)])
+        times = self.load("test_eval_landing_time_s")
+        return np.array([self.recharged(landings[i], self.decide(w), times[i]) for i, w in enumerate(weights)])
 
     def score_selections(self, selections: np.ndarray) -> np.ndarray:
         """The same for decisions given directly (test contexts × n_g distinct tour indices), as
@@ -102,4 +117,5 @@ class DataFolder:
                         f"selections: row {i} holds {v}, not a distinct tour index in 0..{n_tours}"
                     )
                 items.append(int(v))
-        return np.array([self.recharged(landings[i], [int(t) for t in s]) for i, s in enumerate(sel)])
+        times = self.load("test_eval_landing_time_s")
+        return np.array([self.recharged(landings[i], [int(t) for t in s], times[i]) for i, s in enumerate(sel)])

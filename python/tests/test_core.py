@@ -432,3 +432,36 @@ def test_the_torch_layers_defaults_are_the_trainers():
     train = tomllib.loads((root / "configs" / "reproduce.toml").read_text())["train"]
     assert defaults["epsilon"] == train["epsilon"]
     assert defaults["samples"] == train["samples"]
+
+
+@pytest.mark.parametrize("mode", ["coverage", "timed"])
+def test_a_data_folder_scores_as_dol_evaluate_in_every_recharge_mode(tmp_path, mode):
+    # Timed recharging with a short wait, so that it counts differently from coverage.
+    config = tmp_path / "c.toml"
+    extra = "\n[world.recharge]\nmode = \"timed\"\nmax_wait_s = 600.0\n" if mode == "timed" else ""
+    config.write_text(TINY.replace("[experiment]\n", "[experiment]\nstructured = false\n") + extra)
+    folder = tmp_path / "d"
+    cli("generate", "--config", str(config), "--setting", "6,3", "--seed", "2", "--data", str(folder))
+    cli("fit", "--data", str(folder))
+    d = DataFolder(folder)
+    n = d.load("test_z").shape[0]
+    picks = np.array([[0, 1, 2], [3, 4, 5]] * (n // 2) + [[0, 1, 2]] * (n % 2), dtype=np.int64)
+    np.save(tmp_path / "s.npy", picks)
+    cli("evaluate", "--data", str(folder), "--selections", str(tmp_path / "s.npy"))
+    rows = {r["row"]: r["mean"] for r in json.loads((folder / "evaluation.json").read_text())}
+    assert rows["your selections: s.npy"] == pytest.approx(d.score_selections(picks).mean(), abs=1e-12)
+    vertex, times = d.load("test_eval_landing_vertex"), d.load("test_eval_landing_time_s")
+    covered = {v for t in [0, 1, 2] for v in d.tours[t]["vertices"]}
+    coverage = float((np.isin(vertex[0], sorted(covered)) & (vertex[0] >= 0)).sum(axis=1).mean())
+    scored = d.recharged(vertex[0], [0, 1, 2], times[0])
+    if mode == "coverage":
+        assert scored == pytest.approx(coverage, abs=1e-12)
+        assert d.recharged(vertex[0], [0, 1, 2]) == scored
+    else:
+        assert scored < coverage  # a 10-minute wait misses some UGV passes
+        with pytest.raises(ValueError, match="^landing_time_s: needed under timed recharging"):
+            d.recharged(vertex[0], [0, 1, 2])
+    with pytest.raises(ValueError, match="^landing_vertex: has 7 UAVs per rollout"):
+        d.world.recharged(np.zeros((3, 7)), np.zeros((3, 7)), [0])
+    with pytest.raises(ValueError, match="^landing_time_s: has shape"):
+        d.world.recharged(vertex[0], times[0][:, :2], [0])

@@ -1091,7 +1091,7 @@ impl PyWorld {
         cfg: dol_experiment::config::ReproConfig,
         setting: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let setting = match setting {
+        let setting: (usize, usize) = match setting {
             None => (10, 3),
             Some(s) => {
                 let v = whole_list(s, "setting", u64::MAX)?;
@@ -1104,6 +1104,14 @@ impl PyWorld {
                 (*a as usize, *g as usize)
             }
         };
+        Self::of_setting(cfg, setting)
+    }
+
+    /// The world of `(n_a, n_g)` in `cfg`, checked as the CLI checks it.
+    fn of_setting(
+        cfg: dol_experiment::config::ReproConfig,
+        setting: (usize, usize),
+    ) -> PyResult<Self> {
         cfg.validate().map_err(|e| bad("config", chain(&e)))?;
         let s = dol_experiment::config::Setting {
             n_a: setting.0,
@@ -1180,6 +1188,106 @@ impl PyWorld {
         let t = self::text(text, "text")?;
         let cfg = toml::from_str(&t).map_err(|e| bad("text", dol_sim::config::toml_reason(&e)))?;
         Self::build(cfg, setting)
+    }
+
+    /// The world a data folder of `dol generate` was made in: its `config.toml` (the config,
+    /// `n_a`, `n_g`), with the road CSVs it names.
+    #[staticmethod]
+    fn from_data_folder(path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        /// What `dol generate` writes as a data folder's `config.toml`.
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Made {
+            n_a: usize,
+            n_g: usize,
+            #[expect(dead_code, reason = "read to check the file; the world needs no seed")]
+            seed: u64,
+            config: dol_experiment::config::ReproConfig,
+        }
+        let os = path.py().import("os")?;
+        let fspath = os
+            .call_method1("fspath", (path,))
+            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+        let file = std::path::Path::new(&text(&fspath, "path")?).join("config.toml");
+        let t = std::fs::read_to_string(&file)
+            .map_err(|e| bad("path", format!("cannot read {}: {e}", file.display())))?;
+        let made: Made = toml::from_str(&t).map_err(|e| {
+            bad(
+                "path",
+                format!("{}: {}", file.display(), dol_sim::config::toml_reason(&e)),
+            )
+        })?;
+        Self::of_setting(made.config, (made.n_a, made.n_g))
+    }
+
+    /// The expected number of UAVs recharged by the tours `selection` over landings given as
+    /// arrays (rollouts × UAVs: the vertex, −1 where stranded, and the time in seconds), under
+    /// this world's `recharge.mode`, exactly as `dol evaluate` counts them.
+    fn recharged(
+        &self,
+        landing_vertex: &Bound<'_, PyAny>,
+        landing_time_s: &Bound<'_, PyAny>,
+        selection: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let vertex = matrix(landing_vertex, "landing_vertex")?;
+        let time = matrix(landing_time_s, "landing_time_s")?;
+        if vertex.dim() != time.dim() {
+            return Err(bad(
+                "landing_time_s",
+                format!(
+                    "has shape {:?}, landing_vertex {:?}",
+                    time.shape(),
+                    vertex.shape()
+                ),
+            ));
+        }
+        let (r, u) = vertex.dim();
+        if u != self.setting.n_a {
+            return Err(bad(
+                "landing_vertex",
+                format!(
+                    "has {u} UAVs per rollout; this World has {}",
+                    self.setting.n_a
+                ),
+            ));
+        }
+        let n = self.world.road().n_vertices();
+        let mut landings = Vec::with_capacity(r * u);
+        for ((&v, &t), k) in vertex.iter().zip(&time).zip(0..) {
+            if v.fract() != 0.0 || v < -1.0 || v >= n as f64 {
+                return Err(bad(
+                    "landing_vertex",
+                    format!("entry {k} (flat) = {v} is neither a vertex in 0..{n} nor −1"),
+                ));
+            }
+            if t < 0.0 {
+                return Err(bad(
+                    "landing_time_s",
+                    format!("entry {k} (flat) = {t} is negative"),
+                ));
+            }
+            landings.push(dol_sim::Landing {
+                fate: if v >= 0.0 {
+                    dol_sim::Fate::Landed
+                } else {
+                    dol_sim::Fate::Stranded
+                },
+                time_s: t,
+                trigger_m: [0.0, 0.0],
+                vertex: (v >= 0.0).then_some(v as usize),
+                soc: 0.0,
+                energy_used_j: 0.0,
+                legs: 0,
+            });
+        }
+        let rollouts = Rollouts {
+            n_rollouts: r,
+            n_uavs: u,
+            landings,
+        };
+        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let rc = &self.world.config().recharge;
+        Ok(RechargeTable::new(&self.world, &rollouts, rc.mode, rc.max_wait_s).expected(&s))
     }
 
     /// Number of road vertices.
