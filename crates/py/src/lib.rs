@@ -1266,19 +1266,10 @@ impl PyWorld {
                     format!("entry {k} (flat) = {t} is negative"),
                 ));
             }
-            landings.push(dol_sim::Landing {
-                fate: if v >= 0.0 {
-                    dol_sim::Fate::Landed
-                } else {
-                    dol_sim::Fate::Stranded
-                },
-                time_s: t,
-                trigger_m: [0.0, 0.0],
-                vertex: (v >= 0.0).then_some(v as usize),
-                soc: 0.0,
-                energy_used_j: 0.0,
-                legs: 0,
-            });
+            landings.push(dol_sim::Landing::recorded(
+                (v >= 0.0).then_some(v as usize),
+                t,
+            ));
         }
         let rollouts = Rollouts {
             n_rollouts: r,

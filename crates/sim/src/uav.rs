@@ -199,6 +199,22 @@ impl Landing {
         energy_used_j: 0.0,
         legs: 0,
     };
+
+    /// A landing as data folders record it: its vertex (`None` where stranded) and time; the
+    /// flight's other fields are zero. Enough to count recharges ([`RechargeTable`](crate::RechargeTable)).
+    #[must_use]
+    pub fn recorded(vertex: Option<usize>, time_s: f64) -> Self {
+        Self {
+            fate: if vertex.is_some() {
+                Fate::Landed
+            } else {
+                Fate::Stranded
+            },
+            time_s,
+            vertex,
+            ..Self::UNSET
+        }
+    }
 }
 
 /// Longest flight simulated, in legs.

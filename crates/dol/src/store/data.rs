@@ -17,7 +17,7 @@ use std::path::Path;
 
 use anyhow::{Context as _, Result, bail};
 use dol_learn::Method;
-use dol_sim::{Fate, Landing, RechargeTable, Rollouts, World};
+use dol_sim::{Landing, RechargeTable, Rollouts, World};
 use ndarray::{Array1, Array2, Array3};
 use ndarray_npy::write_npy;
 use serde::{Deserialize, Serialize};
@@ -230,15 +230,10 @@ pub(crate) fn rollouts_of(
             if v >= n_vertices as i64 || v < -1 {
                 bail!("landing vertex {v} is not a vertex of the world (context {c})");
             }
-            landings.push(Landing {
-                fate: if v >= 0 { Fate::Landed } else { Fate::Stranded },
-                time_s: time[[c, i, k]],
-                trigger_m: [0.0, 0.0],
-                vertex: (v >= 0).then_some(v as usize),
-                soc: 0.0,
-                energy_used_j: 0.0,
-                legs: 0,
-            });
+            landings.push(Landing::recorded(
+                (v >= 0).then_some(v as usize),
+                time[[c, i, k]],
+            ));
         }
     }
     Ok(Rollouts {
