@@ -8,7 +8,7 @@ use dol_submod::metrics::normalized_regret_total;
 use serde::Serialize;
 
 use crate::config::{Scenario, Setting};
-use crate::pipeline::{CellResult, Row};
+use crate::pipeline::{CellResult, Row, serialize_label};
 use crate::stats::{Interval, R2Summary, mean_sd};
 
 /// A mean ± standard deviation as the paper prints it (serialised as `[mean, sd]`).
@@ -88,10 +88,10 @@ pub struct Cell {
 #[derive(Debug, Clone, Serialize)]
 pub struct Difference {
     /// The row subtracted from.
-    #[serde(serialize_with = "as_label")]
+    #[serde(serialize_with = "serialize_label")]
     pub a: Row,
     /// The row subtracted.
-    #[serde(serialize_with = "as_label")]
+    #[serde(serialize_with = "serialize_label")]
     pub b: Row,
     /// Mean over seeds of the per-seed difference of the test means.
     pub mean: f64,
@@ -119,7 +119,7 @@ pub struct SettingTable {
     /// Every row.
     pub cells: Vec<Cell>,
     /// The learned row of the paper's set-up with the best validation value (mean over seeds).
-    #[serde(serialize_with = "as_label")]
+    #[serde(serialize_with = "serialize_label")]
     pub best_learned: Row,
     /// The learned row at full strength (the paper's networks decided at full strength, and the
     /// structured rows) with the best full-strength validation value, if there are such rows.
@@ -302,12 +302,7 @@ impl SettingTable {
     }
 }
 
-/// A row in JSON as its label (`"DOL"`), as the tables name it.
-fn as_label<S: serde::Serializer>(row: &Row, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(row.label())
-}
-
-/// [`as_label`], or `null`.
+/// [`serialize_label`], or `null`.
 fn as_label_or_null<S: serde::Serializer>(row: &Option<Row>, s: S) -> Result<S::Ok, S::Error> {
     match row {
         Some(r) => s.serialize_str(r.label()),

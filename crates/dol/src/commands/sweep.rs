@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::config::{self, ReproConfig, Scenario, Setting};
-use crate::pipeline::{Row, run_cell};
+use crate::pipeline::{Row, run_cell, serialize_label};
 use crate::plot::{
     Figure, Geometry, Legend, PALETTE, Rect, Ticks, draw_legend, frame, marker_of, padded,
     real_label, save_figure, swatch_of,
@@ -62,7 +62,8 @@ pub struct SweepArgs {
 #[derive(Serialize)]
 struct Point {
     train_contexts: usize,
-    row: &'static str,
+    #[serde(serialize_with = "serialize_label")]
+    row: Row,
     mean: f64,
     ci95_over_seeds: f64,
 }
@@ -184,7 +185,7 @@ fn run_sizes(
             let i = Interval::of(&means(row));
             points.push(Point {
                 train_contexts: size,
-                row: row.label(),
+                row,
                 mean: i.mean,
                 ci95_over_seeds: i.ci95,
             });
@@ -385,7 +386,7 @@ where
         let pts: Vec<(f64, f64, f64)> = report
             .points
             .iter()
-            .filter(|p| p.row == row.label())
+            .filter(|p| p.row == row)
             .filter_map(|p| {
                 let slot = sizes.iter().position(|&s| s == p.train_contexts)?;
                 Some((slot as f64 + offset, p.mean, p.ci95_over_seeds))
@@ -449,7 +450,7 @@ mod tests {
                 .flat_map(|&n| {
                     SHOWN.iter().enumerate().map(move |(k, r)| Point {
                         train_contexts: n,
-                        row: r.label(),
+                        row: *r,
                         mean: 8.0 + k as f64 * 0.01,
                         ci95_over_seeds: if seeds > 1 { 0.1 } else { f64::NAN },
                     })

@@ -25,7 +25,7 @@ pub use evaluate::{
 };
 use model::TableValue;
 pub use model::{Model, Splits, TrainingRecord};
-pub use row::Row;
+pub use row::{Row, serialize_label};
 pub use structured::{
     LandingTrained, StructuredSetup, landing_family, landing_weights, train_landing,
     train_landing_dol, train_structured,

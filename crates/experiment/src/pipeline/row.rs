@@ -92,3 +92,12 @@ impl std::fmt::Display for Row {
         f.write_str(self.label())
     }
 }
+
+/// `#[serde(serialize_with = "…")]` for a row written as its label (`"DOL"`), as the tables name
+/// it (the derived `Serialize`, which the stored cells use, writes the variant).
+///
+/// # Errors
+/// The serializer's.
+pub fn serialize_label<S: serde::Serializer>(row: &Row, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(row.label())
+}
