@@ -455,18 +455,44 @@ pub struct Target {
 /// printed, not tests).
 #[must_use]
 pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) -> Vec<Target> {
-    let dol = Row::Trained(Method::Dol);
-    let two = Row::Trained(Method::TwoStage);
-    let cf = Row::ContextFree;
-    let all: Vec<(&str, &SettingTable)> = scenarios
+    let of = |kind| {
+        scenarios
+            .iter()
+            .filter(move |s| s.kind == ScenarioKind::Bundled(kind))
+    };
+    let mut out = dol_against_two_stage(scenarios);
+    out.extend(of(Scenario::Clustered).flat_map(clustered_targets));
+    out.extend(of(Scenario::Paper).map(paper_target));
+    out.extend(full_strength_targets(scenarios));
+    out.push(Target {
+        what: format!("the whole run within {:.0} minutes", budget_s / 60.0),
+        met: seconds <= budget_s,
+        evidence: format!("{seconds:.0} s"),
+    });
+    out
+}
+
+/// The evidence line of every setting of `s`: `(n_a, n_g)` and what `each` says of its table.
+fn per_setting(s: &ScenarioTables<'_>, each: impl Fn(&SettingTable) -> String) -> String {
+    s.tables
+        .iter()
+        .map(|t| format!("({}, {}) {}", t.n_a, t.n_g, each(t)))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// DOL − two-stage, in every setting of every scenario: never worse, and above 0 in two thirds.
+fn dol_against_two_stage(scenarios: &[ScenarioTables<'_>]) -> Vec<Target> {
+    let (dol, two) = (Row::Trained(Method::Dol), Row::Trained(Method::TwoStage));
+    let diffs: Vec<(String, Option<&Difference>)> = scenarios
         .iter()
         .flat_map(|s| s.tables.iter().map(move |t| (s.name, t)))
-        .collect();
-    let name = |s: &str, t: &SettingTable| format!("{s} ({}, {})", t.n_a, t.n_g);
-    let mut out = Vec::new();
-    let diffs: Vec<(String, Option<&Difference>)> = all
-        .iter()
-        .map(|(s, t)| (name(s, t), t.difference(dol, two)))
+        .map(|(s, t)| {
+            (
+                format!("{s} ({}, {})", t.n_a, t.n_g),
+                t.difference(dol, two),
+            )
+        })
         .collect();
     let not_worse = diffs
         .iter()
@@ -480,101 +506,77 @@ pub fn targets(scenarios: &[ScenarioTables<'_>], seconds: f64, budget_s: f64) ->
         .map(|(n, d)| format!("{n}: {}", d.map_or_else(|| "—".into(), signed)))
         .collect::<Vec<_>>()
         .join("; ");
-    out.push(Target {
-        what:
-            "DOL − two-stage ≥ 0 with the paired interval's lower end above −0.05 in every setting"
+    let needed = (2 * diffs.len()).div_ceil(3);
+    vec![
+        Target {
+            what: "DOL − two-stage ≥ 0 with the paired interval's lower end above −0.05 in every setting"
                 .into(),
-        met: not_worse,
-        evidence: evidence.clone(),
-    });
-    let needed = (2 * all.len()).div_ceil(3);
-    out.push(Target {
-        what: format!(
-            "DOL − two-stage's interval above 0 in at least {needed} of the {} settings",
-            all.len()
-        ),
-        met: above >= needed,
-        evidence: format!("{above} of {}", all.len()),
-    });
-    for s in scenarios
-        .iter()
-        .filter(|s| s.kind == ScenarioKind::Bundled(Scenario::Clustered))
-    {
-        let beats: Vec<String> = s
-            .tables
-            .iter()
-            .map(|t| {
-                let d = t.difference(t.best_learned, cf);
-                format!(
-                    "({}, {}) {} − context-free {}",
-                    t.n_a,
-                    t.n_g,
-                    t.best_learned,
-                    d.map_or_else(|| "—".into(), signed)
-                )
-            })
-            .collect();
-        out.push(Target {
+            met: not_worse,
+            evidence,
+        },
+        Target {
+            what: format!(
+                "DOL − two-stage's interval above 0 in at least {needed} of the {} settings",
+                diffs.len()
+            ),
+            met: above >= needed,
+            evidence: format!("{above} of {}", diffs.len()),
+        },
+    ]
+}
+
+/// The clustered scenario's: the best learned row beats context-free, and DOL comes within 5 %
+/// of the oracle.
+fn clustered_targets(s: &ScenarioTables<'_>) -> [Target; 2] {
+    let (dol, cf) = (Row::Trained(Method::Dol), Row::ContextFree);
+    [
+        Target {
             what: "clustered: the best learned row (by validation) beats context-free, interval excluding 0, in every setting".into(),
             met: s.tables.iter().all(|t| {
                 t.difference(t.best_learned, cf)
                     .is_some_and(|d| d.lower() > 0.0)
             }),
-            evidence: beats.join("; "),
-        });
-        out.push(Target {
+            evidence: per_setting(s, |t| {
+                format!(
+                    "{} − context-free {}",
+                    t.best_learned,
+                    t.difference(t.best_learned, cf)
+                        .map_or_else(|| "—".into(), signed)
+                )
+            }),
+        },
+        Target {
             what: "clustered: DOL's normalised regret ≤ 0.05 in every setting".into(),
             met: s
                 .tables
                 .iter()
                 .all(|t| t.cell(dol).is_some_and(|c| c.normalized_regret <= 0.05)),
-            evidence: s
-                .tables
-                .iter()
-                .map(|t| {
-                    format!(
-                        "({}, {}) {:.3}",
-                        t.n_a,
-                        t.n_g,
-                        t.cell(dol).map_or(f64::NAN, |c| c.normalized_regret)
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("; "),
-        });
+            evidence: per_setting(s, |t| {
+                format!(
+                    "{:.3}",
+                    t.cell(dol).map_or(f64::NAN, |c| c.normalized_regret)
+                )
+            }),
+        },
+    ]
+}
+
+/// The paper scenario's: DOL at least as good as the fixed decision.
+fn paper_target(s: &ScenarioTables<'_>) -> Target {
+    let (dol, cf) = (Row::Trained(Method::Dol), Row::ContextFree);
+    Target {
+        what: "paper: DOL ≥ context-free in every setting".into(),
+        met: s
+            .tables
+            .iter()
+            .all(|t| t.difference(dol, cf).is_some_and(|d| d.mean >= 0.0)),
+        evidence: per_setting(s, |t| {
+            format!(
+                "DOL − context-free {}",
+                t.difference(dol, cf).map_or_else(|| "—".into(), signed)
+            )
+        }),
     }
-    for s in scenarios
-        .iter()
-        .filter(|s| s.kind == ScenarioKind::Bundled(Scenario::Paper))
-    {
-        out.push(Target {
-            what: "paper: DOL ≥ context-free in every setting".into(),
-            met: s
-                .tables
-                .iter()
-                .all(|t| t.difference(dol, cf).is_some_and(|d| d.mean >= 0.0)),
-            evidence: s
-                .tables
-                .iter()
-                .map(|t| {
-                    format!(
-                        "({}, {}) DOL − context-free {}",
-                        t.n_a,
-                        t.n_g,
-                        t.difference(dol, cf).map_or_else(|| "—".into(), signed)
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("; "),
-        });
-    }
-    out.extend(full_strength_targets(scenarios));
-    out.push(Target {
-        what: format!("the whole run within {:.0} minutes", budget_s / 60.0),
-        met: seconds <= budget_s,
-        evidence: format!("{seconds:.0} s"),
-    });
-    out
 }
 
 /// The structured rows' targets, on the full-strength rows (where a scenario has them): the best
