@@ -269,80 +269,104 @@ fn folder_config(scenarios: &[Scenario], resolved: &[String]) -> String {
 
 /// Runs `dol reproduce`.
 pub fn run(args: &ReproduceArgs) -> Result<()> {
-    let scenarios = scenarios(args)?;
+    let plan = Plan::of(args)?;
     let (pool, threads) = thread_pool(args.threads)?;
-    let resolved: Vec<String> = scenarios
-        .iter()
-        .map(|s| folder::with_road_hashes(toml::to_string_pretty(&s.config)?, &s.config.world.road))
-        .collect::<Result<_>>()?;
-    let text = folder_config(&scenarios, &resolved);
-    let cells = args.out.join(folder::CELLS);
-    let total: usize = scenarios
-        .iter()
-        .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)
-        .sum();
-    if let Some(shard) = args.shard {
-        let _lock = folder::lock_shard(&args.out, "reproduce", &text)?;
-        check_scenarios(&cells, &scenarios)?;
-        let mut runner = CellRunner::new(Some(shard));
-        let mut bar = progress(total as u64, "cells");
-        for (scenario, r) in scenarios.iter().zip(&resolved) {
-            pool.install(|| {
-                run_cells(
-                    scenario,
-                    &store(&args.out, scenario, r)?,
-                    &mut runner,
-                    &mut bar,
-                )
-            })?;
+    match args.shard {
+        Some(shard) => run_shard(args, &plan, shard, &pool),
+        None => run_all(args, &plan, &pool, threads),
+    }
+}
+
+/// What a run computes: its scenarios, each one's resolved config (with the road CSVs' hashes),
+/// the folder's config text and the number of cells.
+struct Plan {
+    scenarios: Vec<Scenario>,
+    resolved: Vec<String>,
+    text: String,
+    total: usize,
+}
+
+impl Plan {
+    fn of(args: &ReproduceArgs) -> Result<Self> {
+        let scenarios = scenarios(args)?;
+        let resolved: Vec<String> = scenarios
+            .iter()
+            .map(|s| {
+                folder::with_road_hashes(toml::to_string_pretty(&s.config)?, &s.config.world.road)
+            })
+            .collect::<Result<_>>()?;
+        let text = folder_config(&scenarios, &resolved);
+        let total = scenarios
+            .iter()
+            .map(|s| s.config.experiment.settings.len() * s.config.experiment.seeds)
+            .sum();
+        Ok(Self {
+            scenarios,
+            resolved,
+            text,
+            total,
+        })
+    }
+
+    /// Every scenario's cells, computed or read back, with the seconds each scenario took.
+    fn cells(
+        &self,
+        out: &Path,
+        runner: &mut CellRunner,
+        pool: &rayon::ThreadPool,
+    ) -> Result<Vec<(Vec<SettingRuns>, f64)>> {
+        let mut bar = progress(self.total as u64, "cells");
+        let mut all = Vec::new();
+        for (scenario, r) in self.scenarios.iter().zip(&self.resolved) {
+            let began = Instant::now();
+            let runs =
+                pool.install(|| run_cells(scenario, &store(out, scenario, r)?, runner, &mut bar))?;
+            all.push((runs, began.elapsed().as_secs_f64()));
         }
         bar.finish_and_clear();
-        println!("{}", runner.summary(&cells));
-        println!(
-            "run `dol reproduce` with the same options and no --shard to assemble the tables once every shard has finished"
-        );
-        return Ok(());
+        Ok(all)
     }
-    let staged = Staged::begin(&args.out, "reproduce", &text, true)?;
-    check_scenarios(&cells, &scenarios)?;
+}
+
+/// `--shard I/N`: this shard's cells only, no tables.
+fn run_shard(
+    args: &ReproduceArgs,
+    plan: &Plan,
+    shard: Shard,
+    pool: &rayon::ThreadPool,
+) -> Result<()> {
+    let cells = args.out.join(folder::CELLS);
+    let _lock = folder::lock_shard(&args.out, "reproduce", &plan.text)?;
+    check_scenarios(&cells, &plan.scenarios)?;
+    let mut runner = CellRunner::new(Some(shard));
+    plan.cells(&args.out, &mut runner, pool)?;
+    println!("{}", runner.summary(&cells));
+    println!(
+        "run `dol reproduce` with the same options and no --shard to assemble the tables once every shard has finished"
+    );
+    Ok(())
+}
+
+/// The whole run: every cell, each scenario's tables and figures, the summary and its targets,
+/// written into a staging folder and swapped in.
+fn run_all(
+    args: &ReproduceArgs,
+    plan: &Plan,
+    pool: &rayon::ThreadPool,
+    threads: usize,
+) -> Result<()> {
+    let cells = args.out.join(folder::CELLS);
+    let staged = Staged::begin(&args.out, "reproduce", &plan.text, true)?;
+    check_scenarios(&cells, &plan.scenarios)?;
     let start = Instant::now();
     let mut runner = CellRunner::new(None);
-    let mut bar = progress(total as u64, "cells");
-    let mut all_runs = Vec::new();
-    for (scenario, r) in scenarios.iter().zip(&resolved) {
-        let began = Instant::now();
-        let runs = pool.install(|| {
-            run_cells(
-                scenario,
-                &store(&args.out, scenario, r)?,
-                &mut runner,
-                &mut bar,
-            )
-        })?;
-        all_runs.push((runs, began.elapsed().as_secs_f64()));
-    }
-    bar.finish_and_clear();
+    let all_runs = plan.cells(&args.out, &mut runner, pool)?;
     crate::runtime::stage(runner.summary(&cells));
     let mut all_tables = Vec::new();
-    for ((scenario, resolved), (runs, seconds)) in scenarios.iter().zip(&resolved).zip(&all_runs) {
-        let tables: Vec<SettingTable> = runs
-            .iter()
-            .map(|r| {
-                let c = &scenario.config;
-                let how = c
-                    .experiment
-                    .decide
-                    .maximizer(r.world.tours().len(), r.world.config().recharge.n_ugvs)
-                    .ok()
-                    .map(dol_submod::Maximizer::name);
-                report::summarise(
-                    &r.cells,
-                    c.experiment.test_contexts,
-                    scenario.kind != ScenarioKind::Bundled(config::Scenario::Clustered),
-                    how,
-                )
-            })
-            .collect();
+    for ((scenario, resolved), (runs, seconds)) in
+        plan.scenarios.iter().zip(&plan.resolved).zip(&all_runs)
+    {
+        let tables = tables_of(scenario, runs);
         let info = RunInfo {
             command: std::env::args().collect::<Vec<_>>().join(" "),
             seconds: *seconds,
@@ -356,7 +380,8 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         all_tables.push(tables);
     }
     let seconds = start.elapsed().as_secs_f64();
-    let named: Vec<ScenarioTables<'_>> = scenarios
+    let named: Vec<ScenarioTables<'_>> = plan
+        .scenarios
         .iter()
         .zip(&all_tables)
         .map(|(s, t)| ScenarioTables {
@@ -396,6 +421,27 @@ pub fn run(args: &ReproduceArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// One scenario's tables, a setting each, with how its full-strength rows decide.
+fn tables_of(scenario: &Scenario, runs: &[SettingRuns]) -> Vec<SettingTable> {
+    let c = &scenario.config;
+    runs.iter()
+        .map(|r| {
+            let how = c
+                .experiment
+                .decide
+                .maximizer(r.world.tours().len(), r.world.config().recharge.n_ugvs)
+                .ok()
+                .map(dol_submod::Maximizer::name);
+            report::summarise(
+                &r.cells,
+                c.experiment.test_contexts,
+                scenario.kind != ScenarioKind::Bundled(config::Scenario::Clustered),
+                how,
+            )
+        })
+        .collect()
 }
 
 /// A scenario's files: tables (Markdown, CSV, JSON), the run's info, the per-epoch curves, the
