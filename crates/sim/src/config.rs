@@ -298,6 +298,27 @@ impl Default for RechargeConfig {
     }
 }
 
+/// `v` within `[lo, hi]` and finite, or an error naming `field`.
+fn within(field: &str, v: f64, (lo, hi): (f64, f64)) -> Result<()> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(config_err(field, format!("{v:?} must lie in [{lo}, {hi}]")))
+    }
+}
+
+/// A whole number within `[lo, hi]`, or an error naming `field`.
+fn count(field: &str, v: usize, (lo, hi): (usize, usize)) -> Result<()> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(config_err(
+            field,
+            format!("{v} must be a whole number in [{lo}, {hi}]"),
+        ))
+    }
+}
+
 /// A TOML error as a user reads it: toml reports a date-time or a table where a number or a
 /// string belongs as "invalid type: map", which names neither.
 #[must_use]
@@ -378,37 +399,31 @@ impl WorldConfig {
     /// # Errors
     /// [`SimError::Config`] naming the first invalid field.
     pub fn validate(&self) -> Result<()> {
-        use limits::*;
-        let within = |field: &str, v: f64, (lo, hi): (f64, f64)| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(config_err(field, format!("{v:?} must lie in [{lo}, {hi}]")))
-            }
-        };
-        let count = |field: &str, v: usize, (lo, hi): (usize, usize)| {
-            if (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(config_err(
-                    field,
-                    format!("{v} must be a whole number in [{lo}, {hi}]"),
-                ))
-            }
-        };
-        if self.road.nodes_csv.is_some() != self.road.edges_csv.is_some() {
+        self.check_road()?;
+        count("partition.n_parts", self.partition.n_parts, limits::PARTS)?;
+        self.check_tours()?;
+        self.check_uav()?;
+        self.check_wind()?;
+        self.check_energy_and_depot()?;
+        self.check_recharge()
+    }
+
+    fn check_road(&self) -> Result<()> {
+        let road = &self.road;
+        if road.nodes_csv.is_some() != road.edges_csv.is_some() {
             return Err(config_err(
                 "road.edges_csv",
                 "nodes_csv and edges_csv must be given together",
             ));
         }
-        let road = &self.road;
-        count("road.grid_size", road.grid_size, GRID_SIZE)?;
-        within("road.spacing_m", road.spacing_m, SPACING_M)?;
-        count("partition.n_parts", self.partition.n_parts, PARTS)?;
+        count("road.grid_size", road.grid_size, limits::GRID_SIZE)?;
+        within("road.spacing_m", road.spacing_m, limits::SPACING_M)
+    }
+
+    fn check_tours(&self) -> Result<()> {
         let t = &self.tours;
-        count("tours.n_candidates", t.n_candidates, CANDIDATES)?;
-        count("tours.max_stops", t.max_stops, STOPS)?;
+        count("tours.n_candidates", t.n_candidates, limits::CANDIDATES)?;
+        count("tours.max_stops", t.max_stops, limits::STOPS)?;
         if t.min_stops == 0 || t.min_stops > t.max_stops {
             return Err(config_err(
                 "tours.min_stops",
@@ -418,7 +433,11 @@ impl WorldConfig {
                 ),
             ));
         }
-        within("tours.ugv_speed_mps", t.ugv_speed_mps, SPEED_MPS)?;
+        within("tours.ugv_speed_mps", t.ugv_speed_mps, limits::SPEED_MPS)
+    }
+
+    fn check_uav(&self) -> Result<()> {
+        use limits::{COORDINATE_M, MISSION_RADIUS_M, RADIUS_M, SPEED_MPS, TASK_POINTS, UAVS};
         let u = &self.uav;
         count("uav.n_uavs", u.n_uavs, UAVS)?;
         count("uav.task_points", u.task_points, TASK_POINTS)?;
@@ -451,6 +470,11 @@ impl WorldConfig {
                 ));
             }
         }
+        Ok(())
+    }
+
+    fn check_wind(&self) -> Result<()> {
+        use limits::{WIND_SCALE_MPS, WIND_SHAPE};
         let w = &self.wind;
         within("wind.shape_min", w.shape_min, WIND_SHAPE)?;
         within("wind.shape_max", w.shape_max, WIND_SHAPE)?;
@@ -468,7 +492,17 @@ impl WorldConfig {
                 "must not exceed wind.scale_max_mps",
             ));
         }
-        within("energy.payload_kg", self.energy.payload_kg, PAYLOAD_KG)?;
+        Ok(())
+    }
+
+    /// The fields that apply to one choice only: a payload to the Sorbelli model, a depot to a
+    /// user's network.
+    fn check_energy_and_depot(&self) -> Result<()> {
+        within(
+            "energy.payload_kg",
+            self.energy.payload_kg,
+            limits::PAYLOAD_KG,
+        )?;
         if self.energy.payload_kg != 0.0 && self.energy.model == EnergyModelKind::Polynomial {
             return Err(config_err(
                 "energy.payload_kg",
@@ -481,18 +515,22 @@ impl WorldConfig {
                 "applies to a user's network (road.nodes_csv); the synthetic grid's depot is fixed",
             ));
         }
+        Ok(())
+    }
+
+    fn check_recharge(&self) -> Result<()> {
         let r = &self.recharge;
-        within("recharge.max_wait_s", r.max_wait_s, WAIT_S)?;
-        count("recharge.n_rollouts", r.n_rollouts, ROLLOUTS)?;
+        within("recharge.max_wait_s", r.max_wait_s, limits::WAIT_S)?;
+        count("recharge.n_rollouts", r.n_rollouts, limits::ROLLOUTS)?;
         if r.n_ugvs == 0 {
             return Err(config_err("recharge.n_ugvs", "must be at least 1"));
         }
-        if r.n_ugvs > t.n_candidates {
+        if r.n_ugvs > self.tours.n_candidates {
             return Err(config_err(
                 "recharge.n_ugvs",
                 format!(
                     "{} UGVs but only {} candidate tours",
-                    r.n_ugvs, t.n_candidates
+                    r.n_ugvs, self.tours.n_candidates
                 ),
             ));
         }
