@@ -18,162 +18,186 @@ impl RoadNetwork {
     /// duplicate edge, non-positive length, a coordinate or length out of its
     /// [`limits`](crate::config::limits), no rows, missing depot, disconnected network.
     pub fn from_csv(nodes: &Path, edges: &Path, depot_id: i64) -> Result<Self> {
-        let mut reader = open_csv(nodes)?;
-        let header = headers(&mut reader, nodes)?;
-        let col = |name: &'static str| {
-            header
-                .iter()
-                .position(|h| h == name)
-                .ok_or(SimError::MissingColumn {
-                    path: nodes.to_path_buf(),
-                    column: name,
-                    expected: "id, x_m, y_m",
-                })
-        };
-        let (c_id, c_x, c_y) = (col("id")?, col("x_m")?, col("y_m")?);
-        let mut ids = Vec::new();
-        let mut xy = Vec::new();
-        let mut index: BTreeMap<i64, usize> = BTreeMap::new();
-        let tail = tail_of(nodes)?;
-        let mut buffer = csv::StringRecord::new();
-        while let Some(line) = next_record(&mut reader, &mut buffer, nodes, tail)? {
-            let record = &buffer;
-            let id: i64 = parse(record, c_id, nodes, line, "id")?;
-            let x: f64 = parse(record, c_x, nodes, line, "x_m")?;
-            let y: f64 = parse(record, c_y, nodes, line, "y_m")?;
-            for (v, field) in [(x, "x_m"), (y, "y_m")] {
-                if !v.is_finite() {
-                    return Err(SimError::NotFinite {
-                        path: nodes.to_path_buf(),
-                        line,
-                        field,
-                    });
-                }
-                if v.abs() > COORDINATE_M {
-                    return Err(SimError::OutOfRange {
-                        path: nodes.to_path_buf(),
-                        line,
-                        field,
-                        value: v,
-                        lo: -COORDINATE_M,
-                        hi: COORDINATE_M,
-                    });
-                }
-            }
-            if ids.len() == VERTICES {
-                return Err(SimError::TooManyRows {
-                    path: nodes.to_path_buf(),
-                    max: VERTICES,
-                });
-            }
-            if index.insert(id, ids.len()).is_some() {
-                return Err(SimError::DuplicateNode {
-                    path: nodes.to_path_buf(),
-                    line,
-                    node: id,
-                });
-            }
-            ids.push(id);
-            xy.push([x, y]);
-        }
-        if ids.is_empty() {
-            return Err(SimError::NoRows {
-                path: nodes.to_path_buf(),
-            });
-        }
-        let mut reader = open_csv(edges)?;
-        let header = headers(&mut reader, edges)?;
-        let col = |name: &'static str| {
-            header
-                .iter()
-                .position(|h| h == name)
-                .ok_or(SimError::MissingColumn {
-                    path: edges.to_path_buf(),
-                    column: name,
-                    expected: "from, to and optionally length_m",
-                })
-        };
-        let (c_from, c_to) = (col("from")?, col("to")?);
-        let c_len = header.iter().position(|h| h == "length_m");
-        let mut seen = BTreeSet::new();
-        let mut list = Vec::new();
-        let tail = tail_of(edges)?;
-        let mut buffer = csv::StringRecord::new();
-        while let Some(line) = next_record(&mut reader, &mut buffer, edges, tail)? {
-            let record = &buffer;
-            let from: i64 = parse(record, c_from, edges, line, "from")?;
-            let to: i64 = parse(record, c_to, edges, line, "to")?;
-            let lookup = |node: i64| {
-                index.get(&node).copied().ok_or(SimError::UnknownNode {
-                    path: edges.to_path_buf(),
-                    line,
-                    node,
-                })
-            };
-            let (a, b) = (lookup(from)?, lookup(to)?);
-            if a == b {
-                return Err(SimError::SelfLoop {
-                    path: edges.to_path_buf(),
-                    line,
-                    node: from,
-                });
-            }
-            if !seen.insert((a.min(b), a.max(b))) {
-                return Err(SimError::DuplicateEdge {
-                    path: edges.to_path_buf(),
-                    line,
-                    from,
-                    to,
-                });
-            }
-            let euclid = distance(xy[a], xy[b]);
-            let length_m = match c_len.map(|c| record.get(c).unwrap_or("").trim()) {
-                None | Some("") => euclid,
-                Some(_) => parse(record, c_len.unwrap_or(0), edges, line, "length_m")?,
-            };
-            if !length_m.is_finite() {
-                return Err(SimError::NotFinite {
-                    path: edges.to_path_buf(),
-                    line,
-                    field: "length_m",
-                });
-            }
-            if length_m <= 0.0 {
-                return Err(SimError::BadLength {
-                    path: edges.to_path_buf(),
-                    line,
-                    length_m,
-                });
-            }
-            let (lo, hi) = EDGE_LENGTH_M;
-            if !(lo..=hi).contains(&length_m) {
-                return Err(SimError::OutOfRange {
-                    path: edges.to_path_buf(),
-                    line,
-                    field: "length_m",
-                    value: length_m,
-                    lo,
-                    hi,
-                });
-            }
-            if list.len() == EDGES {
-                return Err(SimError::TooManyRows {
-                    path: edges.to_path_buf(),
-                    max: EDGES,
-                });
-            }
-            list.push((a, b, length_m));
-        }
-        if list.is_empty() {
-            return Err(SimError::NoRows {
-                path: edges.to_path_buf(),
-            });
-        }
+        let Nodes { ids, xy, index } = read_nodes(nodes)?;
+        let list = read_edges(edges, &index, &xy)?;
         let depot = *index
             .get(&depot_id)
             .ok_or(SimError::MissingDepot { depot: depot_id })?;
         Self::new(ids, xy, list, depot)
     }
+}
+
+/// The nodes of a network's CSV: their ids, coordinates, and the row of each id.
+struct Nodes {
+    ids: Vec<i64>,
+    xy: Vec<[f64; 2]>,
+    index: BTreeMap<i64, usize>,
+}
+
+/// The nodes file (`id,x_m,y_m`): every row checked, its line named in each error.
+fn read_nodes(nodes: &Path) -> Result<Nodes> {
+    let mut reader = open_csv(nodes)?;
+    let header = headers(&mut reader, nodes)?;
+    let col = |name| column(&header, nodes, name, "id, x_m, y_m");
+    let (c_id, c_x, c_y) = (col("id")?, col("x_m")?, col("y_m")?);
+    let mut ids = Vec::new();
+    let mut xy = Vec::new();
+    let mut index: BTreeMap<i64, usize> = BTreeMap::new();
+    let tail = tail_of(nodes)?;
+    let mut buffer = csv::StringRecord::new();
+    while let Some(line) = next_record(&mut reader, &mut buffer, nodes, tail)? {
+        let record = &buffer;
+        let id: i64 = parse(record, c_id, nodes, line, "id")?;
+        let x: f64 = parse(record, c_x, nodes, line, "x_m")?;
+        let y: f64 = parse(record, c_y, nodes, line, "y_m")?;
+        for (v, field) in [(x, "x_m"), (y, "y_m")] {
+            if !v.is_finite() {
+                return Err(SimError::NotFinite {
+                    path: nodes.to_path_buf(),
+                    line,
+                    field,
+                });
+            }
+            if v.abs() > COORDINATE_M {
+                return Err(SimError::OutOfRange {
+                    path: nodes.to_path_buf(),
+                    line,
+                    field,
+                    value: v,
+                    lo: -COORDINATE_M,
+                    hi: COORDINATE_M,
+                });
+            }
+        }
+        if ids.len() == VERTICES {
+            return Err(SimError::TooManyRows {
+                path: nodes.to_path_buf(),
+                max: VERTICES,
+            });
+        }
+        if index.insert(id, ids.len()).is_some() {
+            return Err(SimError::DuplicateNode {
+                path: nodes.to_path_buf(),
+                line,
+                node: id,
+            });
+        }
+        ids.push(id);
+        xy.push([x, y]);
+    }
+    if ids.is_empty() {
+        return Err(SimError::NoRows {
+            path: nodes.to_path_buf(),
+        });
+    }
+    Ok(Nodes { ids, xy, index })
+}
+
+/// The edges file (`from,to[,length_m]`) over the nodes `index` (their coordinates `xy` give a
+/// missing length): every row checked, its line named in each error.
+fn read_edges(
+    edges: &Path,
+    index: &BTreeMap<i64, usize>,
+    xy: &[[f64; 2]],
+) -> Result<Vec<(usize, usize, f64)>> {
+    let mut reader = open_csv(edges)?;
+    let header = headers(&mut reader, edges)?;
+    let col = |name| column(&header, edges, name, "from, to and optionally length_m");
+    let (c_from, c_to) = (col("from")?, col("to")?);
+    let c_len = header.iter().position(|h| h == "length_m");
+    let mut seen = BTreeSet::new();
+    let mut list = Vec::new();
+    let tail = tail_of(edges)?;
+    let mut buffer = csv::StringRecord::new();
+    while let Some(line) = next_record(&mut reader, &mut buffer, edges, tail)? {
+        let record = &buffer;
+        let from: i64 = parse(record, c_from, edges, line, "from")?;
+        let to: i64 = parse(record, c_to, edges, line, "to")?;
+        let lookup = |node: i64| {
+            index.get(&node).copied().ok_or(SimError::UnknownNode {
+                path: edges.to_path_buf(),
+                line,
+                node,
+            })
+        };
+        let (a, b) = (lookup(from)?, lookup(to)?);
+        if a == b {
+            return Err(SimError::SelfLoop {
+                path: edges.to_path_buf(),
+                line,
+                node: from,
+            });
+        }
+        if !seen.insert((a.min(b), a.max(b))) {
+            return Err(SimError::DuplicateEdge {
+                path: edges.to_path_buf(),
+                line,
+                from,
+                to,
+            });
+        }
+        let euclid = distance(xy[a], xy[b]);
+        let length_m = match c_len.map(|c| record.get(c).unwrap_or("").trim()) {
+            None | Some("") => euclid,
+            Some(_) => parse(record, c_len.unwrap_or(0), edges, line, "length_m")?,
+        };
+        if !length_m.is_finite() {
+            return Err(SimError::NotFinite {
+                path: edges.to_path_buf(),
+                line,
+                field: "length_m",
+            });
+        }
+        if length_m <= 0.0 {
+            return Err(SimError::BadLength {
+                path: edges.to_path_buf(),
+                line,
+                length_m,
+            });
+        }
+        let (lo, hi) = EDGE_LENGTH_M;
+        if !(lo..=hi).contains(&length_m) {
+            return Err(SimError::OutOfRange {
+                path: edges.to_path_buf(),
+                line,
+                field: "length_m",
+                value: length_m,
+                lo,
+                hi,
+            });
+        }
+        if list.len() == EDGES {
+            return Err(SimError::TooManyRows {
+                path: edges.to_path_buf(),
+                max: EDGES,
+            });
+        }
+        list.push((a, b, length_m));
+    }
+    if list.is_empty() {
+        return Err(SimError::NoRows {
+            path: edges.to_path_buf(),
+        });
+    }
+    Ok(list)
+}
+
+/// The position of the column `name` in `header`, or an error naming the file and the columns
+/// it must have.
+fn column(
+    header: &[String],
+    path: &Path,
+    name: &'static str,
+    expected: &'static str,
+) -> Result<usize> {
+    header
+        .iter()
+        .position(|h| h == name)
+        .ok_or(SimError::MissingColumn {
+            path: path.to_path_buf(),
+            column: name,
+            expected,
+        })
 }
 
 /// Opens a road CSV: a regular file (a FIFO would block, a device never end) of at most
