@@ -21,7 +21,6 @@ use clap::{Parser, Subcommand};
 use commands::{
     ablation, bench, energy, evaluate, example, fit, generate, reproduce, simulate, sweep, train,
 };
-use dol_experiment::{config, pipeline, report, stats};
 
 /// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
 #[derive(Debug, Parser)]

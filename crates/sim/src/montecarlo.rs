@@ -64,7 +64,7 @@ pub fn simulate(
                     &mut rng,
                 )?;
             }
-            Ok::<(), crate::SimError>(())
+            Ok::<(), crate::error::SimError>(())
         })?;
     Ok(Rollouts {
         n_rollouts,

@@ -90,7 +90,7 @@ impl Context {
     ///
     /// # Errors
     /// [`SimError::Config`] naming the field.
-    pub fn validate(&self) -> crate::Result<()> {
+    pub fn validate(&self) -> crate::error::Result<()> {
         let bad = |field: String, reason: &str| Err(crate::error::config_err(&field, reason));
         if self.circles.is_empty() {
             return bad("context.circles".into(), "needs at least one UAV");
@@ -201,7 +201,7 @@ impl Landing {
     };
 
     /// A landing as data folders record it: its vertex (`None` where stranded) and time; the
-    /// flight's other fields are zero. Enough to count recharges ([`RechargeTable`](crate::RechargeTable)).
+    /// flight's other fields are zero. Enough to count recharges ([`RechargeTable`](crate::montecarlo::RechargeTable)).
     #[must_use]
     pub fn recorded(vertex: Option<usize>, time_s: f64) -> Self {
         Self {

@@ -11,12 +11,12 @@ use dol_learn::{GradientKind, LinearFamily, Method, TrainConfig};
 use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig, Scenario};
-use crate::pipeline::{PreparedCell, evaluate_model, train_model};
 use crate::runtime::{progress, thread_pool};
-use crate::stats::{Interval, mean_sd};
 use crate::store::folder::Staged;
 use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::config::{self, ReproConfig, Scenario};
+use dol_experiment::pipeline::{PreparedCell, evaluate_model, train_model};
+use dol_experiment::stats::{Interval, mean_sd};
 
 /// Arguments of `dol ablation`.
 #[derive(Debug, Args)]
@@ -293,7 +293,7 @@ pub fn run(args: &AblationArgs) -> Result<()> {
 }
 
 fn row(
-    setting: crate::config::Setting,
+    setting: dol_experiment::config::Setting,
     variant: &'static str,
     method: Method,
     seeds: &Seeds,
@@ -325,7 +325,7 @@ fn markdown(
     name: &str,
     config: &ReproConfig,
     rows: &[AblationRow],
-    support: &[(crate::config::Setting, Vec<(f64, f64)>)],
+    support: &[(dol_experiment::config::Setting, Vec<(f64, f64)>)],
     quick: bool,
 ) -> String {
     let pm = |m: f64, h: f64| {

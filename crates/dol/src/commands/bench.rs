@@ -543,7 +543,7 @@ impl<'a> SmoothedBench<'a> {
 }
 
 /// The decays of the paper's family, as the trainer uses them.
-const GAMMAS: [f64; 3] = crate::pipeline::GAMMAS;
+const GAMMAS: [f64; 3] = dol_experiment::pipeline::GAMMAS;
 
 fn smoothed(args: &SmoothedArgs) -> Result<()> {
     check_product(

@@ -9,14 +9,14 @@ use clap::Args;
 use ndarray::Array2;
 use serde::Serialize;
 
-use crate::pipeline::{self, Prepared, Row, Split, family_of};
 use crate::runtime::stage;
-use crate::stats::mean_sd;
 use crate::store::data::{
     Shapes, read_data_config, read_landings, read_models, read_prepared, report_dropped, tables,
 };
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::pipeline::{self, Prepared, Row, Split, family_of};
+use dol_experiment::stats::mean_sd;
 
 /// Arguments of `dol evaluate`.
 #[derive(Debug, Args)]

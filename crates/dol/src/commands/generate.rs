@@ -1,6 +1,6 @@
 //! `dol generate`, step 1 of the experiment step by step: contexts, their fit rollouts and
 //! evaluated selections, and the test contexts' fresh rollouts, as `.npy` files in a data folder
-//! (the layout is in [`crate::store::data`]). Each step is the [`pipeline`](crate::pipeline) step
+//! (the layout is in [`crate::store::data`]). Each step is the [`pipeline`](dol_experiment::pipeline) step
 //! of the same name with its inputs read from and its outputs written to the folder, so a run of
 //! the steps gives the numbers of a `dol reproduce` cell with the same config and seed.
 
@@ -12,12 +12,12 @@ use dol_sim::{Rollouts, World};
 use ndarray::{Array2, Array3};
 use serde::Serialize;
 
-use crate::config::{self, Setting};
-use crate::pipeline::{self, RawContext, Split, family_of};
 use crate::runtime::stage;
 use crate::store::data::{DataConfig, report_dropped, save};
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_csv, write_json, write_toml};
+use dol_experiment::config::{self, Setting};
+use dol_experiment::pipeline::{self, RawContext, Split, family_of};
 
 /// Arguments of `dol generate`.
 #[derive(Debug, Args)]

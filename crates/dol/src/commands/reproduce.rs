@@ -11,14 +11,14 @@ use dol_learn::Method;
 use dol_sim::{World, simulate};
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig};
-use crate::pipeline::{self, CellResult};
 use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
-use crate::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 use crate::runtime::{progress, thread_pool};
 use crate::store::cells::{CellLog, CellRunner, CellStore, Shard};
 use crate::store::folder::{self, Staged};
 use crate::store::output::{ensure_dir, write_atomic, write_csv, write_json};
+use dol_experiment::config::{self, ReproConfig};
+use dol_experiment::pipeline::{self, CellResult};
+use dol_experiment::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
@@ -220,7 +220,7 @@ fn cell_line(scenario: &str, cell: &CellResult) -> String {
             format!(
                 "{} {:.2}",
                 r.label(),
-                crate::stats::mean_sd(cell.evaluation.values(r)).0
+                dol_experiment::stats::mean_sd(cell.evaluation.values(r)).0
             )
         })
         .collect();

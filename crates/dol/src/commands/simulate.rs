@@ -145,7 +145,7 @@ fn recharge_summary(
     seed: u64,
 ) -> Result<RechargeSummary> {
     let n_tours = table.n_tours();
-    let objective = crate::pipeline::coverage_of(&[table])?;
+    let objective = dol_experiment::pipeline::coverage_of(&[table])?;
     let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
     let greedy_expected = table.expected(&greedy.items);
     debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);
@@ -154,7 +154,7 @@ fn recharge_summary(
     let random: Vec<f64> = (0..draws)
         .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))
         .collect();
-    let (mean, sd) = crate::stats::mean_sd(&random);
+    let (mean, sd) = dol_experiment::stats::mean_sd(&random);
     let (best_single, best_single_value) = (0..n_tours)
         .map(|t| (t, table.expected(&[t])))
         .fold((0, f64::NEG_INFINITY), |b, x| if x.1 > b.1 { x } else { b });

@@ -10,17 +10,17 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::config::{self, ReproConfig, Scenario, Setting};
-use crate::pipeline::{Row, run_cell, serialize_label};
 use crate::plot::{
     Figure, Geometry, Legend, PALETTE, Rect, Ticks, draw_legend, frame, marker_of, padded,
     real_label, save_figure, swatch_of,
 };
 use crate::runtime::{progress, thread_pool};
-use crate::stats::{Interval, mean_sd};
 use crate::store::cells::{CellRunner, CellStore, Shard};
 use crate::store::folder::{self, Staged};
 use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::config::{self, ReproConfig, Scenario, Setting};
+use dol_experiment::pipeline::{Row, run_cell, serialize_label};
+use dol_experiment::stats::{Interval, mean_sd};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]

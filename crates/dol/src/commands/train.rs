@@ -8,7 +8,6 @@ use clap::{Args, ValueEnum};
 use dol_learn::Method;
 use dol_sim::World;
 
-use crate::pipeline::{self, Prepared, Split, family_of};
 use crate::runtime::stage;
 use crate::store::data::{
     DataConfig, Shapes, landing_key, read_data_config, read_landing, read_model, read_prepared,
@@ -16,6 +15,7 @@ use crate::store::data::{
 };
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_atomic, write_csv};
+use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 
 /// The trainers, for the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]

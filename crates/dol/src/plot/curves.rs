@@ -11,7 +11,7 @@ use super::legend::{Legend, Swatch, draw_legend, marker_of, swatch_of};
 
 /// The loss curves of one run (the paper's Fig. 4): validation and training regret per epoch of
 /// each trainer.
-pub struct Curves<'a>(pub &'a crate::pipeline::CellResult);
+pub struct Curves<'a>(pub &'a dol_experiment::pipeline::CellResult);
 
 impl Figure for Curves<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
@@ -24,7 +24,7 @@ impl Figure for Curves<'_> {
 
 fn curves_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    run: &crate::pipeline::CellResult,
+    run: &dol_experiment::pipeline::CellResult,
 ) -> Result<Geometry>
 where
     DB::ErrorType: 'static,
@@ -37,7 +37,7 @@ where
     let (mut geometry, area, panel) = frame(root, &title, 270)?;
     // The paper's Fig. 4: the networks of its set-up (the structured rows' regret is of another
     // family, on another scale; their logs are in curves.csv).
-    let training: Vec<&crate::pipeline::TrainingRecord> =
+    let training: Vec<&dol_experiment::pipeline::TrainingRecord> =
         run.training.iter().filter(|t| !t.landing).collect();
     let epochs = training
         .iter()

@@ -178,7 +178,7 @@ pub(crate) mod tests {
 
     #[test]
     fn the_curves_have_whole_epochs_a_fitted_range_and_every_method() {
-        use crate::pipeline::{CellResult, Evaluation, TrainingRecord};
+        use dol_experiment::pipeline::{CellResult, Evaluation, TrainingRecord};
         for epochs in [1usize, 5, 60] {
             let training = dol_learn::Method::ALL
                 .iter()
@@ -202,7 +202,7 @@ pub(crate) mod tests {
                 })
                 .collect();
             let cell = CellResult {
-                setting: crate::config::Setting { n_a: 10, n_g: 3 },
+                setting: dol_experiment::config::Setting { n_a: 10, n_g: 3 },
                 seed: 0,
                 evaluation: Evaluation::default(),
                 r2: Vec::new(),

@@ -22,10 +22,10 @@ use ndarray::{Array1, Array2, Array3};
 use ndarray_npy::write_npy;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ReproConfig, Setting};
-use crate::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
 use crate::runtime::stage;
 use crate::store::output::render_atomic;
+use dol_experiment::config::{ReproConfig, Setting};
+use dol_experiment::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
 
 /// What a data folder was made from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

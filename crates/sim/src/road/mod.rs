@@ -222,3 +222,12 @@ impl RoadNetwork {
 pub fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
+
+impl ShortestPaths {
+    /// One Dijkstra per source of `road`, in parallel: `O(|sources| (E + V) log V)` time,
+    /// `O(|sources| · V)` memory.
+    #[must_use]
+    pub fn from_sources(road: &RoadNetwork, sources: &[usize]) -> Self {
+        Self::from_adjacency(&road.adjacency, sources)
+    }
+}

@@ -3,9 +3,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::RoadNetwork;
-
-/// Shortest-path trees from a set of source vertices (all vertices for [`RoadNetwork::all_pairs`]).
+/// Shortest-path trees from a set of source vertices (all vertices for [`RoadNetwork::all_pairs`](crate::RoadNetwork::all_pairs)).
 /// Queries between two non-sources run a Dijkstra on the spot.
 #[derive(Debug, Clone)]
 pub struct ShortestPaths {
@@ -18,12 +16,11 @@ pub struct ShortestPaths {
 }
 
 impl ShortestPaths {
-    /// One Dijkstra per source, in parallel: `O(|sources| (E + V) log V)` time,
-    /// `O(|sources| · V)` memory.
-    #[must_use]
-    pub fn from_sources(road: &RoadNetwork, sources: &[usize]) -> Self {
+    /// One Dijkstra per source over the network's `adjacency`, in parallel:
+    /// `O(|sources| (E + V) log V)` time, `O(|sources| · V)` memory.
+    pub(super) fn from_adjacency(adjacency: &[Vec<(usize, f64)>], sources: &[usize]) -> Self {
         use rayon::prelude::*;
-        let n = road.n_vertices();
+        let n = adjacency.len();
         let mut unique: Vec<usize> = sources.to_vec();
         unique.sort_unstable();
         unique.dedup();
@@ -31,8 +28,10 @@ impl ShortestPaths {
         for (row, &s) in unique.iter().enumerate() {
             row_of[s] = row as u32;
         }
-        let rows: Vec<(Vec<f64>, Vec<usize>)> =
-            unique.par_iter().map(|&s| road.dijkstra(s)).collect();
+        let rows: Vec<(Vec<f64>, Vec<usize>)> = unique
+            .par_iter()
+            .map(|&s| dijkstra_on(adjacency, s))
+            .collect();
         let mut dist = Vec::with_capacity(unique.len() * n);
         let mut pred = Vec::with_capacity(unique.len() * n);
         for (d, p) in rows {
@@ -44,7 +43,7 @@ impl ShortestPaths {
             row_of,
             dist,
             pred,
-            adjacency: road.adjacency.clone(),
+            adjacency: adjacency.to_vec(),
         }
     }
 

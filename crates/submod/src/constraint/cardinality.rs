@@ -1,6 +1,6 @@
 //! The cardinality constraint `|S| ≤ k`.
 
-use super::Constraint;
+use super::traits::Constraint;
 use crate::error::{Error, Result};
 
 /// `|S| ≤ k` over `n` items (the paper's Eq. 5 with `k = n_g`): a uniform matroid.

@@ -1,6 +1,6 @@
 //! A general matroid given by an independence oracle.
 
-use super::Constraint;
+use super::traits::Constraint;
 use crate::error::{Error, Result};
 
 /// Answers whether a set of items is independent. Any `Fn(&[usize]) -> bool` is one.

@@ -1,6 +1,6 @@
 //! Partition matroids: at most `c_b` items from each block `b`.
 
-use super::Constraint;
+use super::traits::Constraint;
 use crate::error::{Error, Result};
 
 /// At most `capacities[b]` items from block `b`, where the blocks partition the ground set

@@ -1,6 +1,6 @@
 //! Exhaustive search for the optimum of small instances.
 
-use super::{Selection, check_sizes};
+use super::selection::{Selection, check_sizes};
 use crate::constraint::Constraint;
 use crate::error::{Error, Result};
 use crate::objective::Objective;

@@ -1,6 +1,6 @@
 //! The greedy algorithm and its lazy (accelerated) form.
 
-use super::{Selection, check_sizes};
+use super::selection::{Selection, check_sizes};
 use crate::constraint::Constraint;
 use crate::error::Result;
 use crate::objective::Objective;

@@ -1,6 +1,8 @@
 //! Swap local search from the greedy selection, and the choice of maximiser.
 
-use super::{Selection, branch_and_bound, check_sizes, lazy_greedy};
+use super::exhaustive::branch_and_bound;
+use super::greedy::lazy_greedy;
+use super::selection::{Selection, check_sizes};
 use crate::constraint::Constraint;
 use crate::error::Result;
 use crate::objective::Objective;

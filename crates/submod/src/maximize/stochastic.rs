@@ -2,7 +2,7 @@
 
 use rand::{Rng, RngExt};
 
-use super::{Selection, check_sizes};
+use super::selection::{Selection, check_sizes};
 use crate::constraint::Constraint;
 use crate::error::{Error, Result};
 use crate::objective::Objective;

@@ -1,6 +1,6 @@
 //! Weighted coverage functions.
 
-use super::{LinearObjective, Objective};
+use super::traits::{LinearObjective, Objective};
 use crate::error::{Error, Result, check_nonnegative};
 
 /// `f(S) = Σ_{e ∈ ∪_{u∈S} C_u} w_e`: each item `u` covers a set `C_u` of elements, and the value of a

@@ -1,7 +1,7 @@
 //! Feature-based objectives `Σ_d w_d h_d(Σ_{i∈S} x_id)`.
 
 use super::decay::geometric_basis;
-use super::{LinearObjective, Objective};
+use super::traits::{LinearObjective, Objective};
 use crate::error::{Error, Result, check_len, check_nonnegative};
 
 /// A concave, nondecreasing `h : [0, ∞) → [0, ∞)` with `h(0) = 0`.

@@ -7,7 +7,7 @@
 use super::{Scratch, SmoothedGreedy};
 use crate::constraint::Constraint;
 use crate::error::{Error, Result};
-use crate::maximize::check_sizes;
+use crate::maximize::selection::check_sizes;
 use crate::objective::{LinearObjective, Objective};
 
 /// The largest number of sequences [`SmoothedGreedy::distribution`] will enumerate:

@@ -2,7 +2,7 @@
 
 use rand::{Rng, RngExt};
 
-use super::check_sizes;
+use super::selection::check_sizes;
 
 use crate::constraint::Constraint;
 use crate::error::{Error, Result, check_selection};

@@ -320,7 +320,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
-    use crate::objective::{LinearObjective as _, Objective as _};
+    use crate::objective::traits::{LinearObjective as _, Objective as _};
 
     /// The same family with its lanes dropped: every part's offset read, as before them.
     fn without_lanes(family: &DecayFamily) -> DecayFamily {

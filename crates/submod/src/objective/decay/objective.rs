@@ -4,7 +4,7 @@
 use super::layout::{dot, lookup_sum, with_zeroed};
 use super::{DecayFamily, Storage};
 use crate::error::{Result, check_len, check_nonnegative};
-use crate::objective::{LinearObjective, Objective, SoftmaxStep};
+use crate::objective::traits::{LinearObjective, Objective, SoftmaxStep};
 
 impl DecayFamily {
     /// The objective with weights `w` (length `P · |Γ|`, part-major, finite and `≥ 0`).

@@ -4,7 +4,7 @@
 use super::Storage;
 use super::layout::{PAD, Run};
 use super::objective::{DecayObjective, DecayState};
-use crate::objective::{SoftmaxStep, plain_softmax_step};
+use crate::objective::traits::{SoftmaxStep, plain_softmax_step};
 
 impl DecayObjective<'_> {
     /// Lookup layout with packed groups: one pass over the candidates, with no `exp` per item.
