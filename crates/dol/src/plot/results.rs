@@ -52,7 +52,6 @@ fn results_on<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, r: &Results) ->
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the results: {e}");
     let (mut geometry, area, panel) = frame(root, &r.title, 250)?;
     let n = r.panels.len().max(1);
     let (w, _) = area.dim_in_pixel();
@@ -70,114 +69,147 @@ where
             (a, rest.clone())
         };
         rest = next;
-        let rows = result.rows.len().max(1);
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for row in &result.rows {
-            let half = if row.ci95.is_finite() { row.ci95 } else { 0.0 };
-            lo = lo.min(row.mean - half);
-            hi = hi.max(row.mean + half);
-            if let Some((m, sd)) = row.paper {
-                lo = lo.min(m - sd);
-                hi = hi.max(m + sd);
-            }
+        let row_names = (p == 0).then_some(names);
+        any_paper |= draw_panel(&this, result, row_names, &mut geometry)?;
+    }
+    draw_legend(
+        &panel,
+        &results_legend(any_paper, &mut geometry),
+        &mut geometry,
+    )?;
+    Ok(geometry)
+}
+
+/// The x range of one panel: every row's interval, and the paper's mean ± sd where it has one.
+fn value_range(result: &ResultPanel) -> std::ops::Range<f64> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for row in &result.rows {
+        let half = if row.ci95.is_finite() { row.ci95 } else { 0.0 };
+        lo = lo.min(row.mean - half);
+        hi = hi.max(row.mean + half);
+        if let Some((m, sd)) = row.paper {
+            lo = lo.min(m - sd);
+            hi = hi.max(m + sd);
         }
-        let xs = if lo.is_finite() {
-            padded(lo, hi, 0.5)
-        } else {
-            0.0..1.0
-        };
-        let x_step = (xs.end - xs.start) / 6.0;
-        let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
-        let labels: Vec<String> = result.rows.iter().map(|r| r.label.clone()).collect();
-        let mut chart = ChartBuilder::on(&this)
-            .caption(&result.title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(if p == 0 { names } else { 0 })
-            .build_cartesian_2d(xs, -0.5..rows as f64 - 0.5)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("avg # UAVs recharged")
-            .label_style(("sans-serif", 13))
-            .y_labels(rows)
-            .x_labels(6)
-            .x_label_formatter(&|v| x_ticks.note(real_label(*v, x_step)))
-            .y_label_formatter(&|v| {
-                let i = v.round();
-                if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() && p == 0 {
-                    y_ticks.note(labels[rows - 1 - i as usize].clone())
-                } else {
-                    String::new()
-                }
-            })
-            .draw()
-            .map_err(err)?;
-        for (i, row) in result.rows.iter().enumerate() {
-            let y = (rows - 1 - i) as f64;
-            let colour = if row.learned {
-                PALETTE[0]
+    }
+    if lo.is_finite() {
+        padded(lo, hi, 0.5)
+    } else {
+        0.0..1.0
+    }
+}
+
+/// One setting's panel: per row its mean and interval, and the paper's mean ± sd where it has
+/// one; the row names in a margin of `row_names` pixels (the first panel only). Returns whether
+/// it drew the paper's numbers.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    result: &ResultPanel,
+    row_names: Option<u32>,
+    geometry: &mut Geometry,
+) -> Result<bool>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the results: {e}");
+    let rows = result.rows.len().max(1);
+    let xs = value_range(result);
+    let x_step = (xs.end - xs.start) / 6.0;
+    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
+    let labels: Vec<String> = result.rows.iter().map(|r| r.label.clone()).collect();
+    let mut chart = ChartBuilder::on(area)
+        .caption(&result.title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(row_names.unwrap_or(0))
+        .build_cartesian_2d(xs, -0.5..rows as f64 - 0.5)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("avg # UAVs recharged")
+        .label_style(("sans-serif", 13))
+        .y_labels(rows)
+        .x_labels(6)
+        .x_label_formatter(&|v| x_ticks.note(real_label(*v, x_step)))
+        .y_label_formatter(&|v| {
+            let i = v.round();
+            if (v - i).abs() < 1e-6
+                && i >= 0.0
+                && (i as usize) < labels.len()
+                && row_names.is_some()
+            {
+                y_ticks.note(labels[rows - 1 - i as usize].clone())
             } else {
-                RGBColor(90, 90, 90)
-            };
-            if row.ci95.is_finite() {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![
-                            (row.mean - row.ci95, y + 0.1),
-                            (row.mean + row.ci95, y + 0.1),
-                        ],
-                        colour.stroke_width(2),
-                    )))
-                    .map_err(err)?;
+                String::new()
             }
+        })
+        .draw()
+        .map_err(err)?;
+    let mut any_paper = false;
+    for (i, row) in result.rows.iter().enumerate() {
+        let y = (rows - 1 - i) as f64;
+        let colour = if row.learned {
+            PALETTE[0]
+        } else {
+            RGBColor(90, 90, 90)
+        };
+        if row.ci95.is_finite() {
             chart
-                .draw_series(std::iter::once(Circle::new(
-                    (row.mean, y + 0.1),
-                    5,
-                    colour.filled(),
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![
+                        (row.mean - row.ci95, y + 0.1),
+                        (row.mean + row.ci95, y + 0.1),
+                    ],
+                    colour.stroke_width(2),
                 )))
                 .map_err(err)?;
-            if let Some((m, sd)) = row.paper {
-                any_paper = true;
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(m - sd, y - 0.2), (m + sd, y - 0.2)],
-                        PALETTE[3].stroke_width(1),
-                    )))
-                    .map_err(err)?;
-                chart
-                    .draw_series(std::iter::once(TriangleMarker::new(
-                        (m, y - 0.2),
-                        6,
-                        PALETTE[3].stroke_width(2),
-                    )))
-                    .map_err(err)?;
-            }
         }
-        geometry.plots.push(Rect::of(chart.plotting_area()));
-        geometry.x_ticks.push(x_ticks.take());
-        geometry.y_ticks.push(y_ticks.take());
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (row.mean, y + 0.1),
+                5,
+                colour.filled(),
+            )))
+            .map_err(err)?;
+        if let Some((m, sd)) = row.paper {
+            any_paper = true;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(m - sd, y - 0.2), (m + sd, y - 0.2)],
+                    PALETTE[3].stroke_width(1),
+                )))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    (m, y - 0.2),
+                    6,
+                    PALETTE[3].stroke_width(2),
+                )))
+                .map_err(err)?;
+        }
     }
+    geometry.plots.push(Rect::of(chart.plotting_area()));
+    geometry.x_ticks.push(x_ticks.take());
+    geometry.y_ticks.push(y_ticks.take());
+    Ok(any_paper)
+}
+
+/// The legend of the results figure (the paper's entry where a panel drew its numbers), its
+/// series noted in `geometry`.
+fn results_legend(any_paper: bool, geometry: &mut Geometry) -> Legend {
     let mut legend = Legend::default();
-    legend.add(
-        "learned row: mean over seeds, 95 % CI",
-        Swatch::Whisker(PALETTE[0].to_rgba()),
-    );
-    legend.add(
-        "baseline or oracle: the same",
-        Swatch::Whisker(RGBColor(90, 90, 90).to_rgba()),
-    );
-    geometry
-        .series
-        .push("learned row: mean over seeds, 95 % CI".into());
-    geometry.series.push("baseline or oracle: the same".into());
+    for (label, colour) in [
+        ("learned row: mean over seeds, 95 % CI", PALETTE[0]),
+        ("baseline or oracle: the same", RGBColor(90, 90, 90)),
+    ] {
+        legend.add(label, Swatch::Whisker(colour.to_rgba()));
+        geometry.series.push(label.into());
+    }
     if any_paper {
         let label = "the paper's Table I: mean ± sd (its simulator)";
         legend.add(label, Swatch::Paper(PALETTE[3].to_rgba()));
         geometry.series.push(label.into());
     }
-    draw_legend(&panel, &legend, &mut geometry)?;
-    Ok(geometry)
+    legend
 }
