@@ -7,6 +7,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
+use dol_experiment::config::{self, ReproConfig, Scenario};
+use dol_experiment::pipeline::{PreparedCell, evaluate_model, train_model};
+use dol_experiment::stats::{Interval, mean_sd};
 use dol_learn::{GradientKind, LinearFamily, Method, TrainConfig};
 use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
@@ -14,9 +17,6 @@ use serde::Serialize;
 use crate::runtime::{progress, thread_pool};
 use crate::store::folder::Staged;
 use crate::store::output::{write_atomic, write_csv, write_json};
-use dol_experiment::config::{self, ReproConfig, Scenario};
-use dol_experiment::pipeline::{PreparedCell, evaluate_model, train_model};
-use dol_experiment::stats::{Interval, mean_sd};
 
 /// Arguments of `dol ablation`.
 #[derive(Debug, Args)]

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
+use dol_experiment::pipeline::{self, Prepared, Row, Split, family_of};
+use dol_experiment::stats::mean_sd;
 use ndarray::Array2;
 use serde::Serialize;
 
@@ -15,8 +17,6 @@ use crate::store::data::{
 };
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_atomic, write_csv, write_json};
-use dol_experiment::pipeline::{self, Prepared, Row, Split, family_of};
-use dol_experiment::stats::mean_sd;
 
 /// Arguments of `dol evaluate`.
 #[derive(Debug, Args)]

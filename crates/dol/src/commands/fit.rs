@@ -3,14 +3,14 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
+use dol_experiment::pipeline::{Split, family_of, fit_all};
+use dol_experiment::stats::mean_sd;
 use ndarray::{Array1, Array2};
 
 use crate::args::DataArgs;
 use crate::runtime::stage;
 use crate::store::data::{Shapes, read_data_config, read_evaluated, report_dropped, save};
 use crate::store::folder::DataFolder;
-use dol_experiment::pipeline::{Split, family_of, fit_all};
-use dol_experiment::stats::mean_sd;
 
 /// Runs `dol fit`: [`fit_all`] on every split's saved selections and values.
 pub fn fit(args: &DataArgs) -> Result<()> {

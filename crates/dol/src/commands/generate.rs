@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::Args;
+use dol_experiment::config::{self, Setting};
+use dol_experiment::pipeline::{self, RawContext, Split, family_of};
 use dol_sim::{Rollouts, World};
 use ndarray::{Array2, Array3};
 use serde::Serialize;
@@ -16,8 +18,6 @@ use crate::runtime::stage;
 use crate::store::data::{DataConfig, report_dropped, save};
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_csv, write_json, write_toml};
-use dol_experiment::config::{self, Setting};
-use dol_experiment::pipeline::{self, RawContext, Split, family_of};
 
 /// Arguments of `dol generate`.
 #[derive(Debug, Args)]

@@ -7,6 +7,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
+use dol_experiment::config::{self, ReproConfig};
+use dol_experiment::pipeline::{self, CellResult};
+use dol_experiment::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 use dol_learn::Method;
 use dol_sim::{World, simulate};
 use serde::Serialize;
@@ -16,9 +19,6 @@ use crate::runtime::{progress, thread_pool};
 use crate::store::cells::{CellLog, CellRunner, CellStore, Shard};
 use crate::store::folder::{self, Staged};
 use crate::store::output::{ensure_dir, write_atomic, write_csv, write_json};
-use dol_experiment::config::{self, ReproConfig};
-use dol_experiment::pipeline::{self, CellResult};
-use dol_experiment::report::{self, ScenarioKind, ScenarioTables, SettingTable};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]

@@ -3,24 +3,20 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use clap::Args;
+use dol_experiment::config::{self, ReproConfig, Scenario, Setting};
+use dol_experiment::pipeline::{Row, run_cell};
+use dol_experiment::stats::{Interval, mean_sd};
 use dol_learn::Method;
-use plotters::coord::Shift;
-use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::plot::{
-    Figure, Geometry, Legend, PALETTE, Rect, Ticks, draw_legend, frame, marker_of, padded,
-    real_label, save_figure, swatch_of,
-};
+use crate::plot::save_figure;
+use crate::plot::sweep::{Point, Sweep};
 use crate::runtime::{progress, thread_pool};
 use crate::store::cells::{CellRunner, CellStore, Shard};
 use crate::store::folder::{self, Staged};
 use crate::store::output::{write_atomic, write_csv, write_json};
-use dol_experiment::config::{self, ReproConfig, Scenario, Setting};
-use dol_experiment::pipeline::{Row, run_cell, serialize_label};
-use dol_experiment::stats::{Interval, mean_sd};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -56,16 +52,6 @@ pub struct SweepArgs {
     /// Print the sweep as one JSON object on stdout instead of Markdown.
     #[arg(long)]
     json: bool,
-}
-
-/// One row's mean at one training-set size.
-#[derive(Serialize)]
-struct Point {
-    train_contexts: usize,
-    #[serde(serialize_with = "serialize_label")]
-    row: Row,
-    mean: f64,
-    ci95_over_seeds: f64,
 }
 
 /// DOL − two-stage at one training-set size, paired over seeds.
@@ -281,14 +267,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     write_atomic(&out.join("sweep.md"), md.as_bytes())?;
     write_csv(&out.join("sweep.csv"), &report.points)?;
     write_json(&out.join("sweep.json"), &report)?;
-    save_figure(
-        out,
-        "sweep",
-        &Plot {
-            report: &report,
-            sizes: &sizes,
-        },
-    )?;
+    save_figure(out, "sweep", &sweep_figure(&report, &sizes))?;
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     staged.commit()?;
     if args.json {
@@ -303,135 +282,17 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-struct Plot<'a> {
-    report: &'a SweepReport,
-    sizes: &'a [usize],
-}
-
-impl Figure for Plot<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_on(root, self.report, self.sizes)
+/// The figure of a sweep's report.
+fn sweep_figure<'a>(report: &'a SweepReport, sizes: &'a [usize]) -> Sweep<'a> {
+    Sweep {
+        title: format!(
+            "scenario {}: the methods against the training-set size (n_a = {}, n_g = {}, {} seed(s))",
+            report.scenario, report.n_a, report.n_g, report.seeds
+        ),
+        sizes,
+        rows: &SHOWN,
+        points: &report.points,
     }
-}
-
-/// The sizes on an evenly spaced axis (one slot per size, labelled with the size), each
-/// series offset a little within its slot so their intervals do not sit on top of each other.
-fn draw_on<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    report: &SweepReport,
-    sizes: &[usize],
-) -> Result<Geometry>
-where
-    DB::ErrorType: 'static,
-{
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e}");
-    let title = format!(
-        "scenario {}: the methods against the training-set size (n_a = {}, n_g = {}, {} seed(s))",
-        report.scenario, report.n_a, report.n_g, report.seeds
-    );
-    let (mut geometry, area, panel) = frame(root, &title, 250)?;
-    let (lo, hi) = report
-        .points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            // One seed has no interval (NaN): the range is the means'.
-            let half = if p.ci95_over_seeds.is_finite() {
-                p.ci95_over_seeds
-            } else {
-                0.0
-            };
-            (l.min(p.mean - half), h.max(p.mean + half))
-        });
-    let ys = if lo.is_finite() {
-        padded(lo, hi, 0.2)
-    } else {
-        0.0..1.0
-    };
-    let y_step = (ys.end - ys.start) / 8.0;
-    let slots = sizes.len();
-    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
-    let mut chart = ChartBuilder::on(&area)
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-0.5..slots as f64 - 0.5, ys)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("training contexts")
-        .y_desc("avg # UAVs recharged")
-        .label_style(("sans-serif", 14))
-        .x_labels(slots.max(2) * 2 + 1)
-        .x_label_formatter(&|v| {
-            let i = v.round();
-            x_ticks.note(
-                if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < sizes.len() {
-                    sizes[i as usize].to_string()
-                } else {
-                    String::new()
-                },
-            )
-        })
-        .y_label_formatter(&|v| y_ticks.note(real_label(*v, y_step)))
-        .draw()
-        .map_err(err)?;
-    let mut legend = Legend::default();
-    let m = SHOWN.len() as f64;
-    for (k, &row) in SHOWN.iter().enumerate() {
-        let colour = PALETTE[k];
-        let offset = (k as f64 - (m - 1.0) / 2.0) * 0.06;
-        let pts: Vec<(f64, f64, f64)> = report
-            .points
-            .iter()
-            .filter(|p| p.row == row)
-            .filter_map(|p| {
-                let slot = sizes.iter().position(|&s| s == p.train_contexts)?;
-                Some((slot as f64 + offset, p.mean, p.ci95_over_seeds))
-            })
-            .collect();
-        let learned = row.is_learned();
-        if learned {
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-        } else {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    6,
-                    4,
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(pts.iter().filter(|p| p.2.is_finite()).map(|p| {
-                PathElement::new(
-                    vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)],
-                    colour.stroke_width(1),
-                )
-            }))
-            .map_err(err)?;
-        chart
-            .draw_series(pts.iter().map(|p| marker_of::<DB>(k, (p.0, p.1), colour)))
-            .map_err(err)?;
-        let swatch = swatch_of(k, colour);
-        let label = format!("{}{}", row.label(), if learned { "" } else { " (dashed)" });
-        legend.add(&label, swatch);
-        geometry.series.push(label);
-    }
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
-    geometry.x_counts = true;
-    draw_legend(&panel, &legend, &mut geometry)?;
-    Ok(geometry)
 }
 
 #[cfg(test)]
@@ -464,10 +325,7 @@ mod tests {
                 points,
                 dol_minus_two_stage: Vec::new(),
             };
-            let g = crate::plot::tests::render_png(&Plot {
-                report: &report,
-                sizes: &sizes,
-            });
+            let g = crate::plot::tests::render_png(&sweep_figure(&report, &sizes));
             crate::plot::tests::check("sweep", &g);
             let shown: Vec<&String> = g.x_ticks[0].iter().filter(|t| !t.is_empty()).collect();
             assert_eq!(shown.len(), sizes.len(), "{shown:?}");

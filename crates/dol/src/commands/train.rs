@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
 use clap::{Args, ValueEnum};
+use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 use dol_learn::Method;
 use dol_sim::World;
 
@@ -15,7 +16,6 @@ use crate::store::data::{
 };
 use crate::store::folder::DataFolder;
 use crate::store::output::{write_atomic, write_csv};
-use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 
 /// The trainers, for the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -5,17 +5,18 @@
 //! Sans), so plots render on a machine with no fonts installed.
 //!
 //! `frame.rs` holds the layout every figure shares and `legend.rs` its legend; `map.rs`,
-//! `curves.rs` and `results.rs` are one figure each.
+//! `curves.rs`, `results.rs` and `sweep.rs` are one figure each.
 
 pub mod curves;
 pub mod frame;
 pub mod legend;
 pub mod map;
 pub mod results;
+pub mod sweep;
 
 pub use curves::Curves;
-pub use frame::{Figure, Geometry, PALETTE, Rect, Ticks, frame, padded, real_label, save_figure};
-pub use legend::{Legend, Swatch, draw_legend, marker_of, swatch_of};
+pub use frame::{Figure, Geometry, PALETTE, Rect, Ticks, frame, real_label, save_figure};
+pub use legend::{Legend, Swatch, draw_legend};
 pub use map::MapData;
 pub use results::{ResultPanel, ResultRow, Results};
 

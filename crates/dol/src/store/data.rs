@@ -16,6 +16,8 @@
 use std::path::Path;
 
 use anyhow::{Context as _, Result, bail};
+use dol_experiment::config::{ReproConfig, Setting};
+use dol_experiment::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
 use dol_learn::Method;
 use dol_sim::{Landing, RechargeTable, Rollouts, World};
 use ndarray::{Array1, Array2, Array3};
@@ -24,8 +26,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::runtime::stage;
 use crate::store::output::render_atomic;
-use dol_experiment::config::{ReproConfig, Setting};
-use dol_experiment::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
 
 /// What a data folder was made from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
