@@ -337,8 +337,7 @@ where
         .map_err(err)?;
     let mut legend = Legend::default();
     let mut add = |label: String, swatch: Swatch, geometry: &mut Geometry| {
-        legend.add(&label, swatch);
-        geometry.series.push(label);
+        legend.add_series(geometry, label, swatch);
     };
     chart
         .draw_series(
@@ -420,9 +419,7 @@ where
         Swatch::Dashed(BLACK.to_rgba(), 1),
         &mut geometry,
     );
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
+    geometry.add_plot(Rect::of(chart.plotting_area()), &x_ticks, &y_ticks);
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)
 }

@@ -116,13 +116,10 @@ where
                 Swatch::Dashed(colour.mix(0.6), 1),
             ),
         ] {
-            legend.add(&label, swatch);
-            geometry.series.push(label);
+            legend.add_series(&mut geometry, label, swatch);
         }
     }
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
+    geometry.add_plot(Rect::of(chart.plotting_area()), &x_ticks, &y_ticks);
     geometry.x_counts = true;
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)

@@ -102,6 +102,15 @@ pub struct Geometry {
     pub x_counts: bool,
 }
 
+impl Geometry {
+    /// Records one plotting area and the tick labels its axes printed.
+    pub fn add_plot(&mut self, area: Rect, x_ticks: &Ticks, y_ticks: &Ticks) {
+        self.plots.push(area);
+        self.x_ticks.push(x_ticks.take());
+        self.y_ticks.push(y_ticks.take());
+    }
+}
+
 /// A figure that can be drawn on any plotters backend.
 pub trait Figure {
     /// Pixel size of the figure.

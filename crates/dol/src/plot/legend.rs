@@ -38,6 +38,19 @@ impl Legend {
     pub fn add(&mut self, label: impl Into<String>, swatch: Swatch) {
         self.entries.push((label.into(), swatch));
     }
+
+    /// [`add`](Self::add), noting the series in `geometry` too (the tests check that every drawn
+    /// series has its entry).
+    pub fn add_series(
+        &mut self,
+        geometry: &mut Geometry,
+        label: impl Into<String>,
+        swatch: Swatch,
+    ) {
+        let label = label.into();
+        geometry.series.push(label.clone());
+        self.add(label, swatch);
+    }
 }
 
 /// Draws `legend` in its panel, wrapping long labels, and records its entries.

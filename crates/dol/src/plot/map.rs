@@ -67,8 +67,7 @@ struct Layers {
 impl Layers {
     /// A drawn series and its legend entry.
     fn add(&mut self, label: String, swatch: Swatch) {
-        self.legend.add(&label, swatch);
-        self.geometry.series.push(label);
+        self.legend.add_series(&mut self.geometry, label, swatch);
     }
 }
 
@@ -120,9 +119,7 @@ where
         .y_label_formatter(&|v| y_ticks.note(real_label(*v, step)))
         .draw()
         .map_err(err)?;
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
+    geometry.add_plot(Rect::of(chart.plotting_area()), &x_ticks, &y_ticks);
     let mut layers = Layers {
         scale: Scale::of(data.world.road().n_vertices(), data.world.tours().len()),
         legend: Legend::default(),

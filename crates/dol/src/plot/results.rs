@@ -189,9 +189,7 @@ where
                 .map_err(err)?;
         }
     }
-    geometry.plots.push(Rect::of(chart.plotting_area()));
-    geometry.x_ticks.push(x_ticks.take());
-    geometry.y_ticks.push(y_ticks.take());
+    geometry.add_plot(Rect::of(chart.plotting_area()), &x_ticks, &y_ticks);
     Ok(any_paper)
 }
 
@@ -203,13 +201,11 @@ fn results_legend(any_paper: bool, geometry: &mut Geometry) -> Legend {
         ("learned row: mean over seeds, 95 % CI", PALETTE[0]),
         ("baseline or oracle: the same", RGBColor(90, 90, 90)),
     ] {
-        legend.add(label, Swatch::Whisker(colour.to_rgba()));
-        geometry.series.push(label.into());
+        legend.add_series(geometry, label, Swatch::Whisker(colour.to_rgba()));
     }
     if any_paper {
         let label = "the paper's Table I: mean ± sd (its simulator)";
-        legend.add(label, Swatch::Paper(PALETTE[3].to_rgba()));
-        geometry.series.push(label.into());
+        legend.add_series(geometry, label, Swatch::Paper(PALETTE[3].to_rgba()));
     }
     legend
 }
