@@ -15,7 +15,6 @@ mod args;
 mod commands;
 mod plot;
 mod runtime;
-mod store;
 
 use clap::{Parser, Subcommand};
 use commands::{

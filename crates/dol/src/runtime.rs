@@ -2,6 +2,7 @@
 //! much it says (`--quiet`, `--verbose`).
 
 use std::io::IsTerminal as _;
+use std::path::Path;
 use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -143,5 +144,21 @@ impl Progress {
                 self.unit
             );
         }
+    }
+}
+
+/// Tells the user which files of later steps a step dropped as stale.
+pub fn report_dropped(data: &Path, dropped: &[String]) {
+    if !dropped.is_empty() {
+        stage(format!(
+            "  {}: removed {} made from the old data ({})",
+            data.display(),
+            if dropped.len() == 1 {
+                "one file"
+            } else {
+                "the files"
+            },
+            dropped.join(", ")
+        ));
     }
 }

@@ -63,6 +63,34 @@ pub enum ExperimentError {
     /// more fits than contexts, a test context without rollouts.
     #[error("{0}")]
     Data(String),
+    /// A file or folder that could not be read, written, listed or moved.
+    #[error("{what}")]
+    File {
+        /// What was being done, with the path (`reading data/counts.npy`).
+        what: String,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// A stored file whose contents do not decode (JSON, TOML, CSV, `.npy`).
+    #[error("{what}")]
+    Decode {
+        /// What was being done, with the path (`parsing data/manifest.json`).
+        what: String,
+        /// The decoder's error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A folder or stored file that is not what its manifest, its layout or the command needs:
+    /// the message names it and says what to do.
+    #[error("{0}")]
+    Store(String),
+    /// An error met inside a file or a step, with what names it (the file's path).
+    #[error("{context}")]
+    Within {
+        /// The file or step.
+        context: String,
+        /// The error.
+        source: Box<ExperimentError>,
+    },
 }
 
 /// The crate's result.

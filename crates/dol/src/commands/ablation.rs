@@ -15,8 +15,8 @@ use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
 use crate::runtime::{progress, thread_pool};
-use crate::store::folder::Staged;
-use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::store::folder::Staged;
+use dol_experiment::store::output::{write_atomic, write_csv, write_json};
 
 /// Arguments of `dol ablation`.
 #[derive(Debug, Args)]

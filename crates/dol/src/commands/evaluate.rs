@@ -11,12 +11,12 @@ use dol_experiment::stats::mean_sd;
 use ndarray::Array2;
 use serde::Serialize;
 
-use crate::runtime::stage;
-use crate::store::data::{
-    Shapes, read_data_config, read_landings, read_models, read_prepared, report_dropped, tables,
+use crate::runtime::{report_dropped, stage};
+use dol_experiment::store::data::{
+    Shapes, read_data_config, read_landings, read_models, read_prepared, tables,
 };
-use crate::store::folder::DataFolder;
-use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::store::folder::DataFolder;
+use dol_experiment::store::output::{write_atomic, write_csv, write_json};
 
 /// Arguments of `dol evaluate`.
 #[derive(Debug, Args)]
@@ -57,9 +57,9 @@ fn user_row(
 ) -> Result<Vec<f64>> {
     let what = if weights { "weights" } else { "selections" };
     let a: Array2<f64> = if weights {
-        crate::store::npy::read(path, &format!("--weights {}", path.display()))?
+        dol_experiment::store::npy::read(path, &format!("--weights {}", path.display()))?
     } else {
-        let raw: Array2<i64> = crate::store::npy::read(
+        let raw: Array2<i64> = dol_experiment::store::npy::read(
             path,
             &format!("--selections {} (int64 expected)", path.display()),
         )?;
@@ -82,7 +82,7 @@ fn user_row(
             "--{what} {}: entry [{i}, {j}] = {num} is not a finite{} number",
             path.display(),
             if weights { " non-negative" } else { "" },
-            num = crate::store::npy::number(*v),
+            num = dol_experiment::store::npy::number(*v),
         );
     }
     // Sums of weights near f64's largest overflow to infinity and tie every tour; decisions
@@ -91,7 +91,7 @@ fn user_row(
         bail!(
             "--weights {}: entry [{i}, {j}] = {} exceeds 1e100, where sums of weights overflow; divide the weights by a common factor (the decisions do not change)",
             path.display(),
-            crate::store::npy::number(*v)
+            dol_experiment::store::npy::number(*v)
         );
     }
     test.iter()

@@ -3,22 +3,18 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use clap::Args;
 use dol_submod::{
     Constraint, LinearObjective, Objective, PartitionMatroid, Regularizer, SmoothedGreedy,
     WeightedCoverage, exact_gradient, exhaustive,
 };
-use plotters::coord::Shift;
-use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::plot::{
-    Figure, Geometry, Legend, PALETTE, Rect, Swatch, Ticks, draw_legend, frame, real_label,
-    save_figure,
-};
-use crate::store::folder::Staged;
-use crate::store::output::write_json;
+use crate::plot::misalignment::{Fit, Misalignment};
+use crate::plot::save_figure;
+use dol_experiment::store::folder::Staged;
+use dol_experiment::store::output::write_json;
 
 /// Arguments of `dol example misalignment`.
 #[derive(Debug, Args)]
@@ -271,7 +267,8 @@ fn finish(
     betas: &[f64],
     report: &Report,
 ) -> Result<()> {
-    save_figure(staged.dir(), "misalignment", &Plot { zs, betas, report })?;
+    let fits = fits(report);
+    save_figure(staged.dir(), "misalignment", &figure(zs, betas, &fits))?;
     write_json(&staged.dir().join("misalignment.json"), report)?;
     println!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
     for (name, m) in [("MSE", &report.mse), ("DOL", &report.dol)] {
@@ -289,139 +286,26 @@ fn finish(
     Ok(())
 }
 
-struct Plot<'a> {
-    zs: &'a [f64],
-    betas: &'a [f64],
-    report: &'a Report,
-}
-
-impl Figure for Plot<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<Geometry>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_on(root, self.zs, self.betas, self.report)
+/// The figure's data: the training points and both fits.
+fn figure<'a>(zs: &'a [f64], betas: &'a [f64], fits: &'a [Fit]) -> Misalignment<'a> {
+    Misalignment {
+        zs,
+        betas,
+        fits,
+        beta_star: BETA_STAR,
+        z_star: Z_STAR,
+        z_max: Z_MAX,
     }
 }
 
-fn draw_on<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    zs: &[f64],
-    betas: &[f64],
-    report: &Report,
-) -> Result<Geometry>
-where
-    DB::ErrorType: 'static,
-{
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e}");
-    let (mut geometry, area, panel) = frame(
-        root,
-        "misalignment: an MSE fit and a decision-oriented fit of the weights ŵ₁(z), ŵ₂(z)",
-        300,
-    )?;
-    let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
-    let mut chart = ChartBuilder::on(&area)
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..Z_MAX, -0.2..1.2)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("context z")
-        .y_desc("weight")
-        .label_style(("sans-serif", 14))
-        .x_label_formatter(&|v| x_ticks.note(real_label(*v, 0.1)))
-        .y_label_formatter(&|v| y_ticks.note(real_label(*v, 0.1)))
-        .draw()
-        .map_err(err)?;
-    let mut legend = Legend::default();
-    let mut add = |label: String, swatch: Swatch, geometry: &mut Geometry| {
-        legend.add_series(geometry, label, swatch);
-    };
-    chart
-        .draw_series(
-            zs.iter()
-                .zip(betas)
-                .map(|(&z, &b)| Circle::new((z, b), 3, BLACK.filled())),
-        )
-        .map_err(err)?;
-    add(
-        "training data β(z) (the weight of f1)".into(),
-        Swatch::Dot(BLACK.to_rgba(), 3),
-        &mut geometry,
-    );
-    chart
-        .draw_series(LineSeries::new(
-            [(0.0, BETA_STAR), (Z_MAX, BETA_STAR)],
-            BLACK.mix(0.4),
-        ))
-        .map_err(err)?;
-    add(
-        "β* = 0.358".into(),
-        Swatch::Line(BLACK.mix(0.4), 1),
-        &mut geometry,
-    );
-    for (k, (name, m)) in [("MSE", &report.mse), ("DOL", &report.dol)]
-        .into_iter()
-        .enumerate()
-    {
-        let colour = PALETTE[if k == 0 { 3 } else { 0 }];
-        let l = m.lines;
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, l.b1), (Z_MAX, l.a1 * Z_MAX + l.b1)],
-                colour.stroke_width(2),
-            ))
-            .map_err(err)?;
-        add(
-            format!("{name}: ŵ₁(z) (rising)"),
-            Swatch::Line(colour.to_rgba(), 2),
-            &mut geometry,
-        );
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, l.b2), (Z_MAX, l.a2 * Z_MAX + l.b2)],
-                colour.mix(0.5).stroke_width(2),
-            ))
-            .map_err(err)?;
-        add(
-            format!("{name}: ŵ₂(z) (falling)"),
-            Swatch::Line(colour.mix(0.5), 2),
-            &mut geometry,
-        );
-        if m.boundary_z.is_finite() {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(m.boundary_z, -0.2), (m.boundary_z, 1.2)],
-                    6,
-                    4,
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-            add(
-                format!("{name}: decision boundary z = {:.3}", m.boundary_z),
-                Swatch::Dashed(colour.to_rgba(), 2),
-                &mut geometry,
-            );
-        }
-    }
-    chart
-        .draw_series(DashedLineSeries::new(
-            [(Z_STAR, -0.2), (Z_STAR, 1.2)],
-            3,
-            3,
-            BLACK.stroke_width(1),
-        ))
-        .map_err(err)?;
-    add(
-        format!("optimal boundary z* = {Z_STAR}"),
-        Swatch::Dashed(BLACK.to_rgba(), 1),
-        &mut geometry,
-    );
-    geometry.add_plot(Rect::of(chart.plotting_area()), &x_ticks, &y_ticks);
-    draw_legend(&panel, &legend, &mut geometry)?;
-    Ok(geometry)
+/// The fits of `report` as the figure draws them.
+fn fits(report: &Report) -> [Fit; 2] {
+    [("MSE", &report.mse), ("DOL", &report.dol)].map(|(name, m)| Fit {
+        name,
+        w1: (m.lines.a1, m.lines.b1),
+        w2: (m.lines.a2, m.lines.b2),
+        boundary_z: m.boundary_z,
+    })
 }
 
 #[cfg(test)]
@@ -436,11 +320,8 @@ mod tests {
     #[test]
     fn the_misalignment_figure_names_every_line_and_keeps_its_legend_off_the_data() {
         let (zs, betas, report) = compute(0.05, 200).unwrap();
-        let g = crate::plot::tests::render_png(&Plot {
-            zs: &zs,
-            betas: &betas,
-            report: &report,
-        });
+        let fits = fits(&report);
+        let g = crate::plot::tests::render_png(&figure(&zs, &betas, &fits));
         crate::plot::tests::check("misalignment", &g);
         for name in [
             "MSE: ŵ₂(z) (falling)",

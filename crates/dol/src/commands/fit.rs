@@ -8,9 +8,9 @@ use dol_experiment::stats::mean_sd;
 use ndarray::{Array1, Array2};
 
 use crate::args::DataArgs;
-use crate::runtime::stage;
-use crate::store::data::{Shapes, read_data_config, read_evaluated, report_dropped, save};
-use crate::store::folder::DataFolder;
+use crate::runtime::{report_dropped, stage};
+use dol_experiment::store::data::{Shapes, read_data_config, read_evaluated, save};
+use dol_experiment::store::folder::DataFolder;
 
 /// Runs `dol fit`: [`fit_all`] on every split's saved selections and values.
 pub fn fit(args: &DataArgs) -> Result<()> {

@@ -1,6 +1,6 @@
 //! `dol generate`, step 1 of the experiment step by step: contexts, their fit rollouts and
 //! evaluated selections, and the test contexts' fresh rollouts, as `.npy` files in a data folder
-//! (the layout is in [`crate::store::data`]). Each step is the [`pipeline`](dol_experiment::pipeline) step
+//! (the layout is in [`dol_experiment::store::data`]). Each step is the [`pipeline`](dol_experiment::pipeline) step
 //! of the same name with its inputs read from and its outputs written to the folder, so a run of
 //! the steps gives the numbers of a `dol reproduce` cell with the same config and seed.
 
@@ -14,10 +14,10 @@ use dol_sim::{Rollouts, World};
 use ndarray::{Array2, Array3};
 use serde::Serialize;
 
-use crate::runtime::stage;
-use crate::store::data::{DataConfig, report_dropped, save};
-use crate::store::folder::DataFolder;
-use crate::store::output::{write_csv, write_json, write_toml};
+use crate::runtime::{report_dropped, stage};
+use dol_experiment::store::data::{DataConfig, save};
+use dol_experiment::store::folder::DataFolder;
+use dol_experiment::store::output::{write_csv, write_json, write_toml};
 
 /// Arguments of `dol generate`.
 #[derive(Debug, Args)]

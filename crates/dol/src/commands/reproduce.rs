@@ -16,9 +16,9 @@ use serde::Serialize;
 
 use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
 use crate::runtime::{progress, thread_pool};
-use crate::store::cells::{CellLog, CellRunner, CellStore, Shard};
-use crate::store::folder::{self, Staged};
-use crate::store::output::{ensure_dir, write_atomic, write_csv, write_json};
+use dol_experiment::store::cells::{CellLog, CellRunner, CellStore, Shard};
+use dol_experiment::store::folder::{self, Staged};
+use dol_experiment::store::output::{ensure_dir, write_atomic, write_csv, write_json};
 
 /// Arguments of `dol reproduce`.
 #[derive(Debug, Args)]
@@ -190,13 +190,7 @@ fn run_cells(
             &keys,
             |i| {
                 progress.set_message(format!("{}: {setting}, seed {}", scenario.name, seeds[i]));
-                Ok(pipeline::run_cell(
-                    config,
-                    &world,
-                    setting,
-                    seeds[i],
-                    &Method::ALL,
-                )?)
+                pipeline::run_cell(config, &world, setting, seeds[i], &Method::ALL)
             },
             |cell: &CellResult| {
                 crate::runtime::detail(cell_line(&scenario.name, cell));
@@ -292,7 +286,8 @@ impl Plan {
         let resolved: Vec<String> = scenarios
             .iter()
             .map(|s| {
-                folder::with_road_hashes(toml::to_string_pretty(&s.config)?, &s.config.world.road)
+                let text = toml::to_string_pretty(&s.config)?;
+                Ok(folder::with_road_hashes(text, &s.config.world.road)?)
             })
             .collect::<Result<_>>()?;
         let text = folder_config(&scenarios, &resolved);

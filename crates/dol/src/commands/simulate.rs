@@ -14,8 +14,8 @@ use serde::Serialize;
 
 use crate::args::{RoadArgs, load_config};
 use crate::plot::{MapData, save_figure};
-use crate::store::folder::Staged;
-use crate::store::output::{write_atomic, write_json};
+use dol_experiment::store::folder::Staged;
+use dol_experiment::store::output::{write_atomic, write_json};
 
 /// Arguments of `dol simulate`.
 #[derive(Debug, Args)]

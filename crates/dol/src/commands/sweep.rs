@@ -14,9 +14,9 @@ use serde::Serialize;
 use crate::plot::save_figure;
 use crate::plot::sweep::{Point, Sweep};
 use crate::runtime::{progress, thread_pool};
-use crate::store::cells::{CellRunner, CellStore, Shard};
-use crate::store::folder::{self, Staged};
-use crate::store::output::{write_atomic, write_csv, write_json};
+use dol_experiment::store::cells::{CellRunner, CellStore, Shard};
+use dol_experiment::store::folder::{self, Staged};
+use dol_experiment::store::output::{write_atomic, write_csv, write_json};
 
 /// Arguments of `dol sweep`.
 #[derive(Debug, Args)]
@@ -152,7 +152,7 @@ fn run_sizes(
             bar.set_message(format!("{size} training contexts, seed {seed}"));
             let key = format!("{size}/seed-{seed}");
             if let Some(cell) = runner.cell(store, &key, || {
-                Ok(run_cell(&c, &world, setting, seed, &METHODS)?)
+                run_cell(&c, &world, setting, seed, &METHODS)
             })? {
                 cells.push(cell);
             }

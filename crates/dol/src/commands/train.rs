@@ -9,13 +9,12 @@ use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 use dol_learn::Method;
 use dol_sim::World;
 
-use crate::runtime::stage;
-use crate::store::data::{
+use crate::runtime::{report_dropped, stage};
+use dol_experiment::store::data::{
     DataConfig, Shapes, landing_key, read_data_config, read_landing, read_model, read_prepared,
-    report_dropped,
 };
-use crate::store::folder::DataFolder;
-use crate::store::output::{write_atomic, write_csv};
+use dol_experiment::store::folder::DataFolder;
+use dol_experiment::store::output::{write_atomic, write_csv};
 
 /// The trainers, for the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]

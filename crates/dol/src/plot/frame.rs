@@ -144,9 +144,9 @@ pub fn render<F: Figure>(path: &Path, figure: &F) -> Result<Geometry> {
 pub fn save_figure<F: Figure>(dir: &Path, stem: &str, figure: &F) -> Result<Geometry> {
     let mut geometry = Geometry::default();
     for ext in ["svg", "png"] {
-        crate::store::output::render_atomic(&dir.join(format!("{stem}.{ext}")), |tmp| {
+        dol_experiment::store::output::render_atomic(&dir.join(format!("{stem}.{ext}")), |tmp| {
             geometry = render(tmp, figure)?;
-            Ok(())
+            Ok::<(), anyhow::Error>(())
         })?;
     }
     Ok(geometry)

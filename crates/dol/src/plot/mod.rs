@@ -5,18 +5,18 @@
 //! Sans), so plots render on a machine with no fonts installed.
 //!
 //! `frame.rs` holds the layout every figure shares and `legend.rs` its legend; `map.rs`,
-//! `curves.rs`, `results.rs` and `sweep.rs` are one figure each.
+//! `curves.rs`, `results.rs`, `sweep.rs` and `misalignment.rs` are one figure each.
 
 pub mod curves;
 pub mod frame;
 pub mod legend;
 pub mod map;
+pub mod misalignment;
 pub mod results;
 pub mod sweep;
 
 pub use curves::Curves;
-pub use frame::{Figure, Geometry, PALETTE, Rect, Ticks, frame, real_label, save_figure};
-pub use legend::{Legend, Swatch, draw_legend};
+pub use frame::save_figure;
 pub use map::MapData;
 pub use results::{ResultPanel, ResultRow, Results};
 
@@ -33,7 +33,7 @@ pub(crate) mod tests {
     use dol_sim::World;
 
     use super::*;
-    use crate::plot::frame::{Rect, render};
+    use crate::plot::frame::{Figure, Geometry, Rect, render};
 
     /// Whether the two rectangles share any pixel.
     fn overlaps(a: &Rect, b: &Rect) -> bool {

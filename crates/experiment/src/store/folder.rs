@@ -21,7 +21,8 @@ use std::fs::File;
 use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context as _, Result, anyhow, bail};
+use crate::store::{Context as _, bail};
+use crate::{ExperimentError, Result};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest as _, Sha256};
 
@@ -184,7 +185,7 @@ impl Manifest {
         let path = dir.join(MANIFEST);
         match std::fs::symlink_metadata(&path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(anyhow!(e).context(format!("reading {}", path.display()))),
+            Err(e) => return Err(e).context(format!("reading {}", path.display())),
             Ok(m) if !m.is_file() => bail!(
                 "{} is not a regular file (a symbolic link?); dol writes its manifests as plain files",
                 path.display()
@@ -298,7 +299,7 @@ impl Manifest {
                     entry.step,
                     dir.join(MANIFEST).display()
                 ),
-                Err(e) => return Err(anyhow!(e).context(format!("reading {}", path.display()))),
+                Err(e) => return Err(e).context(format!("reading {}", path.display())),
             };
             if !meta.is_file() {
                 bail!(
@@ -425,7 +426,7 @@ pub fn lock(dir: &Path, shared: bool, flag: &str) -> Result<FolderLock> {
                     .with_context(not_writable)?;
                 (f, false)
             }
-            Err(e) => return Err(anyhow!(e).context(not_writable())),
+            Err(e) => return Err(e).context(not_writable()),
         };
         let got = if shared {
             file.try_lock_shared()
@@ -445,7 +446,7 @@ pub fn lock(dir: &Path, shared: bool, flag: &str) -> Result<FolderLock> {
                 }
             ),
             Err(std::fs::TryLockError::Error(e)) => {
-                return Err(anyhow!(e).context(format!("locking {}", path.display())));
+                return Err(e).context(format!("locking {}", path.display()));
             }
         }
         if same_file(&file, &path) {
@@ -507,7 +508,7 @@ pub fn resolve(path: &Path, flag: &str) -> Result<PathBuf> {
                 Err(_) => abs.clone(),
             })
         }
-        Err(e) => Err(anyhow!(e).context(format!("resolving {flag} {}", path.display()))),
+        Err(e) => Err(e).context(format!("resolving {flag} {}", path.display())),
     }
 }
 
@@ -585,7 +586,8 @@ fn entries(dir: &Path) -> Result<Vec<String>> {
     }
     let mut names = Vec::new();
     for e in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
-        names.push(e?.file_name().to_string_lossy().into_owned());
+        let e = e.with_context(|| format!("listing {}", dir.display()))?;
+        names.push(e.file_name().to_string_lossy().into_owned());
     }
     names.sort();
     Ok(names)
@@ -602,14 +604,16 @@ fn files_under(dir: &Path, flag: &str) -> Result<Vec<String>> {
             root.join(rel)
         };
         for e in std::fs::read_dir(&here).with_context(|| format!("listing {}", here.display()))? {
-            let e = e?;
+            let e = e.with_context(|| format!("listing {}", here.display()))?;
             let name = e.file_name().to_string_lossy().into_owned();
             let r = if rel.is_empty() {
                 name
             } else {
                 format!("{rel}/{name}")
             };
-            let kind = e.file_type()?;
+            let kind = e
+                .file_type()
+                .with_context(|| format!("reading {}", here.join(e.file_name()).display()))?;
             if kind.is_symlink() {
                 bail!(
                     "{} is a symbolic link inside {flag} {}: dol reads and writes only plain files and folders there, and replaces the folder whole; put what the link points to in its place",
@@ -642,12 +646,16 @@ fn is_leftover_temporary(rel: &str) -> bool {
 fn parent_and_name(path: &Path, flag: &str) -> Result<(PathBuf, String)> {
     let name = path
         .file_name()
-        .ok_or_else(|| anyhow!("{flag} {} names no folder", path.display()))?
+        .ok_or_else(|| {
+            ExperimentError::Store(format!("{flag} {} names no folder", path.display()))
+        })?
         .to_string_lossy()
         .into_owned();
     let parent = path
         .parent()
-        .ok_or_else(|| anyhow!("{flag} {} has no parent folder", path.display()))?
+        .ok_or_else(|| {
+            ExperimentError::Store(format!("{flag} {} has no parent folder", path.display()))
+        })?
         .to_path_buf();
     Ok((parent, name))
 }
@@ -743,7 +751,8 @@ fn swap_in(staging: &Path, out: &Path) -> Result<()> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(staging, std::fs::Permissions::from_mode(0o755))?;
+        std::fs::set_permissions(staging, std::fs::Permissions::from_mode(0o755))
+            .with_context(|| format!("setting the permissions of {}", staging.display()))?;
     }
     mark(out)?;
     exchange(staging, out).with_context(|| format!("moving the results into {}", out.display()))?;
@@ -814,7 +823,8 @@ impl Staged {
                 }
                 let (from, to) = (cells.join(&rel), self.dir().join(CELLS).join(&rel));
                 if let Some(p) = to.parent() {
-                    std::fs::create_dir_all(p)?;
+                    std::fs::create_dir_all(p)
+                        .with_context(|| format!("creating {}", p.display()))?;
                 }
                 if std::fs::hard_link(&from, &to).is_err() {
                     std::fs::copy(&from, &to)
@@ -869,7 +879,7 @@ pub fn lock_shard(out: &Path, command: &str, config_text: &str) -> Result<Folder
 }
 
 /// Swaps two folders: atomically on Linux, by two renames elsewhere.
-fn exchange(a: &Path, b: &Path) -> Result<()> {
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     {
         use rustix::fs::{CWD, RenameFlags, renameat_with};
@@ -877,7 +887,7 @@ fn exchange(a: &Path, b: &Path) -> Result<()> {
             Ok(()) => return Ok(()),
             // A file system without RENAME_EXCHANGE: fall back to two renames.
             Err(e) if e == rustix::io::Errno::INVAL || e == rustix::io::Errno::NOSYS => {}
-            Err(e) => return Err(std::io::Error::from(e).into()),
+            Err(e) => return Err(std::io::Error::from(e)),
         }
     }
     let aside = a.with_extension("old");

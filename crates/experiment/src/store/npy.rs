@@ -6,7 +6,8 @@
 use std::io::Read as _;
 use std::path::Path;
 
-use anyhow::{Context as _, Result, bail};
+use crate::store::{Context as _, bail};
+use crate::{ExperimentError, Result};
 use ndarray::Dimension;
 use ndarray_npy::ReadNpyExt;
 
@@ -90,7 +91,8 @@ fn item_bytes(descr: &str) -> Option<usize> {
 pub fn read<T: ReadNpyExt>(path: &Path, what: &str) -> Result<T> {
     checked_header(path, what)?;
     let file = std::fs::File::open(path).with_context(|| format!("reading {what}"))?;
-    T::read_npy(std::io::BufReader::new(file)).map_err(|e| anyhow::anyhow!("reading {what}: {e}"))
+    T::read_npy(std::io::BufReader::new(file))
+        .map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))
 }
 
 /// A number as a message shows it: plainly when it is of ordinary size, else in scientific
@@ -126,7 +128,8 @@ fn checked_header(path: &Path, what: &str) -> Result<Header> {
         .take(1 << 16)
         .read_to_end(&mut head)
         .with_context(|| format!("reading {what}"))?;
-    let header = parse_header(&head).map_err(|e| anyhow::anyhow!("reading {what}: {e}"))?;
+    let header =
+        parse_header(&head).map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))?;
     let need = header
         .shape
         .iter()

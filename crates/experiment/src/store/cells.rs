@@ -10,7 +10,8 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use anyhow::{Context as _, Result, bail};
+use crate::store::{Context as _, bail};
+use crate::{ExperimentError, Result};
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -263,12 +264,12 @@ impl CellRunner {
     ///
     /// # Errors
     /// As [`CellStore::load`] and [`CellStore::store`], and `compute`'s.
-    pub fn cell<T: Serialize + DeserializeOwned>(
+    pub fn cell<T: Serialize + DeserializeOwned, E: From<ExperimentError>>(
         &mut self,
         store: &CellStore,
         key: &str,
-        compute: impl FnOnce() -> Result<T>,
-    ) -> Result<Option<T>> {
+        compute: impl FnOnce() -> Result<T, E>,
+    ) -> Result<Option<T>, E> {
         let k = self.next;
         self.next += 1;
         if let Some(cell) = store.load(key)? {
@@ -292,16 +293,17 @@ impl CellRunner {
     ///
     /// # Errors
     /// As [`cell`](Self::cell).
-    pub fn batch<T, F>(
+    pub fn batch<T, E, F>(
         &mut self,
         store: &CellStore,
         keys: &[String],
         compute: F,
         done: impl Fn(&T) + Sync,
-    ) -> Result<Vec<Option<T>>>
+    ) -> Result<Vec<Option<T>>, E>
     where
         T: Serialize + DeserializeOwned + Send,
-        F: Fn(usize) -> Result<T> + Sync,
+        E: From<ExperimentError> + Send,
+        F: Fn(usize) -> Result<T, E> + Sync,
     {
         let mut out: Vec<Option<T>> = Vec::with_capacity(keys.len());
         let mut todo = Vec::new();
@@ -329,7 +331,7 @@ impl CellRunner {
                 done(&cell);
                 Ok(cell)
             })
-            .collect::<Result<_>>()?;
+            .collect::<Result<_, E>>()?;
         for (&i, cell) in todo.iter().zip(computed) {
             self.log.computed.push(store.logged(&keys[i]));
             out[i] = Some(cell);

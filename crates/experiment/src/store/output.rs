@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use crate::store::Context as _;
+use crate::{ExperimentError, Result};
 use serde::Serialize;
 
 /// Creates `dir` (and parents) if needed.
@@ -22,7 +23,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Renders into a fresh temporary file beside `path` with `render(tmp_path)` and renames it into
 /// place. The temporary file keeps `path`'s extension (image encoders choose the format by it) and
 /// is removed if `render` fails.
-pub fn render_atomic(path: &Path, render: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+///
+/// # Errors
+/// The folder's or the rename's, and `render`'s own.
+pub fn render_atomic<E: From<ExperimentError>>(
+    path: &Path,
+    render: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), E> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -64,16 +71,27 @@ pub fn write_csv<T: Serialize>(path: &Path, records: impl IntoIterator<Item = T>
     }
     let bytes = writer
         .into_inner()
-        .map_err(|e| anyhow::anyhow!("formatting {}: {e}", path.display()))?;
+        .map_err(|e| e.into_error())
+        .with_context(|| format!("formatting {}", path.display()))?;
     write_atomic(path, &bytes)
 }
 
 /// Writes `value` as pretty JSON to `path`, atomically.
 pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
-    write_atomic(path, serde_json::to_string_pretty(value)?.as_bytes())
+    write_atomic(
+        path,
+        serde_json::to_string_pretty(value)
+            .with_context(|| format!("formatting {}", path.display()))?
+            .as_bytes(),
+    )
 }
 
 /// Writes `value` as TOML to `path`, atomically.
 pub fn write_toml<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
-    write_atomic(path, toml::to_string_pretty(value)?.as_bytes())
+    write_atomic(
+        path,
+        toml::to_string_pretty(value)
+            .with_context(|| format!("formatting {}", path.display()))?
+            .as_bytes(),
+    )
 }

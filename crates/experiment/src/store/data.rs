@@ -15,30 +15,36 @@
 
 use std::path::Path;
 
-use anyhow::{Context as _, Result, bail};
-use dol_experiment::config::{ReproConfig, Setting};
-use dol_experiment::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
+use crate::Result;
+use crate::config::{ReproConfig, Setting};
+use crate::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
+use crate::store::{Context as _, bail};
 use dol_learn::Method;
 use dol_sim::{Landing, RechargeTable, Rollouts, World};
 use ndarray::{Array1, Array2, Array3};
 use ndarray_npy::write_npy;
 use serde::{Deserialize, Serialize};
 
-use crate::runtime::stage;
+use crate::ExperimentError;
 use crate::store::output::render_atomic;
 
 /// What a data folder was made from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct DataConfig {
-    pub(crate) n_a: usize,
-    pub(crate) n_g: usize,
-    pub(crate) seed: u64,
-    pub(crate) config: ReproConfig,
+pub struct DataConfig {
+    /// The UAVs.
+    pub n_a: usize,
+    /// The UGVs.
+    pub n_g: usize,
+    /// The seed of the contexts and rollouts.
+    pub seed: u64,
+    /// The experiment's config.
+    pub config: ReproConfig,
 }
 
 impl DataConfig {
-    pub(crate) fn setting(&self) -> Setting {
+    /// The folder's (n_a, n_g).
+    pub fn setting(&self) -> Setting {
         Setting {
             n_a: self.n_a,
             n_g: self.n_g,
@@ -48,7 +54,7 @@ impl DataConfig {
 
 /// The file-name key of a structured row's model (`model_landing.json`,
 /// `model_landing-dol.json`).
-pub(crate) fn landing_key(method: Method) -> &'static str {
+pub fn landing_key(method: Method) -> &'static str {
     if method == Method::Dol {
         "landing-dol"
     } else {
@@ -59,7 +65,7 @@ pub(crate) fn landing_key(method: Method) -> &'static str {
 /// Reads the folder's `config.toml`, rebuilds its world, and checks the world against the
 /// folder's `counts.npy` (a config edited with its hash, or another version's tours, would
 /// otherwise score one world's data on another).
-pub(crate) fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
+pub fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
     let path = data.join("config.toml");
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
@@ -97,18 +103,26 @@ pub(crate) fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
 }
 
 /// The shapes that a data folder's config implies for its arrays.
-pub(crate) struct Shapes {
-    pub(crate) n_a: usize,
-    pub(crate) n_g: usize,
-    pub(crate) n_tours: usize,
-    pub(crate) candidates: usize,
-    pub(crate) fit_rollouts: usize,
-    pub(crate) eval_rollouts: usize,
-    pub(crate) contexts: [usize; 3],
+pub struct Shapes {
+    /// The UAVs.
+    pub n_a: usize,
+    /// The UGVs (the size of a selection).
+    pub n_g: usize,
+    /// The world's candidate tours.
+    pub n_tours: usize,
+    /// The selections simulated per context for the fit (the singletons and the random ones).
+    pub candidates: usize,
+    /// Rollouts per selection for the fit.
+    pub fit_rollouts: usize,
+    /// Fresh rollouts per test context for the evaluation.
+    pub eval_rollouts: usize,
+    /// Contexts of the train, validation and test splits.
+    pub contexts: [usize; 3],
 }
 
 impl Shapes {
-    pub(crate) fn of(cfg: &DataConfig, world: &World) -> Self {
+    /// The shapes of the folder made by `cfg` on `world`.
+    pub fn of(cfg: &DataConfig, world: &World) -> Self {
         let e = &cfg.config.experiment;
         Self {
             n_a: cfg.n_a,
@@ -123,7 +137,7 @@ impl Shapes {
 
     /// Checks the header of every array in the folder against the shapes the config implies
     /// (`n_params`: the family's parameters, for the fitted weights), before a step reads any.
-    pub(crate) fn check_folder(&self, data: &Path, n_params: usize) -> Result<()> {
+    pub fn check_folder(&self, data: &Path, n_params: usize) -> Result<()> {
         let mut expected: Vec<(String, Vec<usize>)> = Vec::new();
         for split in Split::ALL {
             let (name, n) = (split.name(), self.contexts(split));
@@ -145,15 +159,16 @@ impl Shapes {
             let path = data.join(&name);
             if path.exists() {
                 let what = path.display().to_string();
-                let found = crate::store::npy::shape_of(&path, &what)?;
+                let found = super::npy::shape_of(&path, &what)?;
                 let want: Vec<Option<usize>> = shape.into_iter().map(Some).collect();
-                crate::store::npy::expect_dims(&found, &want, &what, FROM_CONFIG)?;
+                super::npy::expect_dims(&found, &want, &what, FROM_CONFIG)?;
             }
         }
         Ok(())
     }
 
-    pub(crate) fn contexts(&self, split: Split) -> usize {
+    /// The contexts of `split`.
+    pub fn contexts(&self, split: Split) -> usize {
         match split {
             Split::Train => self.contexts[0],
             Split::Val => self.contexts[1],
@@ -162,26 +177,26 @@ impl Shapes {
     }
 
     /// The length of `z`: a circle (x, y, r) per UAV and the wind's three numbers.
-    pub(crate) fn dz(&self) -> usize {
+    pub fn dz(&self) -> usize {
         3 * self.n_a + 3
     }
 }
 
 /// Why a shape is expected, for messages.
-pub(crate) const FROM_CONFIG: &str = "the folder's config.toml";
+pub const FROM_CONFIG: &str = "the folder's config.toml";
 
 /// Reads `name` from the data folder, its header checked against its size before reading
-/// ([`crate::store::npy::read`]). The error names the file.
-pub(crate) fn npy<T: ndarray_npy::ReadNpyExt>(data: &Path, name: &str) -> Result<T> {
+/// ([`super::npy::read`]). The error names the file.
+pub fn npy<T: ndarray_npy::ReadNpyExt>(data: &Path, name: &str) -> Result<T> {
     let path = data.join(name);
     if !path.exists() {
         bail!("{} does not exist", path.display());
     }
-    crate::store::npy::read(&path, &path.display().to_string())
+    super::npy::read(&path, &path.display().to_string())
 }
 
 /// Reads `name` from the data folder and checks its shape against `expected`.
-pub(crate) fn npy_shaped<A, D>(
+pub fn npy_shaped<A, D>(
     data: &Path,
     name: &str,
     expected: &[Option<usize>],
@@ -191,7 +206,7 @@ where
     D: ndarray::Dimension,
 {
     let a: ndarray::Array<A, D> = npy(data, name)?;
-    crate::store::npy::expect_shape(
+    super::npy::expect_shape(
         &a,
         expected,
         &data.join(name).display().to_string(),
@@ -201,7 +216,7 @@ where
 }
 
 /// Writes `name` into the folder and notes it for the manifest.
-pub(crate) fn save<T: ndarray_npy::WriteNpyExt>(
+pub fn save<T: ndarray_npy::WriteNpyExt>(
     data: &Path,
     name: &str,
     array: &T,
@@ -216,7 +231,7 @@ pub(crate) fn save<T: ndarray_npy::WriteNpyExt>(
 
 /// Rebuilds a context's rollouts from the saved landing vertices and times (all a recharge table
 /// reads).
-pub(crate) fn rollouts_of(
+pub fn rollouts_of(
     vertex: &Array3<i64>,
     time: &Array3<f64>,
     c: usize,
@@ -245,7 +260,7 @@ pub(crate) fn rollouts_of(
 
 /// A split's evaluated selections and values, read back: every row is distinct tour indices
 /// followed by `-1` padding, and every value finite.
-pub(crate) fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Result<Vec<Evaluated>> {
+pub fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Result<Vec<Evaluated>> {
     let name = split.name();
     let (n, f) = (shapes.contexts(split), shapes.candidates);
     let sel_file = format!("{name}_selections.npy");
@@ -259,10 +274,10 @@ pub(crate) fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Resu
                 .map(|k| {
                     let row: Vec<i64> = (0..shapes.n_g).map(|j| sel[[i, k, j]]).collect();
                     selection_of(&row, shapes.n_tours).map_err(|why| {
-                        anyhow::anyhow!(
+                        ExperimentError::Store(format!(
                             "{}: selection [{i}, {k}] = {row:?} {why}",
                             data.join(&sel_file).display()
-                        )
+                        ))
                     })
                 })
                 .collect::<Result<_>>()?;
@@ -276,7 +291,7 @@ pub(crate) fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Resu
 
 /// The tours of one saved selection: distinct indices in `0..n_tours`, at least one, followed
 /// only by `-1` padding.
-pub(crate) fn selection_of(row: &[i64], n_tours: usize) -> Result<Vec<usize>, String> {
+pub fn selection_of(row: &[i64], n_tours: usize) -> Result<Vec<usize>, String> {
     let used = row.iter().take_while(|&&x| x != -1).count();
     if used == 0 {
         return Err("holds no tour".into());
@@ -299,25 +314,9 @@ pub(crate) fn selection_of(row: &[i64], n_tours: usize) -> Result<Vec<usize>, St
     Ok(out)
 }
 
-/// Tells the user which files of later steps a step dropped as stale.
-pub(crate) fn report_dropped(data: &Path, dropped: &[String]) {
-    if !dropped.is_empty() {
-        stage(format!(
-            "  {}: removed {} made from the old data ({})",
-            data.display(),
-            if dropped.len() == 1 {
-                "one file"
-            } else {
-                "the files"
-            },
-            dropped.join(", ")
-        ));
-    }
-}
-
 /// The recharge tables of the saved landings `{prefix}_landing_{vertex,time_s}.npy`, of shape
 /// `shape` (contexts × rollouts × UAVs).
-pub(crate) fn tables(
+pub fn tables(
     data: &Path,
     world: &World,
     prefix: &str,
@@ -331,7 +330,7 @@ pub(crate) fn tables(
         bail!(
             "{}: entry [{c}, {r}, {u}] = {num} is not a landing time (finite, non-negative seconds)",
             data.join(&time_file).display(),
-            num = crate::store::npy::number(*x),
+            num = super::npy::number(*x),
         );
     }
     let (mode, wait) = (
@@ -348,24 +347,25 @@ pub(crate) fn tables(
 }
 
 /// Refuses a NaN or infinite entry of `name`, naming the file, the row and the column.
-pub(crate) fn finite(data: &Path, name: &str, a: &Array2<f64>) -> Result<()> {
+pub fn finite(data: &Path, name: &str, a: &Array2<f64>) -> Result<()> {
     if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
         bail!(
             "{}: entry [{i}, {j}] = {num} is not a finite number",
             data.join(name).display(),
-            num = crate::store::npy::number(*v),
+            num = super::npy::number(*v),
         );
     }
     Ok(())
 }
 
-pub(crate) fn rows(a: &Array2<f64>) -> Vec<Vec<f64>> {
+/// The rows of `a`, each as a vector.
+pub fn rows(a: &Array2<f64>) -> Vec<Vec<f64>> {
     a.outer_iter().map(|r| r.to_vec()).collect()
 }
 
 /// A split's prepared contexts, read back: `z`, the fitted `w` and R², the fit rollouts' tables
 /// and, for the test split, the evaluation rollouts' tables.
-pub(crate) fn read_prepared(
+pub fn read_prepared(
     data: &Path,
     world: &World,
     shapes: &Shapes,
@@ -390,7 +390,7 @@ pub(crate) fn read_prepared(
         bail!(
             "{}: entry [{i}, {j}] = {num} is negative (fitted weights are non-negative)",
             data.join(&w_file).display(),
-            num = crate::store::npy::number(*x),
+            num = super::npy::number(*x),
         );
     }
     let (z, w) = (rows(&z_arr), rows(&w_arr));
@@ -437,7 +437,7 @@ pub(crate) fn read_prepared(
 
 /// Reads `model_landing.json` or `model_landing-dol.json` and checks it: its parameters, its
 /// standardiser, and that it predicts over the world's `n_vertices`.
-pub(crate) fn read_landing(
+pub fn read_landing(
     data: &Path,
     method: Method,
     n_vertices: usize,
@@ -453,7 +453,7 @@ pub(crate) fn read_landing(
     model
         .model
         .check()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        .map_err(|e| ExperimentError::Store(format!("{}: {e}", path.display())))?;
     if model.model.n_vertices() != n_vertices {
         bail!(
             "{} predicts over {} vertices, but the world of this folder has {n_vertices}; retrain it",
@@ -465,10 +465,7 @@ pub(crate) fn read_landing(
 }
 
 /// The structured models present in `data`, in table order.
-pub(crate) fn read_landings(
-    data: &Path,
-    n_vertices: usize,
-) -> Result<Vec<pipeline::LandingTrained>> {
+pub fn read_landings(data: &Path, n_vertices: usize) -> Result<Vec<pipeline::LandingTrained>> {
     let mut out = Vec::new();
     for method in [Method::TwoStage, Method::Dol] {
         if data
@@ -484,12 +481,7 @@ pub(crate) fn read_landings(
 /// Reads `model_{method}.json` and checks it against the folder: its inputs are the contexts'
 /// `z`, its outputs the family's parameters, its standardiser one finite mean and one positive
 /// standard deviation per input.
-pub(crate) fn read_model(
-    data: &Path,
-    method: Method,
-    shapes: &Shapes,
-    n_params: usize,
-) -> Result<Model> {
+pub fn read_model(data: &Path, method: Method, shapes: &Shapes, n_params: usize) -> Result<Model> {
     let path = data.join(format!("model_{}.json", method.key()));
     let model: Model = serde_json::from_slice(
         &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
@@ -503,7 +495,7 @@ pub(crate) fn read_model(
     model
         .network
         .check()
-        .map_err(|e| anyhow::anyhow!("{}: {e}; {}", path.display(), retrain()))?;
+        .map_err(|e| ExperimentError::Store(format!("{}: {e}; {}", path.display(), retrain())))?;
     if model.network.inputs().is_some_and(|i| i != dz) || model.network.outputs() != n_params {
         bail!(
             "{} maps {} inputs to {} outputs, but the contexts of this folder have {dz} numbers and its family {n_params} parameters; {}",
@@ -531,7 +523,7 @@ pub(crate) fn read_model(
             "{}: standardizer.mean[{j}] = {num} is not finite; {}",
             path.display(),
             retrain(),
-            num = crate::store::npy::number(*v),
+            num = super::npy::number(*v),
         );
     }
     if let Some((j, v)) = st
@@ -544,14 +536,14 @@ pub(crate) fn read_model(
             "{}: standardizer.sd[{j}] = {num} is not a standard deviation dol writes (finite, at least 1e-12); {}",
             path.display(),
             retrain(),
-            num = crate::store::npy::number(*v),
+            num = super::npy::number(*v),
         );
     }
     Ok(model)
 }
 
 /// Reads the trained models present in `data`, in table order.
-pub(crate) fn read_models(data: &Path, shapes: &Shapes, n_params: usize) -> Result<Vec<Model>> {
+pub fn read_models(data: &Path, shapes: &Shapes, n_params: usize) -> Result<Vec<Model>> {
     let mut models = Vec::new();
     for method in Method::ALL {
         if data.join(format!("model_{}.json", method.key())).exists() {
