@@ -4,6 +4,7 @@
 use crate::error::{LearnError, Result};
 
 use super::problem::{Fit, check, quality};
+use super::triangular::{Dense, backward, forward};
 
 /// The fit through its dual, for more parameters than rows (a per-vertex family: 7200 weights
 /// from 560 selections), where the `d × d` Gram matrix is the wrong tool.
@@ -186,20 +187,8 @@ fn cholesky_solve(a: &mut [f64], n: usize, b: &[f64]) -> Option<Vec<f64>> {
     }
     // L y = b, then Lᵀ x = y.
     let mut y = b.to_vec();
-    for i in 0..n {
-        let dot: f64 = a[i * n..i * n + i]
-            .iter()
-            .zip(&y[..i])
-            .map(|(l, v)| l * v)
-            .sum();
-        y[i] = (y[i] - dot) / a[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut v = y[i];
-        for k in i + 1..n {
-            v -= a[k * n + i] * y[k];
-        }
-        y[i] = v / a[i * n + i];
-    }
+    let l = Dense { a, n };
+    forward(&l, &mut y);
+    backward(&l, &mut y);
     Some(y)
 }

@@ -8,6 +8,7 @@ mod dual;
 mod normal;
 mod problem;
 mod reference;
+mod triangular;
 
 pub use dual::fit_weights_dual;
 pub use normal::fit_weights_normal;

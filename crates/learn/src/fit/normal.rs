@@ -5,6 +5,7 @@ use crate::error::Result;
 
 use super::problem::{Fit, check, quality};
 use super::reference::fit_weights_augmented;
+use super::triangular::{backward, forward};
 
 /// The fit on the normal equations at any size (see [`fit_weights`](crate::fit::fit_weights)); with `ξ = 0`, or a passive
 /// block that is not positive definite, the augmented system instead.
@@ -65,14 +66,9 @@ impl Factor {
     /// Appends `j`; `false` if `G[P ∪ {j}]` is not numerically positive definite.
     fn push(&mut self, gram: &[f64], d: usize, j: usize) -> bool {
         let k = self.idx.len();
-        let mut y = vec![0.0; k + 1];
-        for i in 0..k {
-            let mut s = gram[self.idx[i] * d + j];
-            for (t, &l) in self.rows[i][..i].iter().enumerate() {
-                s -= l * y[t];
-            }
-            y[i] = s / self.rows[i][i];
-        }
+        let mut y: Vec<f64> = self.idx.iter().map(|&i| gram[i * d + j]).collect();
+        forward(&self.rows, &mut y);
+        y.push(0.0);
         let diag = gram[j * d + j] - y[..k].iter().map(|v| v * v).sum::<f64>();
         // Not positive definite (or NaN): `diag > 0` fails.
         if diag.partial_cmp(&(1e-12 * gram[j * d + j])) != Some(std::cmp::Ordering::Greater) {
@@ -107,20 +103,9 @@ impl Factor {
 
     /// `G[P, P]⁻¹ b[P]`, in the order of `idx`.
     fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let n = self.idx.len();
         let mut y: Vec<f64> = self.idx.iter().map(|&k| rhs[k]).collect();
-        for i in 0..n {
-            for t in 0..i {
-                y[i] -= self.rows[i][t] * y[t];
-            }
-            y[i] /= self.rows[i][i];
-        }
-        for i in (0..n).rev() {
-            for t in i + 1..n {
-                y[i] -= self.rows[t][i] * y[t];
-            }
-            y[i] /= self.rows[i][i];
-        }
+        forward(&self.rows, &mut y);
+        backward(&self.rows, &mut y);
         y
     }
 }
