@@ -3,6 +3,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
 use super::{RoadNetwork, distance};
 use crate::config::limits::{COORDINATE_M, CSV_BYTES, EDGE_LENGTH_M, EDGES, VERTICES};
 use crate::error::{Result, SimError};
@@ -34,22 +37,37 @@ struct Nodes {
     index: BTreeMap<i64, usize>,
 }
 
+/// A row of the nodes file; columns are matched by header name, extra ones ignored.
+#[derive(Deserialize)]
+struct NodeRow {
+    id: i64,
+    x_m: f64,
+    y_m: f64,
+}
+
+/// A row of the edges file; an empty or missing `length_m` is the Euclidean distance.
+#[derive(Deserialize)]
+struct EdgeRow {
+    from: i64,
+    to: i64,
+    #[serde(default)]
+    length_m: Option<f64>,
+}
+
 /// The nodes file (`id,x_m,y_m`): every row checked, its line named in each error.
 fn read_nodes(nodes: &Path) -> Result<Nodes> {
     let mut reader = open_csv(nodes)?;
     let header = headers(&mut reader, nodes)?;
-    let col = |name| column(&header, nodes, name, "id, x_m, y_m");
-    let (c_id, c_x, c_y) = (col("id")?, col("x_m")?, col("y_m")?);
+    for name in ["id", "x_m", "y_m"] {
+        column(&header, nodes, name, "id, x_m, y_m")?;
+    }
     let mut ids = Vec::new();
     let mut xy = Vec::new();
     let mut index: BTreeMap<i64, usize> = BTreeMap::new();
     let tail = tail_of(nodes)?;
     let mut buffer = csv::StringRecord::new();
     while let Some(line) = next_record(&mut reader, &mut buffer, nodes, tail)? {
-        let record = &buffer;
-        let id: i64 = parse(record, c_id, nodes, line, "id")?;
-        let x: f64 = parse(record, c_x, nodes, line, "x_m")?;
-        let y: f64 = parse(record, c_y, nodes, line, "y_m")?;
+        let NodeRow { id, x_m: x, y_m: y } = row_of(&buffer, &header, nodes, line)?;
         for (v, field) in [(x, "x_m"), (y, "y_m")] {
             if !v.is_finite() {
                 return Err(SimError::NotFinite {
@@ -102,17 +120,15 @@ fn read_edges(
 ) -> Result<Vec<(usize, usize, f64)>> {
     let mut reader = open_csv(edges)?;
     let header = headers(&mut reader, edges)?;
-    let col = |name| column(&header, edges, name, "from, to and optionally length_m");
-    let (c_from, c_to) = (col("from")?, col("to")?);
-    let c_len = header.iter().position(|h| h == "length_m");
+    for name in ["from", "to"] {
+        column(&header, edges, name, "from, to and optionally length_m")?;
+    }
     let mut seen = BTreeSet::new();
     let mut list = Vec::new();
     let tail = tail_of(edges)?;
     let mut buffer = csv::StringRecord::new();
     while let Some(line) = next_record(&mut reader, &mut buffer, edges, tail)? {
-        let record = &buffer;
-        let from: i64 = parse(record, c_from, edges, line, "from")?;
-        let to: i64 = parse(record, c_to, edges, line, "to")?;
+        let EdgeRow { from, to, length_m } = row_of(&buffer, &header, edges, line)?;
         let lookup = |node: i64| {
             index.get(&node).copied().ok_or(SimError::UnknownNode {
                 path: edges.to_path_buf(),
@@ -136,11 +152,7 @@ fn read_edges(
                 to,
             });
         }
-        let euclid = distance(xy[a], xy[b]);
-        let length_m = match c_len.map(|c| record.get(c).unwrap_or("").trim()) {
-            None | Some("") => euclid,
-            Some(_) => parse(record, c_len.unwrap_or(0), edges, line, "length_m")?,
-        };
+        let length_m = length_m.unwrap_or_else(|| distance(xy[a], xy[b]));
         if !length_m.is_finite() {
             return Err(SimError::NotFinite {
                 path: edges.to_path_buf(),
@@ -185,7 +197,7 @@ fn read_edges(
 /// The position of the column `name` in `header`, or an error naming the file and the columns
 /// it must have.
 fn column(
-    header: &[String],
+    header: &csv::StringRecord,
     path: &Path,
     name: &'static str,
     expected: &'static str,
@@ -225,13 +237,12 @@ fn open_csv(path: &Path) -> Result<csv::Reader<std::fs::File>> {
         .from_reader(file))
 }
 
-fn headers(reader: &mut csv::Reader<std::fs::File>, path: &Path) -> Result<Vec<String>> {
-    Ok(reader
+/// The header row (trimmed, as every field is).
+fn headers(reader: &mut csv::Reader<std::fs::File>, path: &Path) -> Result<csv::StringRecord> {
+    reader
         .headers()
-        .map_err(|e| record_err(path, 1, e.to_string()))?
-        .iter()
-        .map(|h| h.trim().to_string())
-        .collect())
+        .cloned()
+        .map_err(|e| record_err(path, 1, e.to_string()))
 }
 
 /// A file's length and whether its last byte is a newline: what [`next_record`] needs to tell
@@ -286,19 +297,27 @@ fn record_err(path: &Path, line: u64, reason: String) -> SimError {
     }
 }
 
-fn parse<T: std::str::FromStr>(
+/// The record on `line` as a row `T`, its columns found by `header`; a value that does not
+/// parse is an error naming its column and the value.
+fn row_of<T: DeserializeOwned>(
     record: &csv::StringRecord,
-    column: usize,
+    header: &csv::StringRecord,
     path: &Path,
     line: u64,
-    field: &'static str,
 ) -> Result<T> {
-    let raw = record.get(column).unwrap_or("");
-    raw.parse().map_err(|_| {
-        record_err(
-            path,
-            line,
-            format!("`{field}` = {raw:?} is not a valid number"),
-        )
+    record.deserialize(Some(header)).map_err(|e| {
+        let at = match e.kind() {
+            csv::ErrorKind::Deserialize { err, .. } => err.field(),
+            _ => None,
+        }
+        .and_then(|c| usize::try_from(c).ok());
+        match at.and_then(|c| Some((header.get(c)?, record.get(c)?))) {
+            Some((field, raw)) => record_err(
+                path,
+                line,
+                format!("`{field}` = {raw:?} is not a valid number"),
+            ),
+            None => record_err(path, line, e.to_string()),
+        }
     })
 }
