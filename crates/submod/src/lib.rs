@@ -86,5 +86,5 @@ pub use maximize::{
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{
     Concave, CoverageFamily, CoverageObjective, DecayFamily, DecayObjective, DecayState,
-    FeatureBased, Layout, LinearObjective, Objective, SoftmaxStep, WeightedCoverage,
+    FeatureBased, Layout, LinearFamily, LinearObjective, Objective, SoftmaxStep, WeightedCoverage,
 };

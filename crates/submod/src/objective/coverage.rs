@@ -1,6 +1,6 @@
 //! Weighted coverage functions.
 
-use super::traits::{LinearObjective, Objective};
+use super::traits::{LinearFamily, LinearObjective, Objective};
 use crate::error::{Error, Result, check_nonnegative};
 
 /// `f(S) = Σ_{e ∈ ∪_{u∈S} C_u} w_e`: each item `u` covers a set `C_u` of elements, and the value of a
@@ -241,18 +241,57 @@ impl CoverageFamily {
     /// [`Error::Length`] for a weight vector of another length, [`Error::NotFinite`] or
     /// [`Error::Negative`] naming `weights`.
     pub fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<CoverageObjective<'a>> {
-        if weights.len() != self.n_elements {
-            return Err(Error::Length {
-                what: "weights",
-                expected: self.n_elements,
-                got: weights.len(),
-            });
-        }
-        check_nonnegative("weights", weights)?;
-        Ok(CoverageObjective(Cover {
-            covers: &self.covers,
-            weights,
-        }))
+        covering(&self.covers, self.n_elements, weights)
+    }
+}
+
+/// The coverage objective of `covers` (over `n_elements` elements) with element weights `weights`.
+fn covering<'a>(
+    covers: &'a [Vec<u32>],
+    n_elements: usize,
+    weights: &'a [f64],
+) -> Result<CoverageObjective<'a>> {
+    if weights.len() != n_elements {
+        return Err(Error::Length {
+            what: "weights",
+            expected: n_elements,
+            got: weights.len(),
+        });
+    }
+    check_nonnegative("weights", weights)?;
+    Ok(CoverageObjective(Cover { covers, weights }))
+}
+
+impl LinearFamily for CoverageFamily {
+    type Objective<'a> = CoverageObjective<'a>;
+
+    fn n_items(&self) -> usize {
+        self.covers.len()
+    }
+
+    fn n_params(&self) -> usize {
+        self.n_elements
+    }
+
+    fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<CoverageObjective<'a>> {
+        CoverageFamily::with_weights(self, weights)
+    }
+}
+
+/// The family of coverages over the same covers: this coverage with its element weights replaced.
+impl LinearFamily for WeightedCoverage {
+    type Objective<'a> = CoverageObjective<'a>;
+
+    fn n_items(&self) -> usize {
+        self.covers.len()
+    }
+
+    fn n_params(&self) -> usize {
+        self.weights.len()
+    }
+
+    fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<CoverageObjective<'a>> {
+        covering(&self.covers, self.weights.len(), weights)
     }
 }
 

@@ -1,7 +1,9 @@
 //! Feature-based objectives `Σ_d w_d h_d(Σ_{i∈S} x_id)`.
 
 use super::decay::geometric_basis;
-use super::traits::{LinearObjective, Objective};
+use std::sync::Arc;
+
+use super::traits::{LinearFamily, LinearObjective, Objective};
 use crate::error::{Error, Result, check_len, check_nonnegative};
 
 /// A concave, nondecreasing `h : [0, ∞) → [0, ∞)` with `h(0) = 0`.
@@ -70,13 +72,15 @@ impl Concave {
 pub struct FeatureBased {
     n_items: usize,
     n_dims: usize,
-    x: Vec<f64>,
-    h: Vec<Concave>,
+    /// The features and their functions, shared by the copies with other weights (a
+    /// [`LinearFamily`] row costs its weights, not its features).
+    x: Arc<[f64]>,
+    h: Arc<[Concave]>,
     /// `Some(h)` when every dimension uses the same `h` (a faster loop).
     uniform: Option<Concave>,
     weights: Vec<f64>,
     /// Features as bytes when they are all small integers (see [`FeatureBased::new`]).
-    lookup: Option<Lookup>,
+    lookup: Option<Arc<Lookup>>,
 }
 
 /// Small-integer features packed for table look-ups: `group` consecutive dimensions share one
@@ -143,12 +147,12 @@ impl FeatureBased {
             hd.validate(d)?;
         }
         let uniform = h.iter().all(|&hd| hd == h[0]).then_some(h[0]);
-        let lookup = Self::small_integers(&x, n_items, n_dims);
+        let lookup = Self::small_integers(&x, n_items, n_dims).map(Arc::new);
         Ok(Self {
             n_items,
             n_dims,
-            x,
-            h,
+            x: x.into(),
+            h: h.into(),
             uniform,
             weights: vec![1.0; n_dims],
             lookup,
@@ -364,7 +368,7 @@ impl Objective for FeatureBased {
             .iter_mut()
             .zip(&mut state.h_sums)
             .zip(x)
-            .zip(&self.h)
+            .zip(self.h.iter())
         {
             *s += xd;
             *hs = h.eval(*s);
@@ -381,6 +385,24 @@ impl Objective for FeatureBased {
                 }
             }
         }
+    }
+}
+
+/// The family of feature-based functions over the same features: this one with its weights
+/// replaced (each objective shares the features and owns a copy of its weights).
+impl LinearFamily for FeatureBased {
+    type Objective<'a> = FeatureBased;
+
+    fn n_items(&self) -> usize {
+        self.n_items
+    }
+
+    fn n_params(&self) -> usize {
+        self.n_dims
+    }
+
+    fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<FeatureBased> {
+        self.clone().with_weights(weights.to_vec())
     }
 }
 

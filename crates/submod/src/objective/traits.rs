@@ -1,5 +1,6 @@
-//! The [`Objective`] trait (a set function evaluated through an incremental state) and
-//! [`LinearObjective`] (linear in a weight vector, with its gain features and softmax step).
+//! The [`Objective`] trait (a set function evaluated through an incremental state),
+//! [`LinearObjective`] (linear in a weight vector, with its gain features and softmax step) and
+//! [`LinearFamily`] (one linear objective per weight vector).
 
 use crate::error::{Result, check_selection};
 
@@ -137,6 +138,45 @@ pub trait LinearObjective: Objective {
         }
         Ok(phi)
     }
+}
+
+/// A family of objectives over the same items, linear in a nonnegative weight vector:
+/// `f(S, w) = w · φ(S)`, one [`LinearObjective`] per `w`. What a decision-focused loss needs of a
+/// problem: a predictor outputs `ŵ`, the maximiser decides on `f(·, ŵ)`, and the loss compares
+/// that decision under the true `w`. The decay family ([`DecayFamily`](crate::DecayFamily)), a
+/// coverage family ([`CoverageFamily`](crate::CoverageFamily), the landing family), a
+/// [`FeatureBased`](crate::FeatureBased) function and a
+/// [`WeightedCoverage`](crate::WeightedCoverage) (each with its weights replaced) are families.
+///
+/// # Example
+/// ```
+/// use dol_submod::{Cardinality, LinearFamily, Objective, WeightedCoverage, greedy};
+///
+/// let f = WeightedCoverage::new(vec![vec![0, 1], vec![1, 2]], vec![1.0, 1.0, 1.0])?;
+/// // Another weight vector over the same covers.
+/// let g = f.with_weights(&[0.0, 0.0, 5.0])?;
+/// assert_eq!(greedy(&g, &Cardinality::new(2, 1)?)?.items, vec![1]);
+/// # Ok::<(), dol_submod::Error>(())
+/// ```
+pub trait LinearFamily: Sync {
+    /// The objective of one weight vector.
+    type Objective<'a>: LinearObjective
+    where
+        Self: 'a;
+
+    /// Number of items.
+    fn n_items(&self) -> usize;
+
+    /// The length of a weight vector.
+    fn n_params(&self) -> usize;
+
+    /// The objective `f(·, weights)`.
+    ///
+    /// # Errors
+    /// [`Error::Length`](crate::Error::Length) for a vector of another length,
+    /// [`Error::NotFinite`](crate::Error::NotFinite) or [`Error::Negative`](crate::Error::Negative)
+    /// naming `weights`.
+    fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<Self::Objective<'a>>;
 }
 
 /// The parameters and outputs of [`LinearObjective::softmax_step`] for `n` candidates `u` with

@@ -4,7 +4,23 @@
 use super::layout::{dot, lookup_sum, with_zeroed};
 use super::{DecayFamily, Storage};
 use crate::error::{Result, check_len, check_nonnegative};
-use crate::objective::traits::{LinearObjective, Objective, SoftmaxStep};
+use crate::objective::traits::{LinearFamily, LinearObjective, Objective, SoftmaxStep};
+
+impl LinearFamily for DecayFamily {
+    type Objective<'a> = DecayObjective<'a>;
+
+    fn n_items(&self) -> usize {
+        DecayFamily::n_items(self)
+    }
+
+    fn n_params(&self) -> usize {
+        DecayFamily::n_params(self)
+    }
+
+    fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<DecayObjective<'a>> {
+        DecayFamily::with_weights(self, weights)
+    }
+}
 
 impl DecayFamily {
     /// The objective with weights `w` (length `P · |Γ|`, part-major, finite and `≥ 0`).

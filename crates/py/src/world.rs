@@ -1,0 +1,443 @@
+//! The mobile-charging world: its contexts, rollouts and recharges, from a config or a data
+//! folder.
+
+use dol_sim::{Context, RechargeTable, Rollouts};
+use ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyList;
+
+use crate::args::{bad, chain, matrix, selection, shown, text, whole, whole_list, whole_or};
+use crate::objectives::PyDecayFamily;
+
+/// A mobile-charging world: the road network, its partition, the candidate tours; one setting
+/// (UAVs, UGVs) of an experiment config.
+#[pyclass(name = "World", module = "dol", frozen)]
+pub(crate) struct PyWorld {
+    world: dol_sim::World,
+    config: dol_experiment::config::ReproConfig,
+    setting: dol_experiment::config::Setting,
+    /// What its rollouts carry to be recognised: a hash of the world's config and setting.
+    fingerprint: u64,
+}
+
+/// A context: the UAVs' circles and the wind.
+#[pyclass(name = "Context", module = "dol", frozen)]
+#[derive(Clone)]
+pub(crate) struct PyContext {
+    inner: Context,
+}
+
+#[pymethods]
+impl PyContext {
+    /// The context vector `z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω_o]`.
+    fn features<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.features().into_pyarray(py)
+    }
+
+    /// The circles `(n_uavs, 3)`: centre x, centre y, radius (m).
+    fn circles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let c = &self.inner.circles;
+        Array2::from_shape_fn((c.len(), 3), |(i, j)| match j {
+            0 => c[i].centre_m[0],
+            1 => c[i].centre_m[1],
+            _ => c[i].radius_m,
+        })
+        .into_pyarray(py)
+    }
+}
+
+/// Rollouts of one context: where and when each UAV landed.
+#[pyclass(name = "Rollouts", module = "dol", frozen)]
+pub(crate) struct PyRollouts {
+    inner: Rollouts,
+    /// The fingerprint of the world that simulated them.
+    world: u64,
+}
+
+#[pymethods]
+impl PyRollouts {
+    /// `(rollouts, uavs)` landing vertex, −1 where a UAV was stranded or never triggered.
+    fn landing_vertex<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let r = &self.inner;
+        Array2::from_shape_fn((r.n_rollouts, r.n_uavs), |(i, u)| {
+            r.landings[i * r.n_uavs + u].vertex.map_or(-1, |v| v as i64)
+        })
+        .into_pyarray(py)
+    }
+
+    /// `(rollouts, uavs)` landing time (s).
+    fn landing_time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let r = &self.inner;
+        Array2::from_shape_fn((r.n_rollouts, r.n_uavs), |(i, u)| {
+            r.landings[i * r.n_uavs + u].time_s
+        })
+        .into_pyarray(py)
+    }
+}
+
+/// An experiment config read from the file `path`, errors naming `arg`.
+pub(crate) fn config_file(
+    path: &str,
+    arg: &'static str,
+) -> PyResult<dol_experiment::config::ReproConfig> {
+    dol_experiment::config::load(Some(std::path::Path::new(path)), false)
+        .map_err(|e| bad(arg, chain(&e)))
+}
+
+impl PyWorld {
+    /// The world of `setting` (default `(10, 3)`) in `cfg`, checked as the CLI checks it.
+    fn build(
+        cfg: dol_experiment::config::ReproConfig,
+        setting: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let setting: (usize, usize) = match setting {
+            None => (10, 3),
+            Some(s) => {
+                let v = whole_list(s, "setting", u64::MAX)?;
+                let [a, g] = v.as_slice() else {
+                    return Err(bad(
+                        "setting",
+                        format!("{} is not a pair (n_a, n_g)", shown(s)),
+                    ));
+                };
+                (*a as usize, *g as usize)
+            }
+        };
+        Self::of_setting(cfg, setting)
+    }
+
+    /// The world of `(n_a, n_g)` in `cfg`, checked as the CLI checks it.
+    fn of_setting(
+        cfg: dol_experiment::config::ReproConfig,
+        setting: (usize, usize),
+    ) -> PyResult<Self> {
+        cfg.validate().map_err(|e| bad("config", chain(&e)))?;
+        let s = dol_experiment::config::Setting {
+            n_a: setting.0,
+            n_g: setting.1,
+        };
+        if s.n_a == 0 || s.n_g == 0 {
+            return Err(bad("setting", "n_a and n_g must be at least 1"));
+        }
+        cfg.check_setting(s)
+            .map_err(|e| bad("setting", chain(&e)))?;
+        let world = s.world(&cfg).map_err(|e| bad("config", chain(&e)))?;
+        // Within one process: std's SipHash with its fixed keys, over the config as Debug prints it.
+        let mut h = std::hash::DefaultHasher::new();
+        std::hash::Hash::hash(&format!("{:?} {:?}", world.config(), s), &mut h);
+        Ok(Self {
+            world,
+            config: cfg,
+            setting: s,
+            fingerprint: std::hash::Hasher::finish(&h),
+        })
+    }
+}
+
+#[pymethods]
+impl PyWorld {
+    /// The world of `setting = (n_a, n_g)` in an experiment config: TOML text, a path to a TOML
+    /// file, or `None` for the bundled paper scenario (as `dol generate --config`). A string is
+    /// a path when a file of that name exists (or when it is one line ending in `.toml`), else
+    /// TOML text; `World.from_file` and `World.from_toml` say which without guessing.
+    #[new]
+    #[pyo3(signature = (config = None, setting = None))]
+    fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        setting: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = config.map(|c| text(c, "config")).transpose()?;
+        // A string of one line ending in `.toml` is meant as a path: a missing file is then
+        // named as such, not parsed as TOML.
+        if let Some(c) = config.as_deref()
+            && !c.contains('\n')
+            && c.trim_end().ends_with(".toml")
+            && !std::path::Path::new(c).is_file()
+        {
+            return Err(bad("config", format!("{c} is not a file")));
+        }
+        let cfg = match config.as_deref() {
+            None => dol_experiment::config::ReproConfig::default(),
+            Some(c) if std::path::Path::new(c).is_file() => config_file(c, "config")?,
+            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
+        };
+        Self::build(cfg, setting)
+    }
+
+    /// The world of `setting` in the experiment config file `path` (a `str` or `os.PathLike`);
+    /// road CSV paths in it are relative to the file, as for `dol reproduce --config`.
+    #[staticmethod]
+    #[pyo3(signature = (path, setting = None))]
+    fn from_file(path: &Bound<'_, PyAny>, setting: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let os = path.py().import("os")?;
+        let fspath = os
+            .call_method1("fspath", (path,))
+            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+        let p = text(&fspath, "path")?;
+        if !std::path::Path::new(&p).is_file() {
+            return Err(bad("path", format!("{p} is not a file")));
+        }
+        Self::build(config_file(&p, "path")?, setting)
+    }
+
+    /// The world of `setting` in an experiment config given as TOML text.
+    #[staticmethod]
+    #[pyo3(signature = (text, setting = None))]
+    fn from_toml(text: &Bound<'_, PyAny>, setting: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let t = self::text(text, "text")?;
+        let cfg = toml::from_str(&t).map_err(|e| bad("text", dol_sim::config::toml_reason(&e)))?;
+        Self::build(cfg, setting)
+    }
+
+    /// The world a data folder of `dol generate` was made in: its `config.toml` (the config,
+    /// `n_a`, `n_g`), with the road CSVs it names.
+    #[staticmethod]
+    fn from_data_folder(path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        /// What `dol generate` writes as a data folder's `config.toml`.
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Made {
+            n_a: usize,
+            n_g: usize,
+            #[expect(dead_code, reason = "read to check the file; the world needs no seed")]
+            seed: u64,
+            config: dol_experiment::config::ReproConfig,
+        }
+        let os = path.py().import("os")?;
+        let fspath = os
+            .call_method1("fspath", (path,))
+            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+        let file = std::path::Path::new(&text(&fspath, "path")?).join("config.toml");
+        let t = std::fs::read_to_string(&file)
+            .map_err(|e| bad("path", format!("cannot read {}: {e}", file.display())))?;
+        let made: Made = toml::from_str(&t).map_err(|e| {
+            bad(
+                "path",
+                format!("{}: {}", file.display(), dol_sim::config::toml_reason(&e)),
+            )
+        })?;
+        Self::of_setting(made.config, (made.n_a, made.n_g))
+    }
+
+    /// The expected number of UAVs recharged by the tours `selection` over landings given as
+    /// arrays (rollouts × UAVs: the vertex, −1 where stranded, and the time in seconds), under
+    /// this world's `recharge.mode`, exactly as `dol evaluate` counts them.
+    fn recharged(
+        &self,
+        landing_vertex: &Bound<'_, PyAny>,
+        landing_time_s: &Bound<'_, PyAny>,
+        selection: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let vertex = matrix(landing_vertex, "landing_vertex")?;
+        let time = matrix(landing_time_s, "landing_time_s")?;
+        if vertex.dim() != time.dim() {
+            return Err(bad(
+                "landing_time_s",
+                format!(
+                    "has shape {:?}, landing_vertex {:?}",
+                    time.shape(),
+                    vertex.shape()
+                ),
+            ));
+        }
+        let (r, u) = vertex.dim();
+        if u != self.setting.n_a {
+            return Err(bad(
+                "landing_vertex",
+                format!(
+                    "has {u} UAVs per rollout; this World has {}",
+                    self.setting.n_a
+                ),
+            ));
+        }
+        let n = self.world.road().n_vertices();
+        let mut landings = Vec::with_capacity(r * u);
+        for ((&v, &t), k) in vertex.iter().zip(&time).zip(0..) {
+            if v.fract() != 0.0 || v < -1.0 || v >= n as f64 {
+                return Err(bad(
+                    "landing_vertex",
+                    format!("entry {k} (flat) = {v} is neither a vertex in 0..{n} nor −1"),
+                ));
+            }
+            if t < 0.0 {
+                return Err(bad(
+                    "landing_time_s",
+                    format!("entry {k} (flat) = {t} is negative"),
+                ));
+            }
+            landings.push(dol_sim::Landing::recorded(
+                (v >= 0.0).then_some(v as usize),
+                t,
+            ));
+        }
+        let rollouts = Rollouts {
+            n_rollouts: r,
+            n_uavs: u,
+            landings,
+        };
+        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let rc = &self.world.config().recharge;
+        Ok(RechargeTable::new(&self.world, &rollouts, rc.mode, rc.max_wait_s).expected(&s))
+    }
+
+    /// Number of road vertices.
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.world.road().n_vertices()
+    }
+
+    /// Number of candidate tours.
+    #[getter]
+    fn n_tours(&self) -> usize {
+        self.world.tours().len()
+    }
+
+    /// UGVs: tours chosen per context.
+    #[getter]
+    fn n_g(&self) -> usize {
+        self.setting.n_g
+    }
+
+    /// The vertices' coordinates `(V, 2)` (m).
+    fn vertex_xy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let xy = self.world.road().xy();
+        Array2::from_shape_fn((xy.len(), 2), |(i, j)| xy[i][j]).into_pyarray(py)
+    }
+
+    /// The part of each vertex `(V,)`.
+    fn vertex_part<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        Array1::from_iter(self.world.partition().part.iter().map(|&p| p as i64)).into_pyarray(py)
+    }
+
+    /// The road vertices each tour visits (sorted, distinct), one array per tour.
+    fn tour_vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let arrays: Vec<Bound<'py, PyArray1<i64>>> = self
+            .world
+            .tours()
+            .iter()
+            .map(|t| Array1::from_iter(t.vertices.iter().map(|&v| v as i64)).into_pyarray(py))
+            .collect();
+        PyList::new(py, arrays)
+    }
+
+    /// The tours' counts per part `(tours, parts)`: what `DecayFamily` is built from.
+    fn counts<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let c = self.world.count_vectors();
+        let parts = c.first().map_or(0, Vec::len);
+        Array2::from_shape_fn((c.len(), parts), |(t, p)| i64::from(c[t][p])).into_pyarray(py)
+    }
+
+    /// The objective family of this world (the paper's Γ).
+    fn family(&self) -> PyResult<PyDecayFamily> {
+        Ok(PyDecayFamily {
+            inner: dol_experiment::pipeline::family_of(&self.world).map_err(|e| bad("world", e))?,
+        })
+    }
+
+    /// The contexts of a cell with seed `seed`, as `dol generate` draws them:
+    /// `(train, val, test)` lists with the config's sizes.
+    fn contexts(
+        &self,
+        seed: &Bound<'_, PyAny>,
+    ) -> PyResult<(Vec<PyContext>, Vec<PyContext>, Vec<PyContext>)> {
+        let seed = whole(seed, "seed", 0, u64::MAX)?;
+        let [a, b, c] =
+            dol_experiment::pipeline::contexts(&self.world, &self.config.experiment, seed);
+        let wrap = |v: Vec<Context>| v.into_iter().map(|inner| PyContext { inner }).collect();
+        Ok((wrap(a), wrap(b), wrap(c)))
+    }
+
+    /// Rollouts of `context`: `rollouts` flights of every UAV from the stream `(seed, index)`.
+    /// `dol generate` uses index `2 (first + i)` for the fit rollouts of context `i` of a split and
+    /// `2 (first + i) + 1` for the test contexts' evaluation, with `first` = 0, 2²⁰, 2²¹ for
+    /// train, val, test (`split_offset`).
+    #[pyo3(signature = (context, rollouts, seed = None, index = None))]
+    fn simulate(
+        &self,
+        py: Python<'_>,
+        context: &Bound<'_, PyAny>,
+        rollouts: &Bound<'_, PyAny>,
+        seed: Option<&Bound<'_, PyAny>>,
+        index: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyRollouts> {
+        let context = context.cast::<PyContext>().map_err(|_| {
+            bad(
+                "context",
+                format!("{} is not a dol.Context", shown(context)),
+            )
+        })?;
+        let (lo, hi) = dol_sim::config::limits::ROLLOUTS;
+        let rollouts = whole(rollouts, "rollouts", lo as u64, hi as u64)? as usize;
+        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
+        let index = whole_or(index, "index", 0, (0, u64::MAX))?;
+        let ctx = context.get().inner.clone();
+        let landings = rollouts as u128 * ctx.circles.len() as u128;
+        if landings > dol_experiment::config::limits::LANDINGS {
+            return Err(bad(
+                "rollouts",
+                format!(
+                    "{rollouts} rollouts of {} UAVs are {landings} landings, more than {} (as dol's configs)",
+                    ctx.circles.len(),
+                    dol_experiment::config::limits::LANDINGS
+                ),
+            ));
+        }
+        let r = py
+            .detach(|| dol_sim::simulate(&self.world, &ctx, rollouts, seed, index))
+            .map_err(|e| bad("context", e))?;
+        Ok(PyRollouts {
+            inner: r,
+            world: self.fingerprint,
+        })
+    }
+
+    /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.
+    fn expected_recharged(
+        &self,
+        rollouts: &Bound<'_, PyAny>,
+        selection: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let rollouts = rollouts.cast::<PyRollouts>().map_err(|_| {
+            bad(
+                "rollouts",
+                format!("{} is not a dol.Rollouts", shown(rollouts)),
+            )
+        })?;
+        let rollouts = rollouts.get();
+        let n = self.world.road().n_vertices();
+        if rollouts.world != self.fingerprint
+            || rollouts.inner.n_uavs != self.setting.n_a
+            || rollouts
+                .inner
+                .landings
+                .iter()
+                .any(|l| l.vertex.is_some_and(|v| v >= n))
+        {
+            return Err(bad(
+                "rollouts",
+                format!(
+                    "these rollouts were simulated by a World of another config or setting ({} UAVs; this World has {} UAVs over {n} road vertices); simulate them with this World",
+                    rollouts.inner.n_uavs, self.setting.n_a
+                ),
+            ));
+        }
+        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let r = &self.world.config().recharge;
+        let table = RechargeTable::new(&self.world, &rollouts.inner, r.mode, r.max_wait_s);
+        Ok(table.expected(&s))
+    }
+}
+
+/// The stream offset of a split's first context (`"train"`, `"val"`, `"test"`).
+#[pyfunction]
+pub(crate) fn split_offset(split: &Bound<'_, PyAny>) -> PyResult<u64> {
+    use dol_experiment::pipeline::Split;
+    Ok(match text(split, "split")?.as_str() {
+        "train" => Split::Train,
+        "val" => Split::Val,
+        "test" => Split::Test,
+        other => return Err(bad("split", format!("`{other}`: train, val or test"))),
+    }
+    .first_index())
+}
