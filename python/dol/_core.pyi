@@ -33,23 +33,49 @@ class DecayFamily:
         """f(S, w) for weights w ≥ 0 of length n_params."""
 
 class FeatureBased:
-    """f(S) = Σ_d w_d h(Σ_{t∈S} x[t, d]); h: "sqrt", "log1p", "linear", "geometric:γ", "saturate:c"."""
+    """f(S) = Σ_d w_d h(Σ_{t∈S} x[t, d]); h: "sqrt", "log1p", "linear", "geometric:γ", "saturate:c".
+    As a family (dol_step, decide, the torch losses), the weights w_d are replaced by each row's."""
 
     def __init__(self, x: ArrayLike, concave: str = "sqrt", weights: ArrayLike | None = None) -> None: ...
     @property
     def n_items(self) -> int: ...
+    @property
+    def n_params(self) -> int:
+        """The dimensions D: the length of a weight vector."""
     def value(self, selection: Sequence[int]) -> float: ...
     def features(self, selection: Sequence[int]) -> Floats: ...
 
 class WeightedCoverage:
-    """f(S) = Σ of weights[e] over the elements e covered by the items of S."""
+    """f(S) = Σ of weights[e] over the elements e covered by the items of S. As a family, the
+    element weights are replaced by each row's."""
 
     def __init__(self, covers: Sequence[Sequence[int]], weights: ArrayLike) -> None: ...
     @property
     def n_items(self) -> int: ...
+    @property
+    def n_params(self) -> int:
+        """The elements: the length of a weight vector."""
     def value(self, selection: Sequence[int]) -> float: ...
+    def features(self, selection: Sequence[int]) -> Floats:
+        """1 for each element S covers, so that f(S) = weights · φ(S)."""
+
+class CoverageFamily:
+    """Weighted coverages over n_elements elements with no weights of their own: item t covers
+    covers[t], f(S, w) = Σ of w[e] over the elements S covers. World.landing_family() is one."""
+
+    def __init__(self, covers: Sequence[Sequence[int]], n_elements: int) -> None: ...
+    @property
+    def n_items(self) -> int: ...
+    @property
+    def n_params(self) -> int: ...
+    def features(self, selection: Sequence[int]) -> Floats: ...
+    def value(self, selection: Sequence[int], w: ArrayLike) -> float: ...
 
 Objective = DecayFamily | FeatureBased | WeightedCoverage
+Family = DecayFamily | FeatureBased | WeightedCoverage | CoverageFamily
+"""A family linear in its weights, f(S, w) = w · φ(S)."""
+Families = Family | Sequence[Family]
+"""One family for every row, or one per row (all of one class: checked when called)."""
 
 def greedy(
     objective: Objective,
@@ -81,25 +107,25 @@ def stochastic(
     """Stochastic greedy with sample error delta."""
 
 class SmoothedGreedy:
-    """The smoothed greedy (Sakaue 2021) under a cardinality constraint on a DecayFamily."""
+    """The smoothed greedy (Sakaue 2021) under a cardinality constraint, on any Family."""
 
     def __init__(self, epsilon: float, regularizer: str = "entropy") -> None:
         """epsilon > 0; regularizer "entropy" (softmax) or "quadratic" (sparsemax)."""
     @property
     def epsilon(self) -> float: ...
     def sample(
-        self, family: DecayFamily, w: ArrayLike, k: int, n: int = 10, seed: int = 0
+        self, family: Family, w: ArrayLike, k: int, n: int = 10, seed: int = 0
     ) -> tuple[Ints, Floats, Floats, Floats]:
         """n samples: (items (n, k), ln p (n,), ∇_w ln p (n, P), φ(S) (n, P))."""
-    def distribution(self, family: DecayFamily, w: ArrayLike, k: int) -> tuple[Ints, Floats]:
+    def distribution(self, family: Family, w: ArrayLike, k: int) -> tuple[Ints, Floats]:
         """Every sequence of positive probability and its probability (at most 10⁶ sequences)."""
     def expected_value(
-        self, family: DecayFamily, w_hat: ArrayLike, w_true: ArrayLike, k: int
+        self, family: Family, w_hat: ArrayLike, w_true: ArrayLike, k: int
     ) -> tuple[float, Floats]:
         """Exact E[f(S, w_true)] for S ~ smoothed greedy under w_hat, and its gradient in w_hat."""
     def dol_step(
         self,
-        family: DecayFamily,
+        family: Families,
         w_hat: ArrayLike,
         k: int,
         *,
@@ -109,7 +135,9 @@ class SmoothedGreedy:
         seed: int = 0,
     ) -> tuple[Floats, Floats]:
         """One batched DOL step on w_hat (B, P): (loss (B,) = −mean Q, ∂loss/∂ŵ (B, P)), with
-        Q = w_true[b] · φ(S) or value(b, selections (samples, k)). Row b uses ChaCha8 stream b of
+        Q = w_true[b] · φ(S) or value(b, selections (samples, k)). family: one for every row, or a
+        list of B (one instance per row, any sizes: row b reads the first families[b].n_params
+        columns, P the largest, and the rest get a zero gradient). Row b uses ChaCha8 stream b of
         seed: the result does not depend on the thread count."""
 
 class Context:
@@ -157,6 +185,11 @@ class World:
     def tour_vertices(self) -> list[Ints]: ...
     def counts(self) -> Ints: ...
     def family(self) -> DecayFamily: ...
+    def landing_family(self) -> CoverageFamily:
+        """The tours covering the road vertices they visit (n_params = n_vertices)."""
+    def landing_weights(self, rollouts: Rollouts) -> Floats:
+        """Expected UAVs landing at each road vertex over one context's rollouts: the landing
+        family's true weights (in coverage mode its value is the expected number recharged)."""
     def contexts(self, seed: int) -> tuple[list[Context], list[Context], list[Context]]:
         """(train, val, test) contexts of a cell, as `dol generate` draws them."""
     def simulate(self, context: Context, rollouts: int, seed: int = 0, index: int = 0) -> Rollouts: ...
@@ -164,6 +197,31 @@ class World:
 
 def split_offset(split: str) -> int:
     """The stream index of a split's first context (0, 2²⁰, 2²¹ for train, val, test)."""
+
+def decide(family: Families, w: ArrayLike, k: int, how: str = "greedy") -> tuple[Ints, Floats, Floats]:
+    """The maximiser's selection of k items for each row of w (B, P) or w (P,): (items (B, k),
+    φ(S) (B, P), values (B,)). how: "greedy" (lazy greedy, as the trainers decide),
+    "local-search" or "exact". Rows run on Rust threads without the GIL."""
+
+def standard_normal(seed: int, stream: int, samples: int, n: int) -> Floats:
+    """(samples, n) standard normal draws from ChaCha8 stream `stream` of `seed`: the Rust PFYL
+    trainer's perturbations for an example drawn with that stream."""
+
+def trainer_gradient(
+    method: str,
+    family: Family,
+    w_hat: ArrayLike,
+    w_true: ArrayLike,
+    k: int,
+    *,
+    samples: int = 10,
+    sigma: float = 0.5,
+    epsilon: float = 0.2,
+    seed: int = 0,
+    stream: int = 0,
+) -> Floats:
+    """The Rust trainers' ∂L/∂ŵ of one example for method "spo+", "pfyl", "dol" or "two-stage"
+    (PFYL's perturbation scale sigma is absolute): the reference of dol.torch's losses."""
 
 def fit_weights(features: ArrayLike, values: ArrayLike, ridge: float = 0.01) -> tuple[Floats, float]:
     """The nonnegative ridge fit of `dol fit`: (w, R²)."""

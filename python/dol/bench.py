@@ -9,7 +9,9 @@ greedy of neonnnnn/differentiable-greedy (``DIR``: a checkout of it, in an envir
 its ``SmoothedGreedySelector`` and ``Cardinality``, on the same family written as its
 ``BaseUtility``, inside its REINFORCE loss (``ReinforceLoss`` when its ``lightning`` import works, a
 line-for-line copy of its forward otherwise), forward and backward. Both run at ε = 0.2 (the
-peer's default). The last line gives both medians and their ratio.
+peer's default). A second line runs the same step with one family object per row (an instance
+per row, as in most decision-focused datasets) beside the single family. The last line gives our
+median and the peer's and their ratio.
 """
 
 from __future__ import annotations
@@ -58,6 +60,24 @@ def ours(reps: int) -> float:
     return median_ms(
         lambda r: sg.dol_step(family, w_hat, K, w_true=w_true, samples=SAMPLES, seed=r + 1), reps
     )
+
+
+def ours_per_row(reps: int) -> tuple[float, float]:
+    """The same step with one family object per row (B families of the same size, each of its
+    own counts) beside the single family, measured alternately: (single, per-row) medians."""
+    counts, w_hat, w_true = instance()
+    single = dol.DecayFamily(counts, GAMMAS)
+    rng = np.random.default_rng(1)
+    rows = [dol.DecayFamily(rng.integers(0, 6, size=counts.shape), GAMMAS) for _ in range(B)]
+    sg = dol.SmoothedGreedy(EPSILON)
+    times: tuple[list[float], list[float]] = ([], [])
+    for r in range(-1, reps):
+        for which, family in enumerate((single, rows)):
+            t0 = time.perf_counter()
+            sg.dol_step(family, w_hat, K, w_true=w_true, samples=SAMPLES, seed=r + 1)
+            if r >= 0:
+                times[which].append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times[0]), 1e3 * statistics.median(times[1])
 
 
 def peer(directory: str, reps: int) -> tuple[float, str]:
@@ -157,6 +177,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"one DOL step: B = {B}, {SAMPLES} samples, n = {N}, {PARTS * len(GAMMAS)} params, k = {K}, ε = {EPSILON}")
     mine = ours(args.reps)
     print(f"dol (Rust core, from Python): {mine:.3f} ms per step (median of {args.reps})")
+    single, per_row = ours_per_row(args.reps)
+    print(
+        f"one family per row ({B} DecayFamily objects of n = {N}): {per_row:.3f} ms per step, "
+        f"{per_row / single:.2f}× the single family's {single:.3f} ms (measured alternately)"
+    )
     if args.peer is None:
         print(f"dol_step {mine:.3f} ms; no peer given (--peer DIR): ours alone")
         return

@@ -139,7 +139,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         example: &Example<'_>,
         stream: u64,
     ) -> Result<Vec<f64>> {
-        let objective = self.family.objective(w_hat)?;
+        let objective = self.family.with_weights(w_hat)?;
         let q = |items: &[usize], phi: &[f64]| match self.method {
             Method::ModelFree => example.oracle.value(items),
             _ => dot(phi, &example.w_true),
@@ -177,7 +177,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
 
     /// `φ(greedy(w))`: the features of the decision under weights `w`.
     fn decision_features(&self, w: &[f64]) -> Result<Vec<f64>> {
-        let objective = self.family.objective(w)?;
+        let objective = self.family.with_weights(w)?;
         let chosen = lazy_greedy(&objective, &self.constraint)?;
         Ok(objective.features(&chosen.items)?)
     }

@@ -3,54 +3,14 @@
 //! of a selection as [`SelectionValue`]), the methods ([`Method`]) and every option
 //! ([`TrainConfig`]). The losses (`loss.rs`) and the loop (`train.rs`) are written against it.
 
-use dol_submod::{Cardinality, CoverageFamily, DecayFamily, LinearObjective, Maximizer, maximize};
+use dol_submod::{Cardinality, Maximizer, maximize};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
 
-/// A family of objectives linear in their weights, over a fixed ground set (the trainers are
-/// generic over it; the paper's [`DecayFamily`] is one).
-pub trait LinearFamily: Sync {
-    /// The objective for one weight vector.
-    type Objective<'a>: LinearObjective
-    where
-        Self: 'a;
-    /// Items of the ground set.
-    fn n_items(&self) -> usize;
-    /// Length of the weight vector.
-    fn n_params(&self) -> usize;
-    /// The objective with weights `w`.
-    ///
-    /// # Errors
-    /// If `w` is invalid for the family.
-    fn objective<'a>(&'a self, w: &'a [f64]) -> Result<Self::Objective<'a>>;
-}
-
-impl LinearFamily for DecayFamily {
-    type Objective<'a> = dol_submod::DecayObjective<'a>;
-    fn n_items(&self) -> usize {
-        DecayFamily::n_items(self)
-    }
-    fn n_params(&self) -> usize {
-        DecayFamily::n_params(self)
-    }
-    fn objective<'a>(&'a self, w: &'a [f64]) -> Result<Self::Objective<'a>> {
-        Ok(self.with_weights(w)?)
-    }
-}
-
-impl LinearFamily for CoverageFamily {
-    type Objective<'a> = dol_submod::CoverageObjective<'a>;
-    fn n_items(&self) -> usize {
-        CoverageFamily::n_items(self)
-    }
-    fn n_params(&self) -> usize {
-        self.n_elements()
-    }
-    fn objective<'a>(&'a self, w: &'a [f64]) -> Result<Self::Objective<'a>> {
-        Ok(self.with_weights(w)?)
-    }
-}
+/// The family the trainers are generic over: dol-submod's (the paper's [`DecayFamily`](dol_submod::DecayFamily), the landing family's
+/// [`CoverageFamily`](dol_submod::CoverageFamily), and any other family linear in its weights).
+pub use dol_submod::LinearFamily;
 
 /// The value we ultimately care about for a selection (the simulator's expected number of UAVs
 /// recharged, for us).
@@ -332,6 +292,6 @@ pub fn decide_with<F: LinearFamily>(
     w: &[f64],
     how: Maximizer,
 ) -> Result<Vec<usize>> {
-    let obj = family.objective(w)?;
+    let obj = family.with_weights(w)?;
     Ok(maximize(&obj, &Cardinality::new(family.n_items(), k)?, how)?.items)
 }

@@ -71,7 +71,7 @@ pub(crate) fn metrics_of<F: LinearFamily, P: Predictor>(
         .map(|(ex, &opt)| {
             let w_hat = model.predict(&ex.z);
             let sel = decide_with(family, k, &w_hat, how)?;
-            let truth = family.objective(&ex.w_true)?;
+            let truth = family.with_weights(&ex.w_true)?;
             let regret = opt - truth.value(&sel)?;
             let mse = w_hat
                 .iter()
@@ -405,7 +405,7 @@ pub(crate) fn optima_of<F: LinearFamily>(
     examples
         .par_iter()
         .map(|ex| {
-            let truth = family.objective(&ex.w_true)?;
+            let truth = family.with_weights(&ex.w_true)?;
             let sel = decide_with(family, k, &ex.w_true, how)?;
             Ok(truth.value(&sel)?)
         })

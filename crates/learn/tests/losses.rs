@@ -5,7 +5,7 @@
     reason = "a test fails loudly on an unexpected error"
 )]
 
-use dol_learn::{Example, GradientKind, LinearFamily, Loss, Method, TrainConfig};
+use dol_learn::{Example, GradientKind, Loss, Method, TrainConfig};
 use dol_submod::{Cardinality, DecayFamily, LinearObjective, Objective, lazy_greedy};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -170,7 +170,7 @@ fn the_exact_dol_gradient_is_the_derivative_of_the_expectation_and_the_mean_of_t
     let sg = dol_submod::SmoothedGreedy::new(dol_submod::Regularizer::Entropy, epsilon).unwrap();
     let card = Cardinality::new(8, k).unwrap();
     let expectation = |w: &[f64]| {
-        let f = family.objective(w).unwrap();
+        let f = family.with_weights(w).unwrap();
         let dot = |phi: &[f64]| phi.iter().zip(&w_true).map(|(p, q)| p * q).sum::<f64>();
         -sg.exact_expectation(&f, &card, |_, phi| dot(phi), usize::MAX)
             .unwrap()

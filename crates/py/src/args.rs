@@ -1,12 +1,15 @@
 //! Reading Python arguments: each checked and converted, a `ValueError` naming the argument
 //! for anything else.
 
+use std::collections::BTreeMap;
 use std::fmt::Display;
 
 use ndarray::Array2;
 use numpy::PyReadonlyArrayDyn;
+use pyo3::exceptions::PyTypeError;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 /// A `ValueError` naming the argument.
 pub(crate) fn bad(arg: &str, reason: impl Display) -> PyErr {
@@ -243,4 +246,30 @@ pub(crate) fn finite_result<'a>(v: impl IntoIterator<Item = &'a f64>, arg: &str)
         ));
     }
     Ok(())
+}
+
+/// The keyword arguments `options` of `function` (its `**options`), each one of `allowed`; a
+/// keyword given as `None` counts as not given. A `TypeError` for any other keyword, as Python
+/// gives for any function.
+pub(crate) fn keywords<'py>(
+    function: &str,
+    options: Option<&Bound<'py, PyDict>>,
+    allowed: &[&str],
+) -> PyResult<BTreeMap<String, Bound<'py, PyAny>>> {
+    let mut out = BTreeMap::new();
+    let Some(options) = options else {
+        return Ok(out);
+    };
+    for (key, value) in options.iter() {
+        let key: String = key.extract()?;
+        if !allowed.contains(&key.as_str()) {
+            return Err(PyTypeError::new_err(format!(
+                "{function}() got an unexpected keyword argument '{key}'"
+            )));
+        }
+        if !value.is_none() {
+            out.insert(key, value);
+        }
+    }
+    Ok(out)
 }

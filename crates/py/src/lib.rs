@@ -4,6 +4,7 @@
 
 mod args;
 mod fit;
+mod losses;
 mod maximize;
 mod objectives;
 mod smoothed;
@@ -11,7 +12,7 @@ mod world;
 
 use pyo3::prelude::*;
 
-use crate::objectives::{PyCoverage, PyDecayFamily, PyFeatureBased};
+use crate::objectives::{PyCoverage, PyCoverageFamily, PyDecayFamily, PyFeatureBased};
 use crate::smoothed::PySmoothed;
 use crate::world::{PyContext, PyRollouts, PyWorld};
 
@@ -21,6 +22,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyDecayFamily>()?;
     m.add_class::<PyFeatureBased>()?;
     m.add_class::<PyCoverage>()?;
+    m.add_class::<PyCoverageFamily>()?;
     m.add_class::<PySmoothed>()?;
     m.add_class::<PyWorld>()?;
     m.add_class::<PyContext>()?;
@@ -29,6 +31,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(maximize::stochastic, m)?)?;
     m.add_function(wrap_pyfunction!(maximize::maximize, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(losses::decide, m)?)?;
+    m.add_function(wrap_pyfunction!(losses::standard_normal, m)?)?;
+    m.add_function(wrap_pyfunction!(losses::trainer_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(world::split_offset, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1,21 +1,109 @@
-//! The objectives and families: `DecayFamily`, `FeatureBased`, `WeightedCoverage`.
+//! The objectives and families linear in their weights: `DecayFamily`, `FeatureBased`,
+//! `WeightedCoverage` and `CoverageFamily` (the landing family), and the reading of a family, or
+//! a list of them (one per row), from a Python argument.
 
 use dol_submod::{
-    Concave, DecayFamily, FeatureBased, LinearObjective, Objective, WeightedCoverage,
+    Concave, CoverageFamily, DecayFamily, FeatureBased, LinearObjective, Objective,
+    WeightedCoverage,
 };
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
+use pyo3::types::{PyList, PyTuple};
 
 use crate::args::{
     bad, check_weights, lib, matrix, selection, shown, text, vector, weights_of, whole_lists,
     whole_matrix,
 };
 
-/// The `DecayFamily` behind `x`: a `ValueError` naming `family` for anything else.
-pub(crate) fn decay<'a, 'py>(x: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyDecayFamily>> {
-    x.cast::<PyDecayFamily>()
-        .map_err(|_| bad("family", format!("{} is not a dol.DecayFamily", shown(x))))
+/// What the four family classes are called in messages.
+const FAMILIES: &str = "a dol.DecayFamily, FeatureBased, WeightedCoverage or CoverageFamily";
+
+/// The families behind a Python argument, all of one class: one family (for every row) or one
+/// per row. Each borrows its Python object, which the caller keeps alive.
+pub(crate) enum Families<'a> {
+    Decay(Vec<&'a DecayFamily>),
+    Feature(Vec<&'a FeatureBased>),
+    Coverage(Vec<&'a WeightedCoverage>),
+    Landing(Vec<&'a CoverageFamily>),
 }
+
+/// The objects of `x`: its items if it is a list or tuple (one family per row), else `x` alone.
+pub(crate) fn family_objects<'py>(
+    x: &Bound<'py, PyAny>,
+    arg: &str,
+) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    if x.is_instance_of::<PyList>() || x.is_instance_of::<PyTuple>() {
+        let items: Vec<Bound<'py, PyAny>> = x.try_iter()?.collect::<PyResult<_>>()?;
+        if items.is_empty() {
+            return Err(bad(arg, "is an empty list: give a family, or one per row"));
+        }
+        Ok(items)
+    } else {
+        Ok(vec![x.clone()])
+    }
+}
+
+impl<'a> Families<'a> {
+    /// The families `objects` (from [`family_objects`]) stand for; an error naming `arg` (and the
+    /// index in a list) for an object of another class, or a list mixing classes.
+    pub(crate) fn of<'py>(objects: &'a [Bound<'py, PyAny>], arg: &str) -> PyResult<Self> {
+        let name = |i: usize| {
+            if objects.len() == 1 {
+                arg.to_string()
+            } else {
+                format!("{arg}[{i}]")
+            }
+        };
+        let first = &objects[0];
+        macro_rules! all {
+            ($class:ty, $variant:ident) => {
+                Self::$variant(
+                    objects
+                        .iter()
+                        .enumerate()
+                        .map(|(i, o)| {
+                            o.cast::<$class>().map(|f| &f.get().inner).map_err(|_| {
+                                bad(
+                                    &name(i),
+                                    format!(
+                                        "{} is not a {}, as {} is: one class of family per call",
+                                        shown(o),
+                                        stringify!($variant),
+                                        name(0)
+                                    ),
+                                )
+                            })
+                        })
+                        .collect::<PyResult<_>>()?,
+                )
+            };
+        }
+        Ok(if first.cast::<PyDecayFamily>().is_ok() {
+            all!(PyDecayFamily, Decay)
+        } else if first.cast::<PyFeatureBased>().is_ok() {
+            all!(PyFeatureBased, Feature)
+        } else if first.cast::<PyCoverage>().is_ok() {
+            all!(PyCoverage, Coverage)
+        } else if first.cast::<PyCoverageFamily>().is_ok() {
+            all!(PyCoverageFamily, Landing)
+        } else {
+            return Err(bad(&name(0), format!("{} is not {FAMILIES}", shown(first))));
+        })
+    }
+}
+
+/// Runs `$body` with `$fams` bound to the `Vec<&F>` of the families, `F: LinearFamily`.
+macro_rules! with_families {
+    ($families:expr, |$fams:ident| $body:expr) => {
+        match $families {
+            $crate::objectives::Families::Decay($fams) => $body,
+            $crate::objectives::Families::Feature($fams) => $body,
+            $crate::objectives::Families::Coverage($fams) => $body,
+            $crate::objectives::Families::Landing($fams) => $body,
+        }
+    };
+}
+pub(crate) use with_families;
 
 /// The paper's family `f(S, w) = Σ_i Σ_j w_ij h_γj(ψ_i(S))` over the parts of a partition:
 /// `counts[t, i]` is how many vertices of part `i` item `t` covers; weights are part-major,
@@ -170,6 +258,12 @@ impl PyFeatureBased {
         self.inner.n_items()
     }
 
+    /// Number of dimensions: the length of a weight vector.
+    #[getter]
+    fn n_params(&self) -> usize {
+        self.inner.n_dims()
+    }
+
     /// `f(S)`.
     fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
         let s = self::selection(selection, "selection", self.inner.n_items())?;
@@ -215,12 +309,96 @@ impl PyCoverage {
     /// Number of items.
     #[getter]
     fn n_items(&self) -> usize {
-        self.inner.n_items()
+        Objective::n_items(&self.inner)
+    }
+
+    /// Number of elements: the length of a weight vector.
+    #[getter]
+    fn n_params(&self) -> usize {
+        self.inner.n_elements()
     }
 
     /// `f(S)`.
     fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
         self.inner.value(&s).map_err(lib("selection"))
+    }
+
+    /// `φ(S)`: 1 for each element `S` covers, so that `f(S) = weights · φ(S)`.
+    fn features<'py>(
+        &self,
+        py: Python<'py>,
+        selection: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
+        Ok(self
+            .inner
+            .features(&s)
+            .map_err(lib("selection"))?
+            .into_pyarray(py))
+    }
+}
+
+/// A family of weighted coverages over `n_elements` elements, with no weights of its own: item
+/// `t` covers `covers[t]`, and `f(S, w) = Σ_{e covered by S} w[e]`. The landing family
+/// (`World.landing_family()`) is one: tours covering the road vertices they visit, weighted by
+/// the UAVs expected to land there.
+#[pyclass(name = "CoverageFamily", module = "dol", frozen)]
+pub(crate) struct PyCoverageFamily {
+    pub(crate) inner: CoverageFamily,
+}
+
+#[pymethods]
+impl PyCoverageFamily {
+    #[new]
+    fn new(covers: &Bound<'_, PyAny>, n_elements: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let n = crate::args::whole(n_elements, "n_elements", 1, u64::from(u32::MAX))? as usize;
+        let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", n as u64 - 1)?
+            .into_iter()
+            .map(|c| c.into_iter().map(|e| e as u32).collect())
+            .collect();
+        Ok(Self {
+            inner: CoverageFamily::new(covers, n).map_err(lib("covers"))?,
+        })
+    }
+
+    /// Number of items.
+    #[getter]
+    fn n_items(&self) -> usize {
+        self.inner.n_items()
+    }
+
+    /// Number of elements: the length of a weight vector.
+    #[getter]
+    fn n_params(&self) -> usize {
+        self.inner.n_elements()
+    }
+
+    /// `φ(S)`: 1 for each element `S` covers, so that `f(S, w) = w · φ(S)`.
+    fn features<'py>(
+        &self,
+        py: Python<'py>,
+        selection: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        let ones = vec![1.0; self.inner.n_elements()];
+        let f = self.inner.with_weights(&ones).map_err(lib("weights"))?;
+        Ok(f.features(&s).map_err(lib("selection"))?.into_pyarray(py))
+    }
+
+    /// `f(S, w)`.
+    fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let s = self::selection(selection, "selection", self.inner.n_items())?;
+        let w = weights_of(w, "w", self.inner.n_elements())?;
+        let f = self.inner.with_weights(&w).map_err(lib("w"))?;
+        f.value(&s).map_err(lib("selection"))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "CoverageFamily(n_items={}, n_elements={})",
+            self.inner.n_items(),
+            self.inner.n_elements()
+        )
     }
 }

@@ -2,20 +2,22 @@
 //! decision-oriented step.
 
 use dol_submod::{
-    Baseline, Cardinality, GradSample, Objective, Regularizer, Scratch, score_function,
+    Baseline, Cardinality, GradSample, LinearFamily, Objective, Regularizer, Scratch,
+    score_function,
 };
 use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::args::{
-    MAX_SAMPLES, MAX_STEP_ENTRIES, bad, check_weights, finite_result, lib, matrix, real, shown,
-    text, vector, weights_of, whole, whole_or,
+    MAX_SAMPLES, MAX_STEP_ENTRIES, bad, check_weights, finite_result, keywords, lib, matrix, real,
+    shown, text, vector, weights_of, whole, whole_or,
 };
-use crate::objectives::decay;
+use crate::objectives::{Families, family_objects, with_families};
 
 /// The smoothed greedy of Sakaue (AISTATS 2021) on a `DecayFamily` under a cardinality
 /// constraint: each step draws an item with probability `softmax(gains / ε)` (entropy) or its
@@ -74,19 +76,205 @@ impl PySmoothed {
     #[pyo3(signature = (family, w, k, n = None, seed = None))]
     fn sample<'py>(
         &self,
-        py: Python<'py>,
         family: &Bound<'py, PyAny>,
         w: &Bound<'py, PyAny>,
         k: &Bound<'py, PyAny>,
         n: Option<&Bound<'py, PyAny>>,
         seed: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let fam = &decay(family)?.get().inner;
+        let objects = one_family(family)?;
+        let n = whole_or(n, "n", 10, (1, MAX_SAMPLES))? as usize;
+        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
+        with_families!(Families::of(&objects, "family")?, |fams| self
+            .sample_of(fams[0], w, k, n, seed))
+    }
+
+    /// Every sequence of positive probability: `(items (m, k) int64, prob (m,))`. Small instances
+    /// only (at most 10⁶ sequences).
+    fn distribution<'py>(
+        &self,
+        family: &Bound<'py, PyAny>,
+        w: &Bound<'py, PyAny>,
+        k: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let objects = one_family(family)?;
+        with_families!(Families::of(&objects, "family")?, |fams| self
+            .distribution_of(fams[0], w, k))
+    }
+
+    /// The exact `E[f(S, w_true)]` for `S` drawn under `w_hat`, and its gradient in `w_hat`
+    /// (by enumeration; small instances only).
+    fn expected_value<'py>(
+        &self,
+        family: &Bound<'py, PyAny>,
+        w_hat: &Bound<'py, PyAny>,
+        w_true: &Bound<'py, PyAny>,
+        k: &Bound<'py, PyAny>,
+    ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
+        let objects = one_family(family)?;
+        with_families!(Families::of(&objects, "family")?, |fams| self
+            .expected_value_of(fams[0], w_hat, w_true, k))
+    }
+
+    /// One batched decision-oriented step: for each row `b` of `w_hat` (B, P), `samples`
+    /// smoothed-greedy selections of `k` items, their values `Q` (`w_true[b] · φ(S)`, or
+    /// `value(b, selections)` from a Python callable), and the score-function gradient with the
+    /// leave-one-out baseline. Returns `(loss (B,), grad (B, P))` with `loss = −mean Q` (to
+    /// minimise) and `grad = ∂loss/∂ŵ`. `family` is one family for every row, or a list of B
+    /// families of one class (one instance per row, of any sizes): row `b` then reads the first
+    /// `families[b].n_params` columns of `w_hat` and `w_true` (P is the largest), and its other
+    /// columns get a zero gradient. Row `b` draws from ChaCha8 stream `b` of `seed`, so the
+    /// result does not depend on the number of threads. The GIL is released while sampling.
+    ///
+    /// Keywords (all optional but one of `w_true` and `value`): `w_true`, `value`, `samples`
+    /// (default 10), `seed` (default 0).
+    #[pyo3(
+        signature = (family, w_hat, k, **options),
+        text_signature = "($self, family, w_hat, k, *, w_true=None, value=None, samples=10, seed=0)"
+    )]
+    fn dol_step<'py>(
+        &self,
+        family: &Bound<'py, PyAny>,
+        w_hat: &Bound<'py, PyAny>,
+        k: &Bound<'py, PyAny>,
+        options: Option<&Bound<'py, PyDict>>,
+    ) -> PyResult<LossAndGradient<'py>> {
+        let py = family.py();
+        let options = StepOptions::of(options)?;
+        let objects = family_objects(family, "family")?;
+        let (b, grads) = with_families!(Families::of(&objects, "family")?, |fams| {
+            let wh = matrix(w_hat, "w_hat")?;
+            let rows = Rows::new(&fams, &wh, k)?;
+            let grads = self.step_of(py, &rows, &wh, &options)?;
+            (rows.p, grads)
+        });
+        let culprit = if options.value.is_some() {
+            "value"
+        } else {
+            "w_hat"
+        };
+        finite_result(grads.iter().map(|g| &g.0), culprit)?;
+        finite_result(grads.iter().flat_map(|g| &g.1), culprit)?;
+        let loss = Array1::from_iter(grads.iter().map(|g| g.0));
+        let grad = Array2::from_shape_fn((grads.len(), b), |(i, j)| {
+            grads[i].1.get(j).copied().unwrap_or(0.0)
+        });
+        Ok((loss.into_pyarray(py), grad.into_pyarray(py)))
+    }
+}
+
+/// The one family of `family` (the single-instance methods take no list).
+fn one_family<'py>(family: &Bound<'py, PyAny>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let objects = family_objects(family, "family")?;
+    if objects.len() != 1 {
+        return Err(bad(
+            "family",
+            "a list of families: this method takes one (dol_step takes one per row)",
+        ));
+    }
+    Ok(objects)
+}
+
+/// The keywords of [`PySmoothed::dol_step`], read from its `**options`.
+struct StepOptions<'py> {
+    w_true: Option<Bound<'py, PyAny>>,
+    value: Option<Bound<'py, PyAny>>,
+    samples: usize,
+    seed: u64,
+}
+
+impl<'py> StepOptions<'py> {
+    /// The keywords given, each checked; a `TypeError` for a keyword `dol_step` does not take,
+    /// as Python gives for any function.
+    fn of(options: Option<&Bound<'py, PyDict>>) -> PyResult<Self> {
+        let mut given = keywords("dol_step", options, &["w_true", "value", "samples", "seed"])?;
+        let out = Self {
+            samples: whole_or(given.get("samples"), "samples", 10, (2, MAX_SAMPLES))? as usize,
+            seed: whole_or(given.get("seed"), "seed", 0, (0, u64::MAX))?,
+            w_true: given.remove("w_true"),
+            value: given.remove("value"),
+        };
+        if let Some(v) = &out.value
+            && !v.is_callable()
+        {
+            return Err(bad("value", format!("{} is not callable", shown(v))));
+        }
+        if out.w_true.is_some() == out.value.is_some() {
+            return Err(bad("w_true", "give exactly one of w_true and value"));
+        }
+        Ok(out)
+    }
+}
+
+/// The rows of one step: each row's family (one for all, or one each) and the selection size.
+struct Rows<'f, F> {
+    families: &'f [&'f F],
+    /// The widest row's parameters: the columns of `w_hat`.
+    p: usize,
+    k: usize,
+    cardinalities: Vec<Cardinality>,
+}
+
+impl<'f, F: LinearFamily> Rows<'f, F> {
+    /// Checks `families` against `w_hat` (B rows, as many columns as the widest family) and `k`.
+    fn new(families: &'f [&'f F], w_hat: &Array2<f64>, k: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let b = w_hat.nrows();
+        if families.len() != 1 && families.len() != b {
+            return Err(bad(
+                "family",
+                format!(
+                    "{} families for {b} rows of w_hat: give one family, or one per row",
+                    families.len()
+                ),
+            ));
+        }
+        let p = families.iter().map(|f| f.n_params()).max().unwrap_or(0);
+        if w_hat.ncols() != p {
+            let what = if families.len() == 1 {
+                format!("the family has {p} parameters")
+            } else {
+                format!("the widest family has {p} parameters")
+            };
+            return Err(bad(
+                "w_hat",
+                format!("has {} columns, {what}", w_hat.ncols()),
+            ));
+        }
+        check_weights(w_hat.iter(), "w_hat")?;
+        let fewest = families.iter().map(|f| f.n_items()).min().unwrap_or(0);
+        let k = whole(k, "k", 1, fewest as u64)? as usize;
+        let cardinalities = families
+            .iter()
+            .map(|f| card(f.n_items(), k))
+            .collect::<PyResult<_>>()?;
+        Ok(Self {
+            families,
+            p,
+            k,
+            cardinalities,
+        })
+    }
+
+    /// Row `i`'s family and its constraint.
+    fn of(&self, i: usize) -> (&F, &Cardinality) {
+        let at = if self.families.len() == 1 { 0 } else { i };
+        (self.families[at], &self.cardinalities[at])
+    }
+}
+
+impl PySmoothed {
+    fn sample_of<'py, F: LinearFamily>(
+        &self,
+        fam: &F,
+        w: &Bound<'py, PyAny>,
+        k: &Bound<'py, PyAny>,
+        n: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let py = w.py();
         let w = weights_of(w, "w", fam.n_params())?;
         let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
         let cons = card(fam.n_items(), k)?;
-        let n = whole_or(n, "n", 10, (1, MAX_SAMPLES))? as usize;
-        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
         let f = fam.with_weights(&w).map_err(lib("w"))?;
         let mut samples = vec![GradSample::default(); n];
         let mut rng = rng_of(seed, 0);
@@ -110,16 +298,13 @@ impl PySmoothed {
             .into_any())
     }
 
-    /// Every sequence of positive probability: `(items (m, k) int64, prob (m,))`. Small instances
-    /// only (at most 10⁶ sequences).
-    fn distribution<'py>(
+    fn distribution_of<'py, F: LinearFamily>(
         &self,
-        py: Python<'py>,
-        family: &Bound<'py, PyAny>,
+        fam: &F,
         w: &Bound<'py, PyAny>,
         k: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let fam = &decay(family)?.get().inner;
+        let py = w.py();
         let w = weights_of(w, "w", fam.n_params())?;
         let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
         let cons = card(fam.n_items(), k)?;
@@ -145,17 +330,14 @@ impl PySmoothed {
             .into_any())
     }
 
-    /// The exact `E[f(S, w_true)]` for `S` drawn under `w_hat`, and its gradient in `w_hat`
-    /// (by enumeration; small instances only).
-    fn expected_value<'py>(
+    fn expected_value_of<'py, F: LinearFamily>(
         &self,
-        py: Python<'py>,
-        family: &Bound<'py, PyAny>,
+        fam: &F,
         w_hat: &Bound<'py, PyAny>,
         w_true: &Bound<'py, PyAny>,
         k: &Bound<'py, PyAny>,
     ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
-        let fam = &decay(family)?.get().inner;
+        let py = w_hat.py();
         let wh = weights_of(w_hat, "w_hat", fam.n_params())?;
         let wt = weights_of(w_true, "w_true", fam.n_params())?;
         let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
@@ -171,146 +353,97 @@ impl PySmoothed {
         Ok((v, g.into_pyarray(py)))
     }
 
-    /// One batched decision-oriented step: for each row `b` of `w_hat` (B, P), `samples`
-    /// smoothed-greedy selections of `k` items, their values `Q` (`w_true[b] · φ(S)`, or
-    /// `value(b, selections)` from a Python callable), and the score-function gradient with the
-    /// leave-one-out baseline. Returns `(loss (B,), grad (B, P))` with `loss = −mean Q` (to
-    /// minimise) and `grad = ∂loss/∂ŵ`. Row `b` draws from ChaCha8 stream `b` of `seed`, so the
-    /// result does not depend on the number of threads. The GIL is released while sampling.
-    #[pyo3(signature = (family, w_hat, k, *, w_true = None, value = None, samples = None, seed = None))]
-    #[expect(clippy::too_many_arguments, reason = "Python keyword arguments")]
-    fn dol_step<'py>(
+    /// The loss and gradient of every row of `w_hat` (each as long as its family's parameters).
+    fn step_of<F: LinearFamily>(
         &self,
-        py: Python<'py>,
-        family: &Bound<'py, PyAny>,
-        w_hat: &Bound<'py, PyAny>,
-        k: &Bound<'py, PyAny>,
-        w_true: Option<&Bound<'py, PyAny>>,
-        value: Option<&Bound<'py, PyAny>>,
-        samples: Option<&Bound<'py, PyAny>>,
-        seed: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<LossAndGradient<'py>> {
-        let fam = &decay(family)?.get().inner;
-        let p = fam.n_params();
-        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
-        let samples = whole_or(samples, "samples", 10, (2, MAX_SAMPLES))? as usize;
-        let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
-        if let Some(v) = value
-            && !v.is_callable()
-        {
-            return Err(bad("value", format!("{} is not callable", shown(v))));
-        }
-        let wh = matrix(w_hat, "w_hat")?;
-        if wh.ncols() != p {
-            return Err(bad(
-                "w_hat",
-                format!("has {} columns, the family has {p} parameters", wh.ncols()),
-            ));
-        }
-        check_weights(wh.iter(), "w_hat")?;
-        let cons = card(fam.n_items(), k)?;
+        py: Python<'_>,
+        rows: &Rows<'_, F>,
+        wh: &Array2<f64>,
+        options: &StepOptions<'_>,
+    ) -> PyResult<Vec<(f64, Vec<f64>)>> {
         let b = wh.nrows();
-        let entries = b as u128 * samples as u128 * (p + k) as u128;
+        let samples = options.samples;
+        let entries: u128 = (0..b)
+            .map(|i| samples as u128 * (rows.of(i).0.n_params() + rows.k) as u128)
+            .sum();
         if entries > MAX_STEP_ENTRIES {
             return Err(bad(
                 "samples",
                 format!(
-                    "{b} rows × {samples} samples × {p} parameters is {entries} numbers in memory, more than {MAX_STEP_ENTRIES}; split the batch"
+                    "{b} rows × {samples} samples × {} parameters is {entries} numbers in memory, more than {MAX_STEP_ENTRIES}; split the batch",
+                    rows.p
                 ),
             ));
         }
-        let wt = match (w_true, value) {
-            (Some(t), None) => {
+        let wt = match &options.w_true {
+            Some(t) => {
                 let t = matrix(t, "w_true")?;
-                if t.dim() != (b, p) {
+                if t.dim() != (b, rows.p) {
                     return Err(bad(
                         "w_true",
-                        format!("has shape {:?}, w_hat has ({b}, {p})", t.dim()),
+                        format!("has shape {:?}, w_hat has ({b}, {})", t.dim(), rows.p),
                     ));
                 }
                 check_weights(t.iter(), "w_true")?;
                 Some(t)
             }
-            (None, Some(_)) => None,
-            _ => return Err(bad("w_true", "give exactly one of w_true and value")),
+            None => None,
         };
         let sg = &self.inner;
-        let threads = rayon::current_num_threads();
-        // At most four pieces per thread: a row takes a few µs, and finer splits cost more in
-        // stealing than they gain (as `dol bench smoothed-greedy` measured).
-        let min_len = b.div_ceil(4 * threads).max(1);
+        let seed = options.seed;
         // Row i's samples, from ChaCha8 stream i of the seed, into `out`.
         let draw = |i: usize, scratch: &mut Scratch, out: &mut [GradSample]| {
-            let row = wh.row(i).to_vec();
+            let (fam, cons) = rows.of(i);
+            let row = wh.row(i).slice(ndarray::s![..fam.n_params()]).to_vec();
             let f = fam.with_weights(&row)?;
-            sg.sample_many_with_gradient(&f, &cons, &mut rng_of(seed, i as u64), scratch, out)
+            sg.sample_many_with_gradient(&f, cons, &mut rng_of(seed, i as u64), scratch, out)
         };
-        // Rows go in chunks, each without the GIL, with Ctrl-C checked between them (a long
-        // step stops within a chunk's time, not at its end).
-        let chunk = (16 * threads).max(16);
-        let grads: Vec<(f64, Vec<f64>)> = if let Some(t) = &wt {
-            let mut grads = Vec::with_capacity(b);
-            for start in (0..b).step_by(chunk) {
-                let rows = start..(start + chunk).min(b);
-                // One pass without the GIL: sample, value, score function, per row.
-                let part: Vec<(f64, Vec<f64>)> = py
-                    .detach(|| {
-                        rows.into_par_iter()
-                            .with_min_len(min_len)
-                            .map_init(
-                                || {
-                                    (
-                                        Scratch::new(),
-                                        vec![GradSample::default(); samples],
-                                        Vec::new(),
-                                    )
-                                },
-                                |(scratch, drawn, q), i| {
-                                    draw(i, scratch, drawn)?;
-                                    q.clear();
-                                    q.extend(drawn.iter().map(|x| {
-                                        x.features
-                                            .iter()
-                                            .zip(t.row(i))
-                                            .map(|(a, b)| a * b)
-                                            .sum::<f64>()
-                                    }));
-                                    loss_and_gradient(q, drawn, p)
-                                },
-                            )
-                            .collect::<Result<_, dol_submod::Error>>()
-                    })
-                    .map_err(lib("w_hat"))?;
-                grads.extend(part);
-                py.check_signals()?;
-            }
-            grads
+        if let Some(t) = &wt {
+            in_chunks(
+                py,
+                b,
+                |i, state: &mut (Scratch, Vec<GradSample>, Vec<f64>)| {
+                    let (scratch, drawn, q) = state;
+                    draw(i, scratch, drawn)?;
+                    let p = rows.of(i).0.n_params();
+                    q.clear();
+                    q.extend(drawn.iter().map(|x| {
+                        x.features
+                            .iter()
+                            .zip(t.row(i))
+                            .map(|(a, b)| a * b)
+                            .sum::<f64>()
+                    }));
+                    loss_and_gradient(q, drawn, p)
+                },
+                || {
+                    (
+                        Scratch::new(),
+                        vec![GradSample::default(); samples],
+                        Vec::new(),
+                    )
+                },
+            )
+            .map_err(|e| e.into_py("w_hat"))
         } else {
-            let Some(cb) = value else {
+            let Some(cb) = &options.value else {
                 return Err(bad("w_true", "give exactly one of w_true and value"));
             };
             // Sampling without the GIL, the values from Python, then the gradients.
-            let mut drawn: Vec<Vec<GradSample>> = Vec::with_capacity(b);
-            for start in (0..b).step_by(chunk) {
-                let rows = start..(start + chunk).min(b);
-                let part: Vec<Vec<GradSample>> = py
-                    .detach(|| {
-                        rows.into_par_iter()
-                            .with_min_len(min_len)
-                            .map_init(Scratch::new, |scratch, i| {
-                                let mut s = vec![GradSample::default(); samples];
-                                draw(i, scratch, &mut s)?;
-                                Ok(s)
-                            })
-                            .collect::<Result<_, dol_submod::Error>>()
-                    })
-                    .map_err(lib("w_hat"))?;
-                drawn.extend(part);
-                py.check_signals()?;
-            }
+            let drawn: Vec<Vec<GradSample>> = in_chunks(
+                py,
+                b,
+                |i, scratch| {
+                    let mut s = vec![GradSample::default(); samples];
+                    draw(i, scratch, &mut s)?;
+                    Ok(s)
+                },
+                Scratch::new,
+            )
+            .map_err(|e| e.into_py("w_hat"))?;
             let mut q = Vec::with_capacity(b);
             for (i, s) in drawn.iter().enumerate() {
-                let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
+                let sel = Array2::from_shape_fn((samples, rows.k), |(r, j)| s[r].items[j] as i64);
                 let got = cb.call1((i, sel.into_pyarray(py)))?;
                 let v = vector(&got, "value(b, selections)")?;
                 if v.len() != samples {
@@ -325,18 +458,60 @@ impl PySmoothed {
                 drawn
                     .par_iter()
                     .zip(&q)
-                    .map(|(s, q)| loss_and_gradient(q, s, p))
+                    .enumerate()
+                    .map(|(i, (s, q))| loss_and_gradient(q, s, rows.of(i).0.n_params()))
                     .collect::<Result<_, dol_submod::Error>>()
             })
-            .map_err(lib("value"))?
-        };
-        let culprit = if wt.is_some() { "w_hat" } else { "value" };
-        finite_result(grads.iter().map(|g| &g.0), culprit)?;
-        finite_result(grads.iter().flat_map(|g| &g.1), culprit)?;
-        let loss = Array1::from_iter(grads.iter().map(|g| g.0));
-        let grad = Array2::from_shape_fn((b, p), |(i, j)| grads[i].1[j]);
-        Ok((loss.into_pyarray(py), grad.into_pyarray(py)))
+            .map_err(lib("value"))
+        }
     }
+}
+
+/// Why a chunked pass stopped: the library refused a row, or Python raised (Ctrl-C).
+enum Stopped {
+    Library(dol_submod::Error),
+    Python(PyErr),
+}
+
+impl Stopped {
+    /// The error as Python sees it; a library error names `arg`.
+    fn into_py(self, arg: &'static str) -> PyErr {
+        match self {
+            Self::Library(e) => lib(arg)(e),
+            Self::Python(e) => e,
+        }
+    }
+}
+
+/// `row(i, scratch)` for every row `0..b` on the rayon pool, without the GIL, in chunks with
+/// Ctrl-C checked between them (a long step stops within a chunk's time, not at its end). Each
+/// worker keeps one `init()` scratch.
+fn in_chunks<T: Send, S>(
+    py: Python<'_>,
+    b: usize,
+    row: impl Fn(usize, &mut S) -> Result<T, dol_submod::Error> + Sync,
+    init: impl Fn() -> S + Sync,
+) -> Result<Vec<T>, Stopped> {
+    let threads = rayon::current_num_threads();
+    // At most four pieces per thread: a row takes a few µs, and finer splits cost more in
+    // stealing than they gain (as `dol bench smoothed-greedy` measured).
+    let min_len = b.div_ceil(4 * threads).max(1);
+    let chunk = (16 * threads).max(16);
+    let mut out = Vec::with_capacity(b);
+    for start in (0..b).step_by(chunk) {
+        let rows = start..(start + chunk).min(b);
+        let part: Vec<T> = py
+            .detach(|| {
+                rows.into_par_iter()
+                    .with_min_len(min_len)
+                    .map_init(&init, |scratch, i| row(i, scratch))
+                    .collect::<Result<_, dol_submod::Error>>()
+            })
+            .map_err(Stopped::Library)?;
+        out.extend(part);
+        py.check_signals().map_err(Stopped::Python)?;
+    }
+    Ok(out)
 }
 
 /// `(−mean Q, −∇ mean Q)` of one row from its samples and their values.

@@ -7,8 +7,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-use crate::args::{bad, chain, matrix, selection, shown, text, whole, whole_list, whole_or};
-use crate::objectives::PyDecayFamily;
+use crate::args::{bad, chain, lib, matrix, selection, shown, text, whole, whole_list, whole_or};
+use crate::objectives::{PyCoverageFamily, PyDecayFamily};
 
 /// A mobile-charging world: the road network, its partition, the candidate tours; one setting
 /// (UAVs, UGVs) of an experiment config.
@@ -86,6 +86,36 @@ pub(crate) fn config_file(
 }
 
 impl PyWorld {
+    /// `rollouts` as rollouts this World simulated; an error naming `rollouts` for another
+    /// object, or another World's rollouts.
+    fn own<'a>(&self, rollouts: &'a Bound<'_, PyAny>) -> PyResult<&'a PyRollouts> {
+        let rollouts = rollouts.cast::<PyRollouts>().map_err(|_| {
+            bad(
+                "rollouts",
+                format!("{} is not a dol.Rollouts", shown(rollouts)),
+            )
+        })?;
+        let rollouts = rollouts.get();
+        let n = self.world.road().n_vertices();
+        if rollouts.world != self.fingerprint
+            || rollouts.inner.n_uavs != self.setting.n_a
+            || rollouts
+                .inner
+                .landings
+                .iter()
+                .any(|l| l.vertex.is_some_and(|v| v >= n))
+        {
+            return Err(bad(
+                "rollouts",
+                format!(
+                    "these rollouts were simulated by a World of another config or setting ({} UAVs; this World has {} UAVs over {n} road vertices); simulate them with this World",
+                    rollouts.inner.n_uavs, self.setting.n_a
+                ),
+            ));
+        }
+        Ok(rollouts)
+    }
+
     /// The world of `setting` (default `(10, 3)`) in `cfg`, checked as the CLI checks it.
     fn build(
         cfg: dol_experiment::config::ReproConfig,
@@ -392,36 +422,39 @@ impl PyWorld {
         })
     }
 
+    /// The landing family of this world: its tours (the items) covering the road vertices they
+    /// visit (the elements), so that `f(S, w)` is the weight of the vertices `S` visits.
+    fn landing_family(&self) -> PyResult<PyCoverageFamily> {
+        Ok(PyCoverageFamily {
+            inner: dol_experiment::pipeline::landing_family(&self.world)
+                .map_err(|e| bad("world", e))?,
+        })
+    }
+
+    /// The landing family's true weights over `rollouts` of one context: the expected number
+    /// of UAVs landing at each road vertex (stranded UAVs left out). In coverage mode,
+    /// `landing_family().value(S, w)` is then the expected number recharged by `S` exactly.
+    fn landing_weights<'py>(
+        &self,
+        rollouts: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let py = rollouts.py();
+        let rollouts = self.own(rollouts)?;
+        let n = self.world.road().n_vertices();
+        let vertices: Vec<Option<usize>> =
+            rollouts.inner.landings.iter().map(|l| l.vertex).collect();
+        let landings = dol_learn::Landings::from_rollouts(&vertices, rollouts.inner.n_uavs, n)
+            .map_err(lib("rollouts"))?;
+        Ok(landings.expected_per_vertex(n).into_pyarray(py))
+    }
+
     /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.
     fn expected_recharged(
         &self,
         rollouts: &Bound<'_, PyAny>,
         selection: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
-        let rollouts = rollouts.cast::<PyRollouts>().map_err(|_| {
-            bad(
-                "rollouts",
-                format!("{} is not a dol.Rollouts", shown(rollouts)),
-            )
-        })?;
-        let rollouts = rollouts.get();
-        let n = self.world.road().n_vertices();
-        if rollouts.world != self.fingerprint
-            || rollouts.inner.n_uavs != self.setting.n_a
-            || rollouts
-                .inner
-                .landings
-                .iter()
-                .any(|l| l.vertex.is_some_and(|v| v >= n))
-        {
-            return Err(bad(
-                "rollouts",
-                format!(
-                    "these rollouts were simulated by a World of another config or setting ({} UAVs; this World has {} UAVs over {n} road vertices); simulate them with this World",
-                    rollouts.inner.n_uavs, self.setting.n_a
-                ),
-            ));
-        }
+        let rollouts = self.own(rollouts)?;
         let s = self::selection(selection, "selection", self.world.tours().len())?;
         let r = &self.world.config().recharge;
         let table = RechargeTable::new(&self.world, &rollouts.inner, r.mode, r.max_wait_s);

@@ -10,7 +10,7 @@ use clap::Args;
 use dol_experiment::config::{self, ReproConfig, Scenario};
 use dol_experiment::pipeline::{PreparedCell, evaluate_model, train_model};
 use dol_experiment::stats::{Interval, mean_sd};
-use dol_learn::{GradientKind, LinearFamily, Method, TrainConfig};
+use dol_learn::{GradientKind, Method, TrainConfig};
 use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
@@ -203,7 +203,7 @@ fn support_shares(cell: &PreparedCell, n_g: usize) -> Result<Vec<(f64, f64)>> {
             let sg = SmoothedGreedy::new(Regularizer::Entropy, eps)?;
             let mut small = 0;
             for c in &cell.val {
-                let f = cell.family.objective(&c.w_true)?;
+                let f = cell.family.with_weights(&c.w_true)?;
                 small += usize::from(sg.exact_expectation(&f, &card, |_, _| 0.0, 4096)?.is_some());
             }
             Ok((eps, small as f64 / cell.val.len().max(1) as f64))

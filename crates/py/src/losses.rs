@@ -1,0 +1,240 @@
+//! What the decision-focused losses of `dol.torch` (SPO+, PFYL) and the PyEPO model are built
+//! from: the batched decision `decide` (a maximiser per row, without the GIL), the Gaussian draws
+//! of the Rust trainers (`standard_normal`), and the Rust trainers' own gradient of one example
+//! (`trainer_gradient`), the reference the torch losses are tested against.
+
+use dol_learn::{Example, Loss, Method, SelectionValue, TrainConfig};
+use dol_submod::{Cardinality, LinearFamily, LinearObjective, Maximizer};
+use ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+use crate::args::{
+    bad, check_weights, keywords, lib, matrix, real, text, vector, weights_of, whole, whole_or,
+};
+use crate::objectives::{Families, family_objects, with_families};
+use crate::smoothed::{card, rng_of};
+
+/// The maximiser a `how` argument names (default greedy: lazy greedy, the trainers' decision).
+fn maximizer(how: Option<&Bound<'_, PyAny>>) -> PyResult<Maximizer> {
+    match how.map(|h| text(h, "how")).transpose()?.as_deref() {
+        None | Some("greedy") => Ok(Maximizer::Greedy),
+        Some("local-search") => Ok(Maximizer::LocalSearch),
+        Some("exact") => Ok(Maximizer::Exact),
+        Some(other) => Err(bad(
+            "how",
+            format!("`{other}`: greedy, local-search or exact"),
+        )),
+    }
+}
+
+/// `(items (B, k), features (B, P), values (B,))` of [`decide`].
+type Decisions<'py> = (
+    Bound<'py, PyArray2<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// The decision under weights `w` for every row: `(items (B, k) int64, features (B, P),
+/// values (B,))`, the selection `S` the maximiser `how` picks for `f(·, w[b])`, its features
+/// `φ(S)` and its value `w[b] · φ(S)`. `family` is one family for every row or a list of B (row
+/// `b` reads the first `families[b].n_params` columns; its other feature columns are 0); `w` of
+/// shape (P,) is one row. `how`: `"greedy"` (lazy greedy, as the trainers decide),
+/// `"local-search"` or `"exact"`. Rows run on Rust threads without the GIL.
+#[pyfunction]
+#[pyo3(signature = (family, w, k, how = None))]
+pub(crate) fn decide<'py>(
+    family: &Bound<'py, PyAny>,
+    w: &Bound<'py, PyAny>,
+    k: &Bound<'py, PyAny>,
+    how: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Decisions<'py>> {
+    let py = family.py();
+    let how = maximizer(how)?;
+    let weights = if w.getattr("ndim").and_then(|d| d.extract::<usize>()).ok() == Some(1) {
+        let v = vector(w, "w")?;
+        Array2::from_shape_vec((1, v.len()), v).map_err(lib("w"))?
+    } else {
+        matrix(w, "w")?
+    };
+    check_weights(weights.iter(), "w")?;
+    let objects = family_objects(family, "family")?;
+    let rows = with_families!(Families::of(&objects, "family")?, |fams| {
+        let (p, k, cons) = batch_shape(&fams, &weights, k)?;
+        let solved = py
+            .detach(|| {
+                (0..weights.nrows())
+                    .into_par_iter()
+                    .map(|i| {
+                        let at = if fams.len() == 1 { 0 } else { i };
+                        let fam = fams[at];
+                        let row = weights.row(i).to_vec();
+                        let f = fam.with_weights(&row[..fam.n_params()])?;
+                        let chosen = dol_submod::maximize(&f, &cons[at], how)?;
+                        let mut phi = f.features(&chosen.items)?;
+                        phi.resize(p, 0.0);
+                        Ok((chosen.items, phi, chosen.value))
+                    })
+                    .collect::<Result<Vec<_>, dol_submod::Error>>()
+            })
+            .map_err(lib("w"))?;
+        (p, k, solved)
+    });
+    let (p, k, solved) = rows;
+    let b = solved.len();
+    let items = Array2::from_shape_fn((b, k), |(i, j)| {
+        solved[i].0.get(j).map_or(-1, |&v| v as i64)
+    });
+    let features = Array2::from_shape_fn((b, p), |(i, j)| solved[i].1[j]);
+    let values = Array1::from_iter(solved.iter().map(|s| s.2));
+    Ok((
+        items.into_pyarray(py),
+        features.into_pyarray(py),
+        values.into_pyarray(py),
+    ))
+}
+
+/// Checks `families` (one, or one per row) against the rows of `w` and `k`: the widest
+/// family's parameters, `k`, and each family's constraint.
+fn batch_shape<F: LinearFamily>(
+    families: &[&F],
+    w: &Array2<f64>,
+    k: &Bound<'_, PyAny>,
+) -> PyResult<(usize, usize, Vec<Cardinality>)> {
+    let b = w.nrows();
+    if families.len() != 1 && families.len() != b {
+        return Err(bad(
+            "family",
+            format!(
+                "{} families for {b} rows of w: give one family, or one per row",
+                families.len()
+            ),
+        ));
+    }
+    let p = families.iter().map(|f| f.n_params()).max().unwrap_or(0);
+    if w.ncols() != p {
+        return Err(bad(
+            "w",
+            format!(
+                "has {} columns, the widest family has {p} parameters",
+                w.ncols()
+            ),
+        ));
+    }
+    let fewest = families.iter().map(|f| f.n_items()).min().unwrap_or(0);
+    let k = whole(k, "k", 1, fewest as u64)? as usize;
+    let cons = families
+        .iter()
+        .map(|f| card(f.n_items(), k))
+        .collect::<PyResult<_>>()?;
+    Ok((p, k, cons))
+}
+
+/// `(samples, n)` standard normal draws from ChaCha8 stream `stream` of `seed`, sample-major:
+/// the perturbations the Rust PFYL trainer draws for an example with that stream.
+#[pyfunction]
+#[pyo3(signature = (seed, stream, samples, n))]
+pub(crate) fn standard_normal<'py>(
+    seed: &Bound<'py, PyAny>,
+    stream: &Bound<'py, PyAny>,
+    samples: &Bound<'py, PyAny>,
+    n: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let py = seed.py();
+    let seed = whole(seed, "seed", 0, u64::MAX)?;
+    let stream = whole(stream, "stream", 0, u64::MAX)?;
+    let samples = whole(samples, "samples", 1, 100_000)? as usize;
+    let n = whole(n, "n", 1, 10_000_000)? as usize;
+    if samples as u128 * n as u128 > 100_000_000 {
+        return Err(bad(
+            "samples",
+            format!("{samples} × {n} draws are more than 10⁸"),
+        ));
+    }
+    let mut rng = rng_of(seed, stream);
+    let z = Array2::from_shape_simple_fn((samples, n), || StandardNormal.sample(&mut rng));
+    Ok(z.into_pyarray(py))
+}
+
+/// No simulator behind an example: the losses given here never ask for one.
+struct NoOracle;
+
+impl SelectionValue for NoOracle {
+    fn value(&self, _selection: &[usize]) -> f64 {
+        f64::NAN
+    }
+}
+
+/// The Rust trainers' `∂L/∂ŵ` of one example (`dol_learn::Loss`) for `method` (`"spo+"`,
+/// `"pfyl"`, `"dol"` or `"two-stage"`) at `w_hat`, with true weights `w_true`: the reference the
+/// torch losses are tested against. PFYL perturbs with absolute scale `sigma` and DOL smooths
+/// with `epsilon`, each drawing `samples` times from ChaCha8 stream `stream` of `seed`.
+#[pyfunction]
+#[pyo3(
+    signature = (method, family, w_hat, w_true, k, **options),
+    text_signature = "(method, family, w_hat, w_true, k, *, samples=10, sigma=0.5, epsilon=0.2, seed=0, stream=0)"
+)]
+pub(crate) fn trainer_gradient<'py>(
+    method: &Bound<'py, PyAny>,
+    family: &Bound<'py, PyAny>,
+    w_hat: &Bound<'py, PyAny>,
+    w_true: &Bound<'py, PyAny>,
+    k: &Bound<'py, PyAny>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let options = keywords(
+        "trainer_gradient",
+        options,
+        &["samples", "sigma", "epsilon", "seed", "stream"],
+    )?;
+    let samples = options.get("samples");
+    let sigma = options.get("sigma");
+    let epsilon = options.get("epsilon");
+    let seed = options.get("seed");
+    let stream = options.get("stream");
+    let py = method.py();
+    let method = match text(method, "method")?.as_str() {
+        "spo+" => Method::SpoPlus,
+        "pfyl" => Method::Pfyl,
+        "dol" => Method::Dol,
+        "two-stage" => Method::TwoStage,
+        other => {
+            return Err(bad(
+                "method",
+                format!("`{other}`: spo+, pfyl, dol or two-stage"),
+            ));
+        }
+    };
+    let config = TrainConfig {
+        samples: whole_or(samples, "samples", 10, (2, 100_000))? as usize,
+        seed: whole_or(seed, "seed", 0, (0, u64::MAX))?,
+        ..TrainConfig::default()
+    };
+    let sigma = sigma.map_or(Ok(0.5), |s| real(s, "sigma"))?;
+    if !(0.0..=1e6).contains(&sigma) {
+        return Err(bad("sigma", format!("{sigma} must lie in [0, 1e6]")));
+    }
+    let epsilon = epsilon.map_or(Ok(config.epsilon), |e| real(e, "epsilon"))?;
+    let stream = whole_or(stream, "stream", 0, (0, u64::MAX))?;
+    let objects = family_objects(family, "family")?;
+    if objects.len() != 1 {
+        return Err(bad("family", "one family: this is one example's gradient"));
+    }
+    let g = with_families!(Families::of(&objects, "family")?, |fams| {
+        let fam = fams[0];
+        let wh = weights_of(w_hat, "w_hat", fam.n_params())?;
+        let wt = weights_of(w_true, "w_true", fam.n_params())?;
+        let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
+        let loss = Loss::new(fam, k, method, &config, epsilon, sigma).map_err(lib("k"))?;
+        let example = Example {
+            z: Vec::new(),
+            w_true: wt,
+            oracle: &NoOracle,
+        };
+        loss.gradient(&wh, &example, stream).map_err(lib("w_hat"))?
+    });
+    Ok(g.into_pyarray(py))
+}
