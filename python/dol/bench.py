@@ -72,7 +72,8 @@ def ours_per_row(reps: int) -> tuple[float, float]:
     sg = dol.SmoothedGreedy(EPSILON)
     times: tuple[list[float], list[float]] = ([], [])
     for r in range(-1, reps):
-        for which, family in enumerate((single, rows)):
+        both: tuple[dol.Families, dol.Families] = (single, rows)
+        for which, family in enumerate(both):
             t0 = time.perf_counter()
             sg.dol_step(family, w_hat, K, w_true=w_true, samples=SAMPLES, seed=r + 1)
             if r >= 0:
