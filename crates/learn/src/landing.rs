@@ -366,14 +366,45 @@ impl LandingModel {
 
 impl Predictor for LandingModel {
     fn predict(&self, z: &[f64]) -> Vec<f64> {
-        let probs = self.forward(z).probs;
+        self.vertex_sums(&self.forward(z).probs)
+    }
+
+    fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
+        self.backward_through_sum(self.forward(z), upstream, grad);
+    }
+
+    /// One forward pass for the prediction and the backward pass both.
+    fn chain<E>(
+        &self,
+        z: &[f64],
+        upstream: impl FnOnce(&[f64]) -> std::result::Result<Vec<f64>, E>,
+        grad: &mut [f64],
+    ) -> std::result::Result<(), E> {
+        let f = self.forward(z);
+        let u = upstream(&self.vertex_sums(&f.probs))?;
+        self.backward_through_sum(f, &u, grad);
+        Ok(())
+    }
+
+    fn params(&self) -> &[f64] {
+        &self.theta
+    }
+
+    fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.theta
+    }
+}
+
+impl LandingModel {
+    /// `ŵ_v = Σ_a p_a(v)`: the expected landings per vertex of the UAVs' distributions `probs`.
+    fn vertex_sums(&self, probs: &Array2<f64>) -> Vec<f64> {
         (0..self.n_vertices)
             .map(|v| probs.column(v).sum())
             .collect()
     }
 
-    fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
-        let mut f = self.forward(z);
+    /// Adds `∂(u · ŵ)/∂θ` to `grad`, given the forward pass `f` that gave `ŵ`.
+    fn backward_through_sum(&self, mut f: Forward, upstream: &[f64], grad: &mut [f64]) {
         // ∂ŵ_v/∂p_a(v) = 1 for the vertices; then through each UAV's softmax:
         // ∂L/∂logit_a(o) = p_a(o) (g(o) − Σ_o' p_a(o') g(o')), g = upstream (0 for stranded),
         // formed in place of p.
@@ -386,14 +417,6 @@ impl Predictor for LandingModel {
             }
         }
         self.backward(&f, &g, grad);
-    }
-
-    fn params(&self) -> &[f64] {
-        &self.theta
-    }
-
-    fn params_mut(&mut self) -> &mut [f64] {
-        &mut self.theta
     }
 }
 

@@ -10,6 +10,23 @@ pub trait Predictor: Clone + Send + Sync {
     fn predict(&self, z: &[f64]) -> Vec<f64>;
     /// Adds `∂(u · g_θ(z)) / ∂θ` to `grad` for the upstream gradient `u = ∂L/∂ŵ`.
     fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]);
+    /// Predicts `ŵ`, asks `upstream` for `u = ∂L/∂ŵ` at it, and adds `∂(u · g_θ(z)) / ∂θ` to
+    /// `grad`: one training step's forward and backward pass. The default calls
+    /// [`predict`](Self::predict) and [`accumulate_gradient`](Self::accumulate_gradient); a
+    /// predictor whose forward pass is costly overrides it to run that pass once.
+    ///
+    /// # Errors
+    /// `upstream`'s.
+    fn chain<E>(
+        &self,
+        z: &[f64],
+        upstream: impl FnOnce(&[f64]) -> Result<Vec<f64>, E>,
+        grad: &mut [f64],
+    ) -> Result<(), E> {
+        let u = upstream(&self.predict(z))?;
+        self.accumulate_gradient(z, &u, grad);
+        Ok(())
+    }
     /// The parameters θ, flat.
     fn params(&self) -> &[f64];
     /// The parameters θ, flat and mutable.

@@ -21,12 +21,13 @@ use crate::spec::{Example, LinearFamily, Method, TrainConfig, decide_with};
 pub struct EpochLog {
     /// Epoch (1-based).
     pub epoch: usize,
-    /// Mean regret `f(S*(w), w) − f(greedy(ŵ), w)` over training contexts.
+    /// Mean regret `f(S*(w), w) − f(greedy(ŵ), w)` over the first
+    /// [`TRAIN_DIAGNOSTIC_CONTEXTS`] training contexts (a diagnostic: nothing is chosen by it).
     pub train_regret: f64,
     /// The same over validation contexts, with the trainer's maximiser (`TrainConfig::maximizer`)
     /// in place of greedy.
     pub val_regret: f64,
-    /// Mean squared error of `ŵ` against `w_true`, training contexts.
+    /// Mean squared error of `ŵ` against `w_true`, the same training contexts.
     pub train_mse: f64,
     /// The same, validation contexts.
     pub val_mse: f64,
@@ -177,14 +178,18 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
             .try_for_each(|(grad, &i)| -> Result<()> {
                 let ex = &train[i];
                 let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
-                let upstream: Vec<f64> = loss
-                    .gradient_given(&current.predict(&ex.z), ex, &targets[i], stream)?
-                    .iter()
-                    .map(|g| g * scale)
-                    .collect();
                 grad.fill(0.0);
-                current.accumulate_gradient(&ex.z, &upstream, grad);
-                Ok(())
+                current.chain(
+                    &ex.z,
+                    |w_hat| -> Result<Vec<f64>> {
+                        Ok(loss
+                            .gradient_given(w_hat, ex, &targets[i], stream)?
+                            .iter()
+                            .map(|g| g * scale)
+                            .collect())
+                    },
+                    grad,
+                )
             })?;
         total.fill(0.0);
         for g in &grads[..batch.len()] {
@@ -337,11 +342,14 @@ fn run_training<F: LinearFamily, P: Predictor>(
     )
 }
 
+/// The training contexts (the first ones) whose decisions the log's training columns describe.
+pub const TRAIN_DIAGNOSTIC_CONTEXTS: usize = 50;
+
 /// The epoch loop every trainer shares: up to `config.epochs` calls of `step` (one epoch's
 /// updates of the model, given the epoch's 1-based number), each followed by the metrics of the
-/// model's decisions on the training contexts (by greedy: a diagnostic of the log, cheap at
-/// every epoch) and on the validation ones (by `config.maximizer`), the log's entry, `observe`,
-/// and the early-stopping rule.
+/// model's decisions on the first [`TRAIN_DIAGNOSTIC_CONTEXTS`] training contexts (by greedy:
+/// a diagnostic of the log) and on the validation ones (by `config.maximizer`), the log's entry,
+/// `observe`, and the early-stopping rule.
 ///
 /// # Errors
 /// As `step`, or weights the family rejects.
@@ -354,6 +362,9 @@ pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
     step: &mut dyn FnMut(&mut P, usize) -> Result<()>,
 ) -> Result<Trained<P>> {
     let how = config.maximizer;
+    // The log's training columns are a diagnostic: its first contexts suffice, and every epoch
+    // would otherwise predict the whole training set once more than it trains on it.
+    let train = &train[..train.len().min(TRAIN_DIAGNOSTIC_CONTEXTS)];
     let (opt_train, opt_val) = (
         optima_of(family, k, train, Maximizer::Greedy)?,
         optima_of(family, k, val, how)?,
