@@ -4,7 +4,7 @@
 //! (`trainer_gradient`), the reference the torch losses are tested against.
 
 use dol_learn::{Example, Loss, Method, SelectionValue, TrainConfig};
-use dol_submod::{Cardinality, LinearFamily, LinearObjective, Maximizer};
+use dol_submod::{LinearFamily, LinearObjective, Maximizer};
 use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -12,11 +12,9 @@ use pyo3::types::PyDict;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::args::{
-    bad, check_weights, keywords, lib, matrix, real, text, vector, weights_of, whole, whole_or,
-};
+use crate::args::{bad, keywords, lib, matrix, real, text, vector, weights_of, whole, whole_or};
 use crate::objectives::{Families, family_objects, with_families};
-use crate::smoothed::{card, rng_of};
+use crate::smoothed::{Rows, rng_of};
 
 /// The maximiser a `how` argument names (default greedy: lazy greedy, the trainers' decision).
 fn maximizer(how: Option<&Bound<'_, PyAny>>) -> PyResult<Maximizer> {
@@ -60,20 +58,19 @@ pub(crate) fn decide<'py>(
     } else {
         matrix(w, "w")?
     };
-    check_weights(weights.iter(), "w")?;
     let objects = family_objects(family, "family")?;
     let rows = with_families!(Families::of(&objects, "family")?, |fams| {
-        let (p, k, cons) = batch_shape(&fams, &weights, k)?;
+        let rows = Rows::new(&fams, &weights, "w", k)?;
+        let (p, k) = (rows.p, rows.k);
         let solved = py
             .detach(|| {
                 (0..weights.nrows())
                     .into_par_iter()
                     .map(|i| {
-                        let at = if fams.len() == 1 { 0 } else { i };
-                        let fam = fams[at];
+                        let (fam, cons) = rows.of(i);
                         let row = weights.row(i).to_vec();
                         let f = fam.with_weights(&row[..fam.n_params()])?;
-                        let chosen = dol_submod::maximize(&f, &cons[at], how)?;
+                        let chosen = dol_submod::maximize(&f, cons, how)?;
                         let mut phi = f.features(&chosen.items)?;
                         phi.resize(p, 0.0);
                         Ok((chosen.items, phi, chosen.value))
@@ -95,42 +92,6 @@ pub(crate) fn decide<'py>(
         features.into_pyarray(py),
         values.into_pyarray(py),
     ))
-}
-
-/// Checks `families` (one, or one per row) against the rows of `w` and `k`: the widest
-/// family's parameters, `k`, and each family's constraint.
-fn batch_shape<F: LinearFamily>(
-    families: &[&F],
-    w: &Array2<f64>,
-    k: &Bound<'_, PyAny>,
-) -> PyResult<(usize, usize, Vec<Cardinality>)> {
-    let b = w.nrows();
-    if families.len() != 1 && families.len() != b {
-        return Err(bad(
-            "family",
-            format!(
-                "{} families for {b} rows of w: give one family, or one per row",
-                families.len()
-            ),
-        ));
-    }
-    let p = families.iter().map(|f| f.n_params()).max().unwrap_or(0);
-    if w.ncols() != p {
-        return Err(bad(
-            "w",
-            format!(
-                "has {} columns, the widest family has {p} parameters",
-                w.ncols()
-            ),
-        ));
-    }
-    let fewest = families.iter().map(|f| f.n_items()).min().unwrap_or(0);
-    let k = whole(k, "k", 1, fewest as u64)? as usize;
-    let cons = families
-        .iter()
-        .map(|f| card(f.n_items(), k))
-        .collect::<PyResult<_>>()?;
-    Ok((p, k, cons))
 }
 
 /// `(samples, n)` standard normal draws from ChaCha8 stream `stream` of `seed`, sample-major:

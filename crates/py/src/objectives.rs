@@ -105,6 +105,30 @@ macro_rules! with_families {
 }
 pub(crate) use with_families;
 
+/// `φ(S)` of a family's `selection` (its objective under unit weights: features do not depend
+/// on the weights).
+fn family_features<F: dol_submod::LinearFamily>(
+    family: &F,
+    selection: &Bound<'_, PyAny>,
+) -> PyResult<Vec<f64>> {
+    let s = self::selection(selection, "selection", family.n_items())?;
+    let ones = vec![1.0; family.n_params()];
+    let f = family.with_weights(&ones).map_err(lib("weights"))?;
+    f.features(&s).map_err(lib("selection"))
+}
+
+/// `f(S, w)` of a family's `selection`.
+fn family_value<F: dol_submod::LinearFamily>(
+    family: &F,
+    selection: &Bound<'_, PyAny>,
+    w: &Bound<'_, PyAny>,
+) -> PyResult<f64> {
+    let s = self::selection(selection, "selection", family.n_items())?;
+    let w = weights_of(w, "w", family.n_params())?;
+    let f = family.with_weights(&w).map_err(lib("w"))?;
+    f.value(&s).map_err(lib("selection"))
+}
+
 /// The paper's family `f(S, w) = Σ_i Σ_j w_ij h_γj(ψ_i(S))` over the parts of a partition:
 /// `counts[t, i]` is how many vertices of part `i` item `t` covers; weights are part-major,
 /// `w[i * len(gammas) + j]`.
@@ -162,18 +186,12 @@ impl PyDecayFamily {
         py: Python<'py>,
         selection: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        let ones = vec![1.0; self.inner.n_params()];
-        let f = self.inner.with_weights(&ones).map_err(lib("weights"))?;
-        Ok(f.features(&s).map_err(lib("selection"))?.into_pyarray(py))
+        Ok(family_features(&self.inner, selection)?.into_pyarray(py))
     }
 
     /// `f(S, w)`.
     fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        let w = weights_of(w, "w", self.inner.n_params())?;
-        let f = self.inner.with_weights(&w).map_err(lib("w"))?;
-        f.value(&s).map_err(lib("selection"))
+        family_value(&self.inner, selection, w)
     }
 
     fn __repr__(&self) -> String {
@@ -380,18 +398,12 @@ impl PyCoverageFamily {
         py: Python<'py>,
         selection: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        let ones = vec![1.0; self.inner.n_elements()];
-        let f = self.inner.with_weights(&ones).map_err(lib("weights"))?;
-        Ok(f.features(&s).map_err(lib("selection"))?.into_pyarray(py))
+        Ok(family_features(&self.inner, selection)?.into_pyarray(py))
     }
 
     /// `f(S, w)`.
     fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        let w = weights_of(w, "w", self.inner.n_elements())?;
-        let f = self.inner.with_weights(&w).map_err(lib("w"))?;
-        f.value(&s).map_err(lib("selection"))
+        family_value(&self.inner, selection, w)
     }
 
     fn __repr__(&self) -> String {

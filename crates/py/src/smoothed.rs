@@ -144,7 +144,7 @@ impl PySmoothed {
         let objects = family_objects(family, "family")?;
         let (b, grads) = with_families!(Families::of(&objects, "family")?, |fams| {
             let wh = matrix(w_hat, "w_hat")?;
-            let rows = Rows::new(&fams, &wh, k)?;
+            let rows = Rows::new(&fams, &wh, "w_hat", k)?;
             let grads = self.step_of(py, &rows, &wh, &options)?;
             (rows.p, grads)
         });
@@ -206,24 +206,30 @@ impl<'py> StepOptions<'py> {
     }
 }
 
-/// The rows of one step: each row's family (one for all, or one each) and the selection size.
-struct Rows<'f, F> {
+/// The rows of a batch: each row's family (one for all, or one each) and the selection size.
+pub(crate) struct Rows<'f, F> {
     families: &'f [&'f F],
-    /// The widest row's parameters: the columns of `w_hat`.
-    p: usize,
-    k: usize,
+    /// The widest row's parameters: the columns of the weights.
+    pub(crate) p: usize,
+    pub(crate) k: usize,
     cardinalities: Vec<Cardinality>,
 }
 
 impl<'f, F: LinearFamily> Rows<'f, F> {
-    /// Checks `families` against `w_hat` (B rows, as many columns as the widest family) and `k`.
-    fn new(families: &'f [&'f F], w_hat: &Array2<f64>, k: &Bound<'_, PyAny>) -> PyResult<Self> {
+    /// Checks `families` against the weights `w_hat` (B rows, as many columns as the widest
+    /// family, named `arg` in errors) and `k`.
+    pub(crate) fn new(
+        families: &'f [&'f F],
+        w_hat: &Array2<f64>,
+        arg: &str,
+        k: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
         let b = w_hat.nrows();
         if families.len() != 1 && families.len() != b {
             return Err(bad(
                 "family",
                 format!(
-                    "{} families for {b} rows of w_hat: give one family, or one per row",
+                    "{} families for {b} rows of {arg}: give one family, or one per row",
                     families.len()
                 ),
             ));
@@ -235,12 +241,9 @@ impl<'f, F: LinearFamily> Rows<'f, F> {
             } else {
                 format!("the widest family has {p} parameters")
             };
-            return Err(bad(
-                "w_hat",
-                format!("has {} columns, {what}", w_hat.ncols()),
-            ));
+            return Err(bad(arg, format!("has {} columns, {what}", w_hat.ncols())));
         }
-        check_weights(w_hat.iter(), "w_hat")?;
+        check_weights(w_hat.iter(), arg)?;
         let fewest = families.iter().map(|f| f.n_items()).min().unwrap_or(0);
         let k = whole(k, "k", 1, fewest as u64)? as usize;
         let cardinalities = families
@@ -256,7 +259,7 @@ impl<'f, F: LinearFamily> Rows<'f, F> {
     }
 
     /// Row `i`'s family and its constraint.
-    fn of(&self, i: usize) -> (&F, &Cardinality) {
+    pub(crate) fn of(&self, i: usize) -> (&F, &Cardinality) {
         let at = if self.families.len() == 1 { 0 } else { i };
         (self.families[at], &self.cardinalities[at])
     }
@@ -530,7 +533,7 @@ pub(crate) fn loss_and_gradient(
 /// `(loss (B,), grad (B, P))` of [`PySmoothed::dol_step`].
 pub(crate) type LossAndGradient<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 
-pub(crate) fn card(n: usize, k: usize) -> PyResult<Cardinality> {
+fn card(n: usize, k: usize) -> PyResult<Cardinality> {
     if k == 0 || k > n {
         return Err(bad(
             "k",
