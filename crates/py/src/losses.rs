@@ -13,21 +13,9 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use crate::args::{bad, keywords, lib, matrix, real, text, vector, weights_of, whole, whole_or};
+use crate::maximize::maximizer;
 use crate::objectives::{Families, family_objects, with_families};
 use crate::smoothed::{Rows, rng_of};
-
-/// The maximiser a `how` argument names (default greedy: lazy greedy, the trainers' decision).
-fn maximizer(how: Option<&Bound<'_, PyAny>>) -> PyResult<Maximizer> {
-    match how.map(|h| text(h, "how")).transpose()?.as_deref() {
-        None | Some("greedy") => Ok(Maximizer::Greedy),
-        Some("local-search") => Ok(Maximizer::LocalSearch),
-        Some("exact") => Ok(Maximizer::Exact),
-        Some(other) => Err(bad(
-            "how",
-            format!("`{other}`: greedy, local-search or exact"),
-        )),
-    }
-}
 
 /// `(items (B, k), features (B, P), values (B,))` of [`decide`].
 type Decisions<'py> = (
@@ -51,7 +39,7 @@ pub(crate) fn decide<'py>(
     how: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Decisions<'py>> {
     let py = family.py();
-    let how = maximizer(how)?;
+    let how = maximizer(how, Maximizer::Greedy)?;
     let weights = if w.getattr("ndim").and_then(|d| d.extract::<usize>()).ok() == Some(1) {
         let v = vector(w, "w")?;
         Array2::from_shape_vec((1, v.len()), v).map_err(lib("w"))?

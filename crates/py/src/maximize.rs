@@ -9,6 +9,25 @@ use rand_chacha::ChaCha8Rng;
 use crate::args::{bad, lib, real, text, weights_of, whole, whole_list, whole_lists, whole_or};
 use crate::objectives::{PyCoverage, PyDecayFamily, PyFeatureBased};
 
+/// The maximiser a `how` argument names (`"greedy"`, `"local-search"` or `"exact"`), `default`
+/// when it is not given.
+pub(crate) fn maximizer(
+    how: Option<&Bound<'_, PyAny>>,
+    default: dol_submod::Maximizer,
+) -> PyResult<dol_submod::Maximizer> {
+    use dol_submod::Maximizer;
+    match how.map(|h| text(h, "how")).transpose()?.as_deref() {
+        None => Ok(default),
+        Some("greedy") => Ok(Maximizer::Greedy),
+        Some("local-search") => Ok(Maximizer::LocalSearch),
+        Some("exact") => Ok(Maximizer::Exact),
+        Some(other) => Err(bad(
+            "how",
+            format!("`{other}`: greedy, local-search or exact"),
+        )),
+    }
+}
+
 /// A cardinality or partition-matroid constraint.
 pub(crate) enum Cons {
     Card(Cardinality),
@@ -149,17 +168,7 @@ pub(crate) fn maximize(
     capacities: Option<&Bound<'_, PyAny>>,
     how: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(Vec<usize>, f64)> {
-    let how = match how.map(|h| text(h, "how")).transpose()?.as_deref() {
-        None | Some("exact") => dol_submod::Maximizer::Exact,
-        Some("local-search") => dol_submod::Maximizer::LocalSearch,
-        Some("greedy") => dol_submod::Maximizer::Greedy,
-        Some(other) => {
-            return Err(bad(
-                "how",
-                format!("`{other}`: exact, local-search or greedy"),
-            ));
-        }
-    };
+    let how = maximizer(how, dol_submod::Maximizer::Exact)?;
     let n = n_items_of(objective)?;
     dispatch!(
         objective,
