@@ -498,7 +498,7 @@ mod tests {
     use super::*;
 
     /// Every numeric field of an experiment config, with its table.
-    const FIELDS: [(&str, &str); 22] = [
+    const FIELDS: [(&str, &str); 25] = [
         ("experiment", "seeds"),
         ("experiment", "first_seed"),
         ("experiment", "train_contexts"),
@@ -518,6 +518,9 @@ mod tests {
         ("train", "mse_weight"),
         ("train", "exact_max_outcomes"),
         ("train", "pfyl_sigma"),
+        ("train", "landing_lr"),
+        ("train", "landing_hidden"),
+        ("train", "landing_reach_margin_m"),
         ("world.uav", "radius_min_m"),
         ("world.road", "grid_size"),
         ("world.tours", "n_candidates"),

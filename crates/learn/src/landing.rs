@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
 use crate::mlp::{Adam, Predictor, Standardizer};
+use crate::reach::Reach;
 use crate::spec::{Example, LinearFamily, TrainConfig};
 use crate::train::{EpochLog, Trained};
 
@@ -156,12 +157,18 @@ impl Landings {
 /// and stranded (`x̂` the UAV's [`uav_rows`] standardised); `ŵ_v = Σ_UAVs p(v)`. Parameters are
 /// laid out `[W₁ (h×7), b₁ (h), W₂ (o×h), b₂ (o)]`, `o = n_vertices + 1`. It takes the raw
 /// (unstandardised) context vector.
+///
+/// With a [`Reach`] ([`with_reach`](Self::with_reach)), each UAV's softmax runs over only the
+/// vertices it can land at (and stranded): the others have probability 0, and their logits are
+/// never computed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LandingModel {
     standardizer: Standardizer,
     hidden: usize,
     n_vertices: usize,
     theta: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reach: Option<Reach>,
 }
 
 /// A forward pass over one context's UAVs.
@@ -169,6 +176,16 @@ struct Forward {
     x: Array2<f64>,
     pre: Array2<f64>,
     probs: Array2<f64>,
+}
+
+/// A forward pass over one context's UAVs, each over its reach: UAV `a`'s outcomes (ascending,
+/// stranded `n_vertices` last) and their probabilities at `start[a]..start[a + 1]`.
+struct SparseForward {
+    x: Array2<f64>,
+    pre: Array2<f64>,
+    start: Vec<usize>,
+    outcomes: Vec<u32>,
+    probs: Vec<f64>,
 }
 
 impl LandingModel {
@@ -192,7 +209,30 @@ impl LandingModel {
             hidden,
             n_vertices,
             theta,
+            reach: None,
         })
+    }
+
+    /// The same model with each UAV's softmax over `reach`'s vertices for it.
+    ///
+    /// # Errors
+    /// A reach over another number of vertices.
+    pub fn with_reach(mut self, reach: Reach) -> Result<Self> {
+        if reach.n_vertices() != self.n_vertices {
+            return Err(LearnError::Data(format!(
+                "a reach over {} vertices for a model over {}",
+                reach.n_vertices(),
+                self.n_vertices
+            )));
+        }
+        self.reach = Some(reach);
+        Ok(self)
+    }
+
+    /// Whether each UAV's softmax runs over its reach only.
+    #[must_use]
+    pub fn has_reach(&self) -> bool {
+        self.reach.is_some()
     }
 
     /// Road vertices it predicts over.
@@ -226,6 +266,16 @@ impl LandingModel {
         if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
             return Err(format!("theta[{i}] is not finite"));
         }
+        if let Some(reach) = &self.reach {
+            if reach.n_vertices() != self.n_vertices {
+                return Err(format!(
+                    "its reach lists {} vertices, the model predicts over {}",
+                    reach.n_vertices(),
+                    self.n_vertices
+                ));
+            }
+            reach.check().map_err(|e| format!("reach: {e}"))?;
+        }
         check_uav_standardizer(&self.standardizer)
     }
 
@@ -255,8 +305,9 @@ impl LandingModel {
         x
     }
 
-    fn forward(&self, z: &[f64]) -> Forward {
-        let (w1, b1, w2, b2) = self.views();
+    /// The standardised inputs and the hidden layer's pre-activations of `z`'s UAVs.
+    fn hidden_layer(&self, z: &[f64]) -> (Array2<f64>, Array2<f64>) {
+        let (w1, b1, _, _) = self.views();
         let x = self.inputs(z);
         let mut pre = x.dot(&w1.t());
         for mut row in pre.rows_mut() {
@@ -264,6 +315,12 @@ impl LandingModel {
                 *p += b;
             }
         }
+        (x, pre)
+    }
+
+    fn forward(&self, z: &[f64]) -> Forward {
+        let (_, _, w2, b2) = self.views();
+        let (x, pre) = self.hidden_layer(z);
         let hidden = pre.mapv(|v| v.max(0.0));
         let mut probs = hidden.dot(&w2.t());
         for mut row in probs.rows_mut() {
@@ -280,10 +337,109 @@ impl LandingModel {
         Forward { x, pre, probs }
     }
 
+    /// [`forward`](Self::forward) with each UAV's softmax over its reach only.
+    fn sparse_forward(&self, z: &[f64], reach: &Reach) -> SparseForward {
+        let (x, pre) = self.hidden_layer(z);
+        let (h, stranded) = (self.hidden, self.n_vertices as u32);
+        let (w2, b2) = self.output_layer();
+        let mut start = vec![0];
+        let mut outcomes = Vec::new();
+        for r in uav_rows(z).unwrap_or_default() {
+            reach.vertices_into([r[0], r[1]], r[2], &mut outcomes);
+            outcomes.push(stranded);
+            start.push(outcomes.len());
+        }
+        let mut probs = vec![0.0; outcomes.len()];
+        let mut hidden = vec![0.0; h];
+        for (a, pre) in pre.rows().into_iter().enumerate() {
+            for (u, &p) in hidden.iter_mut().zip(pre) {
+                *u = p.max(0.0);
+            }
+            let range = start[a]..start[a + 1];
+            let row = &mut probs[range.clone()];
+            for (l, &o) in row.iter_mut().zip(&outcomes[range]) {
+                let o = o as usize;
+                *l = b2[o] + dot(&w2[o * h..(o + 1) * h], &hidden);
+            }
+            let total = exp_below(row, largest(row));
+            let inv = 1.0 / total;
+            row.iter_mut().for_each(|p| *p *= inv);
+        }
+        SparseForward {
+            x,
+            pre,
+            start,
+            outcomes,
+            probs,
+        }
+    }
+
+    /// `W₂` (row-major, `o × h`) and `b₂` as slices.
+    fn output_layer(&self) -> (&[f64], &[f64]) {
+        let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
+        let (w2, b2) = self.theta[h * d + h..].split_at(o * h);
+        (w2, b2)
+    }
+
     /// Each UAV's distribution over the vertices and stranded (rows: UAVs).
     #[must_use]
     pub fn distributions(&self, z: &[f64]) -> Array2<f64> {
-        self.forward(z).probs
+        let Some(reach) = &self.reach else {
+            return self.forward(z).probs;
+        };
+        let f = self.sparse_forward(z, reach);
+        let mut probs = Array2::zeros((f.start.len() - 1, self.n_vertices + 1));
+        for (a, w) in f.start.windows(2).enumerate() {
+            for i in w[0]..w[1] {
+                probs[[a, f.outcomes[i] as usize]] = f.probs[i];
+            }
+        }
+        probs
+    }
+
+    /// [`backward`](Self::backward) for a [`SparseForward`]: `g_logits[i]` is the upstream of
+    /// the logit of `f.outcomes[i]`.
+    fn sparse_backward(&self, f: &SparseForward, g_logits: &[f64], grad: &mut [f64]) {
+        let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
+        let (w2, _) = self.output_layer();
+        let (g_w1, rest) = grad.split_at_mut(h * d);
+        let (g_b1, rest) = rest.split_at_mut(h);
+        let (g_w2, g_b2) = rest.split_at_mut(o * h);
+        let mut g_pre = Array2::<f64>::zeros(f.pre.raw_dim());
+        let mut hidden = vec![0.0; h];
+        for (a, (pre, mut g_h)) in f.pre.rows().into_iter().zip(g_pre.rows_mut()).enumerate() {
+            for (u, &p) in hidden.iter_mut().zip(pre) {
+                *u = p.max(0.0);
+            }
+            let Some(g_h) = g_h.as_slice_mut() else {
+                unreachable!("a new matrix's rows are contiguous")
+            };
+            let range = f.start[a]..f.start[a + 1];
+            for (&g, &o) in g_logits[range.clone()].iter().zip(&f.outcomes[range]) {
+                let o = o as usize;
+                g_b2[o] += g;
+                let w = &w2[o * h..(o + 1) * h];
+                for ((gw, gh), (&u, &w)) in g_w2[o * h..(o + 1) * h]
+                    .iter_mut()
+                    .zip(g_h.iter_mut())
+                    .zip(hidden.iter().zip(w))
+                {
+                    *gw += g * u;
+                    *gh += g * w;
+                }
+            }
+            for (gh, &p) in g_h.iter_mut().zip(pre) {
+                if p <= 0.0 {
+                    *gh = 0.0;
+                }
+            }
+        }
+        let mut g_w1 =
+            ArrayViewMut2::from_shape((h, d), g_w1).unwrap_or_else(|_| unreachable!("h·d entries"));
+        general_mat_mul(1.0, &g_pre.t(), &f.x, 1.0, &mut g_w1);
+        for (g, v) in g_b1.iter_mut().zip(g_pre.sum_axis(Axis(0)).iter()) {
+            *g += v;
+        }
     }
 
     /// Adds `∂/∂θ` of `Σ_a Σ_o g_logits[a, o] · logit_a(o)` to `grad`, given the forward pass.
@@ -329,6 +485,9 @@ impl LandingModel {
         scale: f64,
         grad: Option<&mut [f64]>,
     ) -> Result<f64> {
+        if let Some(reach) = &self.reach {
+            return self.sparse_cross_entropy(z, reach, landings, scale, grad);
+        }
         let f = self.forward(z);
         let n = f.probs.nrows();
         if landings.per_uav.len() != n {
@@ -358,9 +517,77 @@ impl LandingModel {
         }
         Ok(loss * per)
     }
+
+    /// [`cross_entropy`](Self::cross_entropy) with each UAV's softmax over its reach.
+    fn sparse_cross_entropy(
+        &self,
+        z: &[f64],
+        reach: &Reach,
+        landings: &Landings,
+        scale: f64,
+        grad: Option<&mut [f64]>,
+    ) -> Result<f64> {
+        let mut f = self.sparse_forward(z, reach);
+        let n = f.start.len() - 1;
+        if landings.per_uav.len() != n {
+            return Err(LearnError::Data(format!(
+                "landings of {} UAVs for a context of {n}",
+                landings.per_uav.len()
+            )));
+        }
+        // Each observed outcome's place among its UAV's (ascending) outcomes.
+        let mut observed = Vec::new();
+        for (a, uav) in landings.per_uav.iter().enumerate() {
+            let outcomes = &f.outcomes[f.start[a]..f.start[a + 1]];
+            for &(o, q) in uav {
+                let at = u32::try_from(o)
+                    .ok()
+                    .and_then(|o| outcomes.binary_search(&o).ok())
+                    .ok_or_else(|| {
+                        LearnError::Data(format!(
+                            "UAV {a} landed at vertex {o}, which no point of its circle's disc has as its nearest vertex: the landings are not this context's"
+                        ))
+                    })?;
+                observed.push((f.start[a] + at, q));
+            }
+        }
+        let loss: f64 = observed
+            .iter()
+            .map(|&(i, q)| -q * f.probs[i].max(f64::MIN_POSITIVE).ln())
+            .sum();
+        let per = 1.0 / n as f64;
+        if let Some(grad) = grad {
+            // ∂/∂logits of the mean cross-entropy: (p − q) / n, formed in place of p.
+            let mut g = std::mem::take(&mut f.probs);
+            for &(i, q) in &observed {
+                g[i] -= q;
+            }
+            g.iter_mut().for_each(|v| *v *= per * scale);
+            self.sparse_backward(&f, &g, grad);
+        }
+        Ok(loss * per)
+    }
 }
 
 /// The largest entry (`−∞` for none), in four running maxima so that the loop vectorises.
+/// `Σ aᵢ bᵢ` in four running parts.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut parts = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            parts[k] += x[k] * y[k];
+        }
+    }
+    (parts[0] + parts[1]) + (parts[2] + parts[3]) + tail
+}
+
 fn largest(xs: &[f64]) -> f64 {
     let mut m = [f64::NEG_INFINITY; 4];
     let mut chunks = xs.chunks_exact(4);
@@ -436,11 +663,19 @@ fn exp_below(xs: &mut [f64], max: f64) -> f64 {
 
 impl Predictor for LandingModel {
     fn predict(&self, z: &[f64]) -> Vec<f64> {
-        self.vertex_sums(&self.forward(z).probs)
+        match &self.reach {
+            None => self.vertex_sums(&self.forward(z).probs),
+            Some(reach) => self.sparse_vertex_sums(&self.sparse_forward(z, reach)),
+        }
     }
 
     fn accumulate_gradient(&self, z: &[f64], upstream: &[f64], grad: &mut [f64]) {
-        self.backward_through_sum(self.forward(z), upstream, grad);
+        match &self.reach {
+            None => self.backward_through_sum(self.forward(z), upstream, grad),
+            Some(reach) => {
+                self.sparse_backward_through_sum(self.sparse_forward(z, reach), upstream, grad);
+            }
+        }
     }
 
     /// One forward pass for the prediction and the backward pass both.
@@ -450,6 +685,12 @@ impl Predictor for LandingModel {
         upstream: impl FnOnce(&[f64]) -> std::result::Result<Vec<f64>, E>,
         grad: &mut [f64],
     ) -> std::result::Result<(), E> {
+        if let Some(reach) = &self.reach {
+            let f = self.sparse_forward(z, reach);
+            let u = upstream(&self.sparse_vertex_sums(&f))?;
+            self.sparse_backward_through_sum(f, &u, grad);
+            return Ok(());
+        }
         let f = self.forward(z);
         let u = upstream(&self.vertex_sums(&f.probs))?;
         self.backward_through_sum(f, &u, grad);
@@ -487,6 +728,36 @@ impl LandingModel {
             }
         }
         self.backward(&f, &g, grad);
+    }
+
+    /// [`vertex_sums`](Self::vertex_sums) of a [`SparseForward`] (UAV by UAV).
+    fn sparse_vertex_sums(&self, f: &SparseForward) -> Vec<f64> {
+        let mut w = vec![0.0; self.n_vertices];
+        for (&o, &p) in f.outcomes.iter().zip(&f.probs) {
+            if let Some(w) = w.get_mut(o as usize) {
+                *w += p;
+            }
+        }
+        w
+    }
+
+    /// [`backward_through_sum`](Self::backward_through_sum) of a [`SparseForward`].
+    fn sparse_backward_through_sum(
+        &self,
+        mut f: SparseForward,
+        upstream: &[f64],
+        grad: &mut [f64],
+    ) {
+        let mut g = std::mem::take(&mut f.probs);
+        for w in f.start.windows(2) {
+            let (p, outcomes) = (&mut g[w[0]..w[1]], &f.outcomes[w[0]..w[1]]);
+            let u = |o: u32| upstream.get(o as usize).copied().unwrap_or(0.0);
+            let mean: f64 = p.iter().zip(outcomes).map(|(p, &o)| p * u(o)).sum();
+            for (p, &o) in p.iter_mut().zip(outcomes) {
+                *p *= u(o) - mean;
+            }
+        }
+        self.sparse_backward(&f, &g, grad);
     }
 }
 

@@ -6,6 +6,7 @@
 //!   standardisation;
 //! - [`landing`]: the landing model, one network shared by the UAVs predicting where each lands,
 //!   trained by cross-entropy on raw landings or by any decision loss;
+//! - [`reach`]: the road vertices a UAV can land at, from its circle and the road's geometry;
 //! - [`spec`]: what a trainer is given: any objective family linear in its weights
 //!   ([`LinearFamily`]) and its decisions, the examples, the methods and the options;
 //! - [`loss`]: each method's per-example gradient `∂L/∂ŵ`;
@@ -16,6 +17,7 @@ pub mod fit;
 pub mod landing;
 pub mod loss;
 pub mod mlp;
+pub mod reach;
 pub mod set;
 pub mod spec;
 pub mod train;
@@ -30,6 +32,7 @@ pub use landing::{
 };
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
+pub use reach::Reach;
 pub use set::{Network, SetEncoder};
 pub use spec::{
     Example, GradientKind, LinearFamily, Method, PredictorKind, SelectionValue, TrainConfig,

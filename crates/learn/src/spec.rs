@@ -162,6 +162,13 @@ pub struct TrainConfig {
     /// Hidden units of the landing model (its output layer has one unit per road vertex, so on
     /// large networks its size sets its cost; chosen on validation contexts).
     pub landing_hidden: usize,
+    /// Whether each UAV's softmax in the landing model runs over only the road vertices it can
+    /// land at ([`Reach`](crate::Reach): those within its radius plus a bound on the disc's
+    /// distance to the nearest vertex), instead of every vertex. No landing of the simulator is
+    /// left out; the network's size is the same.
+    pub landing_reach: bool,
+    /// Added to every UAV's reach under `landing_reach` (m).
+    pub landing_reach_margin_m: f64,
     /// How the validation decisions of early stopping (and the regret's reference) are made: the
     /// paper's greedy unless the experiment decides otherwise. Not a config field: the experiment
     /// sets it from its own `decide`.
@@ -188,6 +195,8 @@ impl Default for TrainConfig {
             pfyl_sigma: 0.5,
             landing_lr: 0.03,
             landing_hidden: 64,
+            landing_reach: false,
+            landing_reach_margin_m: 0.0,
             predictor: PredictorKind::Mlp,
             maximizer: Maximizer::Greedy,
         }
@@ -254,6 +263,13 @@ impl TrainConfig {
         }
         within("landing_lr", self.landing_lr, (0.0, 10.0))?;
         count("landing_hidden", self.landing_hidden, (1, 4096))?;
+        let margin = self.landing_reach_margin_m;
+        if !(margin.is_finite() && (0.0..=1e7).contains(&margin)) {
+            return bad(
+                "landing_reach_margin_m",
+                &format!("{margin:?} must lie in [0, 1e7] (m)"),
+            );
+        }
         Ok(())
     }
 }

@@ -273,3 +273,117 @@ fn the_set_encoder_is_the_same_whatever_the_order_and_its_gradient_matches() {
         );
     }
 }
+
+/// Road vertices on a `side × side` grid of 1 km spacing, every fifth one missing.
+fn grid(side: usize) -> Vec<[f64; 2]> {
+    (0..side * side)
+        .filter(|i| i % 5 != 3)
+        .map(|i| [(i % side) as f64 * 1000.0, (i / side) as f64 * 1000.0])
+        .collect()
+}
+
+fn reach_model(seed: u64, xy: Vec<[f64; 2]>) -> (LandingModel, Vec<Vec<f64>>) {
+    let n_vertices = xy.len();
+    let (m, contexts) = model(seed, n_vertices);
+    let discs = contexts
+        .iter()
+        .flat_map(|z| (0..z.len() / 3 - 1).map(move |u| ([z[3 * u], z[3 * u + 1]], z[3 * u + 2])));
+    let reach = dol_learn::Reach::new(xy, discs).unwrap();
+    (m.with_reach(reach).unwrap(), contexts)
+}
+
+#[test]
+fn a_reach_over_every_vertex_is_the_dense_model() {
+    // Six vertices a few metres apart: every UAV can reach all of them.
+    let xy: Vec<[f64; 2]> = (0..6).map(|i| [10_000.0 + i as f64, 10_000.0]).collect();
+    let (sparse, contexts) = reach_model(5, xy);
+    let (dense, _) = model(5, 6);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs());
+    let landings =
+        Landings::from_rollouts(&[Some(0), Some(5), None, Some(2), Some(2), Some(1)], 3, 6)
+            .unwrap();
+    for z in &contexts {
+        for (a, b) in sparse.predict(z).iter().zip(dense.predict(z)) {
+            assert!(close(*a, b), "{a} vs {b}");
+        }
+        let upstream = [0.3, -1.2, 0.7, 0.0, 2.1, -0.4];
+        let (mut gs, mut gd) = (
+            vec![0.0; dense.params().len()],
+            vec![0.0; dense.params().len()],
+        );
+        sparse.accumulate_gradient(z, &upstream, &mut gs);
+        dense.accumulate_gradient(z, &upstream, &mut gd);
+        assert!(gs.iter().zip(&gd).all(|(a, b)| close(*a, *b)));
+        let z3 = &z[..3 * 3];
+        let z3: Vec<f64> = z3.iter().chain(&z[z.len() - 3..]).copied().collect();
+        let (mut gs, mut gd) = (
+            vec![0.0; dense.params().len()],
+            vec![0.0; dense.params().len()],
+        );
+        let ls = sparse
+            .cross_entropy(&z3, &landings, 0.5, Some(&mut gs))
+            .unwrap();
+        let ld = dense
+            .cross_entropy(&z3, &landings, 0.5, Some(&mut gd))
+            .unwrap();
+        assert!(close(ls, ld), "{ls} vs {ld}");
+        assert!(gs.iter().zip(&gd).all(|(a, b)| close(*a, *b)));
+    }
+}
+
+#[test]
+fn with_a_reach_each_uav_lands_only_near_its_circle_and_the_gradients_match() {
+    let xy = grid(21);
+    let n_vertices = xy.len();
+    let (m, contexts) = reach_model(6, xy.clone());
+    let z = &contexts[3];
+    let p = m.distributions(z);
+    for a in 0..4 {
+        let (c, r) = ([z[3 * a], z[3 * a + 1]], z[3 * a + 2]);
+        let row = p.row(a);
+        assert!((row.sum() - 1.0).abs() < 1e-12);
+        let listed = row.iter().filter(|&&q| q > 0.0).count();
+        assert!(listed > 1 && listed < n_vertices / 2, "{listed} outcomes");
+        // A vertex with a probability is within r + 1 km·√2/2 + a raster cell (≤ 1 km here) of the
+        // centre: no farther point of the plane is more than that from the disc's vertices.
+        for (v, &q) in row.iter().take(n_vertices).enumerate() {
+            let d = ((xy[v][0] - c[0]).powi(2) + (xy[v][1] - c[1]).powi(2)).sqrt();
+            assert!(
+                q == 0.0 || d <= r + 2500.0,
+                "vertex {v} at {d} m, radius {r}"
+            );
+        }
+        assert!(row[n_vertices] > 0.0, "stranded is always an outcome");
+    }
+    let upstream: Vec<f64> = (0..n_vertices).map(|i| (i as f64 * 0.61).cos()).collect();
+    let mut grad = vec![0.0; m.params().len()];
+    m.accumulate_gradient(z, &upstream, &mut grad);
+    let loss =
+        |m: &LandingModel| -> f64 { m.predict(z).iter().zip(&upstream).map(|(w, u)| w * u).sum() };
+    check_gradient(&m, &loss, &grad);
+    // Landings at outcomes each UAV can reach: two listed vertices, or stranded.
+    let per_uav = (0..4)
+        .map(|a| {
+            let listed: Vec<usize> = (0..n_vertices).filter(|&v| p[[a, v]] > 0.0).collect();
+            vec![
+                (listed[0], 0.25),
+                (listed[listed.len() / 2], 0.5),
+                (n_vertices, 0.25),
+            ]
+        })
+        .collect();
+    let landings = Landings { per_uav };
+    let mut grad = vec![0.0; m.params().len()];
+    m.cross_entropy(z, &landings, 0.7, Some(&mut grad)).unwrap();
+    let loss = |m: &LandingModel| 0.7 * m.cross_entropy(z, &landings, 1.0, None).unwrap();
+    check_gradient(&m, &loss, &grad);
+    // A landing no point of the disc is nearest to is refused, not taken as ln 0.
+    let far = (0..n_vertices).find(|&v| p[[0, v]] == 0.0).unwrap();
+    let mut wrong = landings.clone();
+    wrong.per_uav[0] = vec![(far, 1.0)];
+    let e = m
+        .cross_entropy(z, &wrong, 1.0, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&format!("UAV 0 landed at vertex {far}")), "{e}");
+}

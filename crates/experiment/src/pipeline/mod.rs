@@ -544,6 +544,76 @@ mod tests {
         assert_eq!(ld.val_value, lm.val_value);
     }
 
+    /// Every landing the simulator gives is among the vertices [`dol_learn::Reach`] lists for
+    /// its UAV, in the paper's world, in a clustered one with stronger wind, and in the large
+    /// world (2400 vertices, holes where nodes were removed), and the lists leave most vertices
+    /// out.
+    #[test]
+    fn every_simulated_landing_is_within_its_uavs_reach() {
+        for world_name in ["paper", "clustered", "large"] {
+            let (mut config, _, mut setting) = small();
+            if world_name == "clustered" {
+                config = crate::config::Scenario::Clustered
+                    .config()
+                    .expect("bundled")
+                    .quick();
+                config.world.wind.scale_max_mps = 12.0;
+            }
+            if world_name == "large" {
+                config = toml::from_str(include_str!("../../../../configs/large.toml"))
+                    .expect("bundled");
+                setting = Setting { n_a: 20, n_g: 10 };
+            }
+            let world = setting.world(&config).expect("the world builds");
+            let [train, _, test] = contexts(&world, &config.experiment, 3);
+            let discs = train
+                .iter()
+                .flat_map(|c| c.circles.iter().map(|k| (k.centre_m, k.radius_m)));
+            let reach = dol_learn::Reach::new(world.road().xy().to_vec(), discs).expect("reach");
+            let (mut landed, mut listed) = (0, 0);
+            for (i, ctx) in train.iter().chain(&test).take(60).enumerate() {
+                let r = dol_sim::simulate(&world, ctx, 100, 11, i as u64).expect("rollouts");
+                let lists: Vec<Vec<u32>> = ctx
+                    .circles
+                    .iter()
+                    .map(|k| {
+                        let mut out = Vec::new();
+                        reach.vertices_into(k.centre_m, k.radius_m, &mut out);
+                        out
+                    })
+                    .collect();
+                listed += lists.iter().map(Vec::len).sum::<usize>();
+                for (j, l) in r.landings.iter().enumerate() {
+                    if let Some(v) = l.vertex {
+                        landed += 1;
+                        assert!(
+                            lists[j % r.n_uavs].binary_search(&(v as u32)).is_ok(),
+                            "context {i}, UAV {}: vertex {v} is not listed",
+                            j % r.n_uavs
+                        );
+                    }
+                }
+            }
+            let per_uav = listed as f64 / (60 * setting.n_a) as f64;
+            assert!(landed > 10_000, "{landed} landings");
+            assert!(
+                per_uav < 0.75 * world.road().n_vertices() as f64,
+                "{per_uav} of {} vertices listed per UAV",
+                world.road().n_vertices()
+            );
+            let wide = reach.clone().with_margin(5000.0);
+            let mut out = Vec::new();
+            for k in train.iter().take(60).flat_map(|c| &c.circles) {
+                wide.vertices_into(k.centre_m, k.radius_m, &mut out);
+            }
+            eprintln!(
+                "{world_name}: {per_uav:.1} of {} vertices listed per UAV, {:.1} with 5 km more",
+                world.road().n_vertices(),
+                out.len() as f64 / (60 * setting.n_a) as f64
+            );
+        }
+    }
+
     /// The landing model learns where each UAV of a context lands: on held-out contexts its
     /// cross-entropy against their fit rollouts' landings is well below that of the training
     /// contexts' pooled landing frequencies (the best prediction that ignores the context), and

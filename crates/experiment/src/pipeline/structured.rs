@@ -4,8 +4,8 @@
 
 use crate::error::{ExperimentError, Result};
 use dol_learn::{
-    EpochLog, Example, LandingExample, LandingModel, Landings, Method, Predictor, SelectionValue,
-    Trainer, decide_with, train_landing_model,
+    EpochLog, Example, LandingExample, LandingModel, Landings, Method, Predictor, Reach,
+    SelectionValue, Trainer, decide_with, train_landing_model,
 };
 use dol_sim::World;
 use dol_submod::{CoverageFamily, Maximizer};
@@ -157,7 +157,8 @@ impl StructuredSetup<'_> {
 }
 
 /// Trains the landing model by per-UAV cross-entropy on the fit rollouts' raw landings, with
-/// `config.train`'s options (epochs, batch, patience; `landing_hidden` units, `landing_lr`) and
+/// `config.train`'s options (epochs, batch, patience; `landing_hidden` units, `landing_lr`,
+/// `landing_reach`) and
 /// the early-stopping rule every row shares, its validation decisions by `setup.how`.
 ///
 /// # Errors
@@ -178,12 +179,22 @@ pub fn train_landing(
         data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices)?;
     let zs: Vec<&[f64]> = data.train.iter().map(|c| c.z.as_slice()).collect();
-    let init = LandingModel::new(
+    let mut init = LandingModel::new(
         &zs,
         n_vertices,
         setup.config.train.landing_hidden,
         setup.seed ^ 0x1a4d,
     )?;
+    if setup.config.train.landing_reach {
+        let mut discs = Vec::new();
+        for z in &zs {
+            discs.extend(dol_learn::uav_rows(z)?.iter().map(|r| ([r[0], r[1]], r[2])));
+        }
+        let reach = Reach::new(setup.world.road().xy().to_vec(), discs)
+            .map_err(|e| ExperimentError::Data(format!("the landing model's reach: {e}")))?
+            .with_margin(setup.config.train.landing_reach_margin_m);
+        init = init.with_reach(reach)?;
+    }
     let tc = setup.train_config();
     let ce = train_landing_model(
         setup.family,
