@@ -569,7 +569,6 @@ impl LandingModel {
     }
 }
 
-/// The largest entry (`−∞` for none), in four running maxima so that the loop vectorises.
 /// `Σ aᵢ bᵢ` in four running parts.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut parts = [0.0; 4];
@@ -588,6 +587,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (parts[0] + parts[1]) + (parts[2] + parts[3]) + tail
 }
 
+/// The largest entry (`−∞` for none), in four running maxima so that the loop vectorises.
 fn largest(xs: &[f64]) -> f64 {
     let mut m = [f64::NEG_INFINITY; 4];
     let mut chunks = xs.chunks_exact(4);
