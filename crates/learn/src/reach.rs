@@ -285,7 +285,7 @@ mod tests {
                 }
             }
         }
-        let reach = Reach::new(xy.clone(), [([900.0, 900.0], 500.0)]).unwrap();
+        let reach = Reach::new(xy.clone(), [([900.0, 900.0], 500.0)]).expect("a reach");
         for &(c, r) in &[
             ([900.0, 900.0], 500.0),
             ([0.0, 0.0], 300.0),
@@ -331,6 +331,6 @@ mod tests {
         assert!(reach.clone().with_margin(f64::NAN).check().is_ok());
         let mut bad = reach;
         bad.margin_m = -1.0;
-        assert!(bad.check().unwrap_err().contains("margin"));
+        assert!(bad.check().expect_err("refused").contains("margin"));
     }
 }
