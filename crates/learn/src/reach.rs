@@ -303,29 +303,26 @@ mod tests {
                     assert!(nearest_distance(&xy, p) <= b, "{p:?}: bound {b}");
                 }
             }
+            // The vertices within `lim` of the centre, by a scan.
+            let scan = |lim: f64| -> Vec<u32> {
+                (0..xy.len() as u32)
+                    .filter(|&v| {
+                        let p = xy[v as usize];
+                        (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) <= lim * lim
+                    })
+                    .collect()
+            };
             let mut got = Vec::new();
             reach.vertices_into(c, r, &mut got);
-            let lim = r + b + SLACK_M;
-            let want: Vec<u32> = (0..xy.len() as u32)
-                .filter(|&v| {
-                    let p = xy[v as usize];
-                    (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) <= lim * lim
-                })
-                .collect();
-            assert_eq!(got, want);
+            assert_eq!(got, scan(r + b + SLACK_M));
             assert!(!got.is_empty() && got.len() < xy.len() || c[0] < 0.0);
             // A margin lists every vertex within it too, and keeps the order.
-            let wide = reach.clone().with_margin(250.0);
             let mut more = Vec::new();
-            wide.vertices_into(c, r, &mut more);
-            let lim = lim + 250.0;
-            let want: Vec<u32> = (0..xy.len() as u32)
-                .filter(|&v| {
-                    let p = xy[v as usize];
-                    (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) <= lim * lim
-                })
-                .collect();
-            assert_eq!(more, want);
+            reach
+                .clone()
+                .with_margin(250.0)
+                .vertices_into(c, r, &mut more);
+            assert_eq!(more, scan(r + b + SLACK_M + 250.0));
             assert!(more.len() > got.len() || got.len() == xy.len());
         }
         assert!(reach.clone().with_margin(f64::NAN).check().is_ok());

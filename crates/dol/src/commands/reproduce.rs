@@ -53,6 +53,9 @@ pub struct ReproduceArgs {
 /// The whole default run should take at most this long on 2 cores.
 const BUDGET_S: f64 = 300.0;
 
+/// The large world's ten seeds (`--config configs/large.toml`) should take at most this long.
+const LARGE_BUDGET_S: f64 = 600.0;
+
 /// One scenario to run: its name, its config and its sub-folder of the output folder (empty for
 /// a single `--config` run).
 struct Scenario {
@@ -385,7 +388,9 @@ fn run_all(
             tables: t,
         })
         .collect();
-    let targets = report::targets(&named, seconds, BUDGET_S);
+    let large = named.iter().any(|s| s.kind == report::ScenarioKind::Large);
+    let budget = if large { LARGE_BUDGET_S } else { BUDGET_S };
+    let targets = report::targets(&named, seconds, budget);
     let summary = report::summary_markdown(&named, &targets, args.quick);
     if args.config.is_none() {
         write_atomic(&staged.dir().join("summary.md"), summary.as_bytes())?;
