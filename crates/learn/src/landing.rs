@@ -16,8 +16,8 @@ use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use wide::f64x4;
 
 use crate::error::{LearnError, Result};
 use crate::mlp::{Adam, Predictor, Standardizer};
@@ -357,9 +357,18 @@ impl LandingModel {
             }
             let range = start[a]..start[a + 1];
             let row = &mut probs[range.clone()];
-            for (l, &o) in row.iter_mut().zip(&outcomes[range]) {
-                let o = o as usize;
-                *l = b2[o] + dot(&w2[o * h..(o + 1) * h], &hidden);
+            let outs = &outcomes[range];
+            let w = |o: u32| &w2[o as usize * h..(o as usize + 1) * h];
+            let mut ls = row.chunks_exact_mut(4);
+            let mut os = outs.chunks_exact(4);
+            for (l, o) in (&mut ls).zip(&mut os) {
+                let d = dots4([w(o[0]), w(o[1]), w(o[2]), w(o[3])], &hidden);
+                for k in 0..4 {
+                    l[k] = b2[o[k] as usize] + d[k];
+                }
+            }
+            for (l, &o) in ls.into_remainder().iter_mut().zip(os.remainder()) {
+                *l = b2[o as usize] + dot(w(o), &hidden);
             }
             let total = exp_below(row, largest(row));
             let inv = 1.0 / total;
@@ -587,6 +596,41 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (parts[0] + parts[1]) + (parts[2] + parts[3]) + tail
 }
 
+/// A 4-lane vector of a chunk of 4.
+fn lanes(chunk: &[f64]) -> f64x4 {
+    let Ok(&x) = <&[f64; 4]>::try_from(chunk) else {
+        unreachable!("chunks of 4")
+    };
+    f64x4::new(x)
+}
+
+/// [`dot`] of four rows with the same `b`, each summed exactly as [`dot`] sums it (the same
+/// bits): its four running parts are one 4-lane vector, and the four rows' vectors interleave,
+/// so that no addition waits on the one before it. Rows of another length than `b` fall back to
+/// [`dot`].
+fn dots4(rows: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    if rows.iter().any(|r| r.len() != b.len()) {
+        return rows.map(|r| dot(r, b));
+    }
+    let n = b.len() / 4 * 4;
+    let mut parts = [f64x4::ZERO; 4];
+    let [r0, r1, r2, r3] = rows.map(|r| r[..n].chunks_exact(4));
+    for ((((y, x0), x1), x2), x3) in b[..n].chunks_exact(4).zip(r0).zip(r1).zip(r2).zip(r3) {
+        let y = lanes(y);
+        parts[0] += lanes(x0) * y;
+        parts[1] += lanes(x1) * y;
+        parts[2] += lanes(x2) * y;
+        parts[3] += lanes(x3) * y;
+    }
+    let mut out = [0.0; 4];
+    for ((o, p), r) in out.iter_mut().zip(parts).zip(&rows) {
+        let p = p.to_array();
+        let tail: f64 = r[n..].iter().zip(&b[n..]).map(|(x, y)| x * y).sum();
+        *o = (p[0] + p[1]) + (p[2] + p[3]) + tail;
+    }
+    out
+}
+
 /// The largest entry (`−∞` for none), in four running maxima so that the loop vectorises.
 fn largest(xs: &[f64]) -> f64 {
     let mut m = [f64::NEG_INFINITY; 4];
@@ -800,7 +844,7 @@ pub fn train_landing_model<F: LinearFamily>(
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
     let n_params = init.params().len();
-    let mut grads = vec![vec![0.0; n_params]; config.batch.min(order.len())];
+    let mut grads = crate::train::gradient_buffers(n_params, config.batch.min(order.len()));
     let mut total = vec![0.0; n_params];
     crate::train::fit_epochs(
         (family, k),
@@ -813,25 +857,15 @@ pub fn train_landing_model<F: LinearFamily>(
             for (b, batch) in order.chunks(config.batch).enumerate() {
                 let scale = 1.0 / batch.len() as f64;
                 let current = &*model;
-                grads[..batch.len()]
-                    .par_iter_mut()
-                    .zip(batch.par_iter())
-                    .try_for_each(|(grad, &i)| -> Result<()> {
-                        grad.fill(0.0);
-                        current.cross_entropy(
-                            &train[i].example.z,
-                            &train[i].landings,
-                            scale,
-                            Some(grad),
-                        )?;
-                        Ok(())
-                    })?;
-                total.fill(0.0);
-                for g in &grads[..batch.len()] {
-                    for (t, v) in total.iter_mut().zip(g) {
-                        *t += v;
-                    }
-                }
+                crate::train::batch_gradient(&mut total, &mut grads, batch, |i, grad| {
+                    current.cross_entropy(
+                        &train[i].example.z,
+                        &train[i].landings,
+                        scale,
+                        Some(grad),
+                    )?;
+                    Ok(())
+                })?;
                 adam.step(model.params_mut(), &total);
                 if model.params().iter().any(|p| !p.is_finite()) {
                     return Err(LearnError::Diverged {
@@ -849,7 +883,35 @@ pub fn train_landing_model<F: LinearFamily>(
 
 #[cfg(test)]
 mod tests {
-    use super::exp_below;
+    use super::{dot, dots4, exp_below};
+
+    /// `dots4` gives each row `dot`'s bits (lengths with and without a remainder, rows of
+    /// another length falling back), and `dot` is within rounding of the plain sum.
+    #[test]
+    fn dots4_has_the_bits_of_dot() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut draw = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in [0, 1, 3, 4, 5, 8, 63, 64, 67] {
+            let b: Vec<f64> = (0..n).map(|_| draw() * 1e3).collect();
+            let rows: Vec<Vec<f64>> = (0..4)
+                .map(|_| (0..n).map(|_| draw() * 1e-3).collect())
+                .collect();
+            let got = dots4([&rows[0], &rows[1], &rows[2], &rows[3]], &b);
+            for (g, r) in got.iter().zip(&rows) {
+                assert_eq!(g.to_bits(), dot(r, &b).to_bits(), "n = {n}");
+                let plain: f64 = r.iter().zip(&b).map(|(x, y)| x * y).sum();
+                assert!((g - plain).abs() <= 1e-12 * (1.0 + plain.abs()), "n = {n}");
+            }
+        }
+        let (long, short) = (vec![1.5; 9], vec![2.0; 8]);
+        let got = dots4([&long, &short, &short, &short], &short);
+        assert_eq!(got, [dot(&long, &short), 32.0, 32.0, 32.0]);
+    }
 
     /// Within 4 ulp of `f64::exp` from −708 to 0 (a fine grid, the ends, and the points where
     /// the rounding of `x / ln 2` changes), 0 below −708, and the sum returned.

@@ -7,12 +7,17 @@
 //! `B` for each disc from a raster of the road network's empty space, and lists the vertices
 //! within `r + B`: a superset of every landing the flight can have, whatever the wind.
 
-use std::sync::OnceLock;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
 /// Raster cells along the longer side of the region [`Reach`] bounds.
 const RASTER_CELLS: f64 = 128.0;
+
+/// Discs whose lists [`Reach::vertices_into`] keeps (about 1.7 kB each at the large world's
+/// 420 vertices a list): every context of a run, whose lists are the same at every epoch.
+const CACHED_LISTS: usize = 1 << 16;
 
 /// Added to every reach radius (m), so that the rounding of a trigger point's position (at the
 /// scale of 1e-9 m) never puts a landing outside it.
@@ -33,6 +38,23 @@ pub struct Reach {
     margin_m: f64,
     #[serde(skip)]
     index: OnceLock<Index>,
+    #[serde(skip)]
+    lists: ListCache,
+}
+
+/// The lists of the discs seen so far, by the bits of `(centre, radius)`, shared by the clones of
+/// a [`Reach`] (they list the same vertices for the same disc).
+#[derive(Clone, Default)]
+struct ListCache(Arc<Mutex<Lists>>);
+
+/// A disc's list by the bits of its centre and radius.
+type Lists = HashMap<[u64; 3], Arc<[u32]>>;
+
+impl std::fmt::Debug for ListCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |m| m.len());
+        write!(f, "ListCache({n} discs)")
+    }
 }
 
 impl PartialEq for Reach {
@@ -102,6 +124,7 @@ impl Reach {
             bounds: [b[0] - grow, b[1] - grow, b[2] + grow, b[3] + grow],
             margin_m: 0.0,
             index: OnceLock::new(),
+            lists: ListCache::default(),
         };
         reach.check()?;
         Ok(reach)
@@ -144,6 +167,7 @@ impl Reach {
         } else {
             0.0
         };
+        self.lists = ListCache::default();
         self
     }
 
@@ -186,6 +210,24 @@ impl Reach {
     /// The vertices (ascending) a UAV whose circle has `centre` and `radius` can land at,
     /// appended to `out`.
     pub fn vertices_into(&self, centre: [f64; 2], radius: f64, out: &mut Vec<u32>) {
+        let key = [centre[0].to_bits(), centre[1].to_bits(), radius.to_bits()];
+        let cached = self.lists.0.lock().ok().and_then(|m| m.get(&key).cloned());
+        if let Some(list) = cached {
+            out.extend_from_slice(&list);
+            return;
+        }
+        let first = out.len();
+        self.scan_into(centre, radius, out);
+        if let Ok(mut m) = self.lists.0.lock()
+            && m.len() < CACHED_LISTS
+        {
+            m.insert(key, out[first..].into());
+        }
+    }
+
+    /// [`vertices_into`](Self::vertices_into) without the cache: the raster's cells under the
+    /// disc's bounding square, each vertex tested.
+    fn scan_into(&self, centre: [f64; 2], radius: f64, out: &mut Vec<u32>) {
         let reach = radius + self.empty_space(centre, radius) + SLACK_M + self.margin_m;
         let ix = self.index();
         let first = out.len();
@@ -316,6 +358,10 @@ mod tests {
             reach.vertices_into(c, r, &mut got);
             assert_eq!(got, scan(r + b + SLACK_M));
             assert!(!got.is_empty() && got.len() < xy.len() || c[0] < 0.0);
+            // Again (from the cache, shared by a clone), appended to what the vector holds.
+            let mut again = vec![7];
+            reach.clone().vertices_into(c, r, &mut again);
+            assert_eq!((again[0], &again[1..]), (7, &got[..]));
             // A margin lists every vertex within it too, and keeps the order.
             let mut more = Vec::new();
             reach

@@ -161,42 +161,26 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
         targets,
     } = data;
     let n_params = model.params().len();
-    // One gradient buffer per example of a batch and the batch's sum, reused across the epoch's
-    // batches: at a per-vertex family's 7200 outputs a network has ~470k parameters, and fresh
-    // buffers of that size cost page faults at every example.
-    let mut grads = vec![vec![0.0; n_params]; config.batch.min(order.len())];
+    let mut grads = gradient_buffers(n_params, config.batch.min(order.len()));
     let mut total = vec![0.0; n_params];
     for (b, batch) in order.chunks(config.batch).enumerate() {
         let scale = 1.0 / batch.len() as f64;
         let current = &*model;
-        // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer splits of
-        // a few-µs items cost more in stealing than they gain).
-        grads[..batch.len()]
-            .par_iter_mut()
-            .zip(batch.par_iter())
-            .with_min_len(batch.len().div_ceil(4 * rayon::current_num_threads()))
-            .try_for_each(|(grad, &i)| -> Result<()> {
-                let ex = &train[i];
-                let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
-                grad.fill(0.0);
-                current.chain(
-                    &ex.z,
-                    |w_hat| -> Result<Vec<f64>> {
-                        Ok(loss
-                            .gradient_given(w_hat, ex, &targets[i], stream)?
-                            .iter()
-                            .map(|g| g * scale)
-                            .collect())
-                    },
-                    grad,
-                )
-            })?;
-        total.fill(0.0);
-        for g in &grads[..batch.len()] {
-            for (t, v) in total.iter_mut().zip(g) {
-                *t += v;
-            }
-        }
+        batch_gradient(&mut total, &mut grads, batch, |i, grad| {
+            let ex = &train[i];
+            let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
+            current.chain(
+                &ex.z,
+                |w_hat| -> Result<Vec<f64>> {
+                    Ok(loss
+                        .gradient_given(w_hat, ex, &targets[i], stream)?
+                        .iter()
+                        .map(|g| g * scale)
+                        .collect())
+                },
+                grad,
+            )
+        })?;
         adam.step(model.params_mut(), &total);
         if model.params().iter().any(|p| !p.is_finite()) {
             return Err(LearnError::Diverged {
@@ -206,6 +190,64 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
                 lr: config.lr,
             });
         }
+    }
+    Ok(())
+}
+
+/// Bytes of per-example gradient buffers [`batch_gradient`] fills before it sums them.
+const GRADIENT_BUFFER_BYTES: usize = 8 << 20;
+
+/// Entries of `total` one task of [`batch_gradient`]'s sum adds up.
+const SUM_BLOCK: usize = 4096;
+
+/// The per-example gradient buffers of a model of `n_params` parameters for batches of up to
+/// `batch` examples: as many as fit in [`GRADIENT_BUFFER_BYTES`] (at least one, at most `batch`).
+pub(crate) fn gradient_buffers(n_params: usize, batch: usize) -> Vec<Vec<f64>> {
+    let fit = GRADIENT_BUFFER_BYTES / (8 * n_params.max(1));
+    vec![vec![0.0; n_params]; fit.clamp(1, batch.max(1))]
+}
+
+/// `total = Σ_{i ∈ batch} ∇_i` in the batch's order, where `grad_of(i, grad)` adds example `i`'s
+/// gradient to a zeroed `grad`. The examples run in parallel, as many at a time as `grads` holds,
+/// and each group's buffers are added into `total` (in parallel over blocks of entries) before the
+/// next group starts: each entry is the same sum, `((0 + ∇₁) + ∇₂) + …`, to the bit, whatever the
+/// number of buffers or threads. Buffers of a few megabytes in all stay in the cache between
+/// their filling and their sum; one buffer per example of a batch of 40 for the large world's
+/// landing model (1.2 MB each) would not.
+///
+/// # Errors
+/// The first error of `grad_of`.
+pub(crate) fn batch_gradient(
+    total: &mut [f64],
+    grads: &mut [Vec<f64>],
+    batch: &[usize],
+    grad_of: impl Fn(usize, &mut [f64]) -> Result<()> + Sync,
+) -> Result<()> {
+    total.fill(0.0);
+    for group in batch.chunks(grads.len().max(1)) {
+        let grads = &mut grads[..group.len()];
+        // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer splits
+        // of a few-µs items cost more in stealing than they gain).
+        grads
+            .par_iter_mut()
+            .zip(group.par_iter())
+            .with_min_len(group.len().div_ceil(4 * rayon::current_num_threads()))
+            .try_for_each(|(grad, &i)| {
+                grad.fill(0.0);
+                grad_of(i, grad)
+            })?;
+        let grads = &*grads;
+        total
+            .par_chunks_mut(SUM_BLOCK)
+            .enumerate()
+            .for_each(|(c, t)| {
+                let at = c * SUM_BLOCK;
+                for g in grads {
+                    for (t, v) in t.iter_mut().zip(&g[at..]) {
+                        *t += v;
+                    }
+                }
+            });
     }
     Ok(())
 }
