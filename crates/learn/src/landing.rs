@@ -844,8 +844,7 @@ pub fn train_landing_model<F: LinearFamily>(
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
     let n_params = init.params().len();
-    let mut grads = crate::train::gradient_buffers(n_params, config.batch.min(order.len()));
-    let mut total = vec![0.0; n_params];
+    let mut gradient = crate::train::BatchGradient::new(n_params, config.batch.min(order.len()));
     crate::train::fit_epochs(
         (family, k),
         init,
@@ -857,7 +856,7 @@ pub fn train_landing_model<F: LinearFamily>(
             for (b, batch) in order.chunks(config.batch).enumerate() {
                 let scale = 1.0 / batch.len() as f64;
                 let current = &*model;
-                crate::train::batch_gradient(&mut total, &mut grads, batch, |i, grad| {
+                let total = gradient.sum(batch, |i, grad| {
                     current.cross_entropy(
                         &train[i].example.z,
                         &train[i].landings,
@@ -866,7 +865,7 @@ pub fn train_landing_model<F: LinearFamily>(
                     )?;
                     Ok(())
                 })?;
-                adam.step(model.params_mut(), &total);
+                adam.step(model.params_mut(), total);
                 if model.params().iter().any(|p| !p.is_finite()) {
                     return Err(LearnError::Diverged {
                         field: "landing_lr",

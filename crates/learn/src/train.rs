@@ -161,12 +161,11 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
         targets,
     } = data;
     let n_params = model.params().len();
-    let mut grads = gradient_buffers(n_params, config.batch.min(order.len()));
-    let mut total = vec![0.0; n_params];
+    let mut gradient = BatchGradient::new(n_params, config.batch.min(order.len()));
     for (b, batch) in order.chunks(config.batch).enumerate() {
         let scale = 1.0 / batch.len() as f64;
         let current = &*model;
-        batch_gradient(&mut total, &mut grads, batch, |i, grad| {
+        let total = gradient.sum(batch, |i, grad| {
             let ex = &train[i];
             let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
             current.chain(
@@ -181,7 +180,7 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
                 grad,
             )
         })?;
-        adam.step(model.params_mut(), &total);
+        adam.step(model.params_mut(), total);
         if model.params().iter().any(|p| !p.is_finite()) {
             return Err(LearnError::Diverged {
                 field: "lr",
@@ -194,62 +193,75 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
     Ok(())
 }
 
-/// Bytes of per-example gradient buffers [`batch_gradient`] fills before it sums them.
+/// Bytes of per-example gradient buffers [`BatchGradient::sum`] fills before it sums them.
 const GRADIENT_BUFFER_BYTES: usize = 8 << 20;
 
-/// Entries of `total` one task of [`batch_gradient`]'s sum adds up.
+/// Entries of the sum one task of [`BatchGradient::sum`] adds up.
 const SUM_BLOCK: usize = 4096;
 
-/// The per-example gradient buffers of a model of `n_params` parameters for batches of up to
-/// `batch` examples: as many as fit in [`GRADIENT_BUFFER_BYTES`] (at least one, at most `batch`).
-pub(crate) fn gradient_buffers(n_params: usize, batch: usize) -> Vec<Vec<f64>> {
-    let fit = GRADIENT_BUFFER_BYTES / (8 * n_params.max(1));
-    vec![vec![0.0; n_params]; fit.clamp(1, batch.max(1))]
+/// A batch's gradient: the per-example buffers and their sum, reused across batches (at a
+/// per-vertex family's 7200 outputs a network has ~470k parameters, and fresh buffers of that
+/// size cost page faults at every example).
+pub(crate) struct BatchGradient {
+    grads: Vec<Vec<f64>>,
+    total: Vec<f64>,
 }
 
-/// `total = Σ_{i ∈ batch} ∇_i` in the batch's order, where `grad_of(i, grad)` adds example `i`'s
-/// gradient to a zeroed `grad`. The examples run in parallel, as many at a time as `grads` holds,
-/// and each group's buffers are added into `total` (in parallel over blocks of entries) before the
-/// next group starts: each entry is the same sum, `((0 + ∇₁) + ∇₂) + …`, to the bit, whatever the
-/// number of buffers or threads. Buffers of a few megabytes in all stay in the cache between
-/// their filling and their sum; one buffer per example of a batch of 40 for the large world's
-/// landing model (1.2 MB each) would not.
-///
-/// # Errors
-/// The first error of `grad_of`.
-pub(crate) fn batch_gradient(
-    total: &mut [f64],
-    grads: &mut [Vec<f64>],
-    batch: &[usize],
-    grad_of: impl Fn(usize, &mut [f64]) -> Result<()> + Sync,
-) -> Result<()> {
-    total.fill(0.0);
-    for group in batch.chunks(grads.len().max(1)) {
-        let grads = &mut grads[..group.len()];
-        // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer splits
-        // of a few-µs items cost more in stealing than they gain).
-        grads
-            .par_iter_mut()
-            .zip(group.par_iter())
-            .with_min_len(group.len().div_ceil(4 * rayon::current_num_threads()))
-            .try_for_each(|(grad, &i)| {
-                grad.fill(0.0);
-                grad_of(i, grad)
-            })?;
-        let grads = &*grads;
-        total
-            .par_chunks_mut(SUM_BLOCK)
-            .enumerate()
-            .for_each(|(c, t)| {
-                let at = c * SUM_BLOCK;
-                for g in grads {
-                    for (t, v) in t.iter_mut().zip(&g[at..]) {
-                        *t += v;
-                    }
-                }
-            });
+impl BatchGradient {
+    /// Buffers of a model of `n_params` parameters for batches of up to `batch` examples: as
+    /// many as fit in [`GRADIENT_BUFFER_BYTES`] (at least one, at most `batch`).
+    pub(crate) fn new(n_params: usize, batch: usize) -> Self {
+        let fit = GRADIENT_BUFFER_BYTES / (8 * n_params.max(1));
+        Self {
+            grads: vec![vec![0.0; n_params]; fit.clamp(1, batch.max(1))],
+            total: vec![0.0; n_params],
+        }
     }
-    Ok(())
+
+    /// `Σ_{i ∈ batch} ∇_i` in the batch's order, where `grad_of(i, grad)` adds example `i`'s
+    /// gradient to a zeroed `grad`. The examples run in parallel, as many at a time as there
+    /// are buffers, and each group's buffers are added into the sum (in parallel over blocks of
+    /// entries) before the next group starts: each entry is the same sum, `((0 + ∇₁) + ∇₂) + …`,
+    /// to the bit, whatever the number of buffers or threads. Buffers of a few megabytes in all
+    /// stay in the cache between their filling and their sum; one buffer per example of a batch
+    /// of 40 for the large world's landing model (1.2 MB each) would not.
+    ///
+    /// # Errors
+    /// The first error of `grad_of`.
+    pub(crate) fn sum(
+        &mut self,
+        batch: &[usize],
+        grad_of: impl Fn(usize, &mut [f64]) -> Result<()> + Sync,
+    ) -> Result<&[f64]> {
+        let Self { grads, total } = self;
+        total.fill(0.0);
+        for group in batch.chunks(grads.len().max(1)) {
+            let grads = &mut grads[..group.len()];
+            // At most four pieces per thread (as `dol bench smoothed-greedy` measured, finer
+            // splits of a few-µs items cost more in stealing than they gain).
+            grads
+                .par_iter_mut()
+                .zip(group.par_iter())
+                .with_min_len(group.len().div_ceil(4 * rayon::current_num_threads()))
+                .try_for_each(|(grad, &i)| {
+                    grad.fill(0.0);
+                    grad_of(i, grad)
+                })?;
+            let grads = &*grads;
+            total
+                .par_chunks_mut(SUM_BLOCK)
+                .enumerate()
+                .for_each(|(c, t)| {
+                    let at = c * SUM_BLOCK;
+                    for g in grads {
+                        for (t, v) in t.iter_mut().zip(&g[at..]) {
+                            *t += v;
+                        }
+                    }
+                });
+        }
+        Ok(total)
+    }
 }
 
 /// A training run, built and then run (as argmin's executor is): the family and the number of
