@@ -86,5 +86,6 @@ pub use maximize::{
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{
     Concave, CoverageFamily, CoverageObjective, DecayFamily, DecayObjective, DecayState,
-    FeatureBased, Layout, LinearFamily, LinearObjective, Objective, SoftmaxStep, WeightedCoverage,
+    FeatureBased, Layout, LinearFamily, LinearObjective, Objective, Removals, SoftmaxStep,
+    WeightedCoverage,
 };

@@ -13,6 +13,7 @@ use dol_submod::{
     WeightedCoverage, binomial, branch_and_bound, exhaustive, lazy_greedy, local_search, maximize,
 };
 use proptest::prelude::*;
+use rand_chacha::ChaCha8Rng;
 
 /// The best value over every feasible subset, by bit masks: each subset's feasibility by
 /// inserting its items in increasing order, its value by [`Objective::value`] from scratch.
@@ -194,6 +195,67 @@ proptest! {
                 covered[x as usize] = true;
             }
         }
+    }
+}
+
+/// Checks `f`'s removals of a random selection against values from scratch, and that local
+/// search through them ends swap-optimal.
+fn check_removals<O: Objective>(f: &O, r: &mut ChaCha8Rng, k: usize) -> Result<(), TestCaseError> {
+    let n = f.n_items();
+    let mut items: Vec<usize> = (0..n).collect();
+    rand::seq::SliceRandom::shuffle(items.as_mut_slice(), r);
+    items.truncate(k.min(n));
+    let removals = f.removals(&items).unwrap();
+    let value = f.value(&items).unwrap();
+    prop_assert!((removals.value - value).abs() <= 1e-12 * (1.0 + value));
+    for pos in 0..items.len() {
+        let mut rest: Vec<usize> = items.clone();
+        rest.remove(pos);
+        let rest_value = f.value(&rest).unwrap();
+        prop_assert!((removals.rest[pos] - rest_value).abs() <= 1e-12 * (1.0 + value));
+        for j in (0..n).filter(|j| !items.contains(j)) {
+            let mut with = rest.clone();
+            with.push(j);
+            let gain = f.value(&with).unwrap() - rest_value;
+            let got = removals.gains[pos * n + j];
+            prop_assert!(
+                (got - gain).abs() <= 1e-12 * (1.0 + value),
+                "pos {} item {}: {} against {}",
+                pos,
+                j,
+                got,
+                gain
+            );
+        }
+    }
+    // Local search through the removals: its value is that of its items, no lower than
+    // greedy's, and no swap (valued from scratch) improves on it.
+    let card = Cardinality::new(n, k.min(n)).unwrap();
+    let ls = local_search(f, &card).unwrap();
+    let value = f.value(&ls.items).unwrap();
+    prop_assert!((ls.value - value).abs() <= 1e-12 * (1.0 + value));
+    prop_assert!(value >= lazy_greedy(f, &card).unwrap().value - 1e-12);
+    for pos in 0..ls.items.len() {
+        for j in (0..n).filter(|j| !ls.items.contains(j)) {
+            let mut swapped = ls.items.clone();
+            swapped[pos] = j;
+            prop_assert!(f.value(&swapped).unwrap() <= value + 1e-9 * (1.0 + value));
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    /// The weighted coverages' removals (by cover counts) equal `f(S − i)` and the gains against
+    /// it from scratch, and local search through them ends swap-optimal.
+    #[test]
+    fn coverage_removals_equal_values_from_scratch(seed in any::<u64>(), n in 1usize..16, e in 1usize..30, k in 1usize..6) {
+        let mut r = rng(seed);
+        let c = coverage_instance(&mut r, n, e);
+        check_removals(&c, &mut r, k)?;
+        let w = dol_submod::LinearObjective::weights(&c).to_vec();
+        let family = CoverageFamily::new((0..n).map(|u| c.cover(u).to_vec()).collect(), e).unwrap();
+        check_removals(&family.with_weights(&w).unwrap(), &mut r, k)?;
     }
 }
 

@@ -21,7 +21,10 @@ pub const LOCAL_SEARCH_MAX_SWAPS: usize = 1000;
 ///
 /// Complexity: one greedy run, then per pass `|S| · (n − |S|)` feasibility checks and as many
 /// gain evaluations, and `|S|(|S| + 1)/2` inserts (the states of `S − i` grown from the prefixes
-/// of `S`).
+/// of `S`), or, for an objective with [`removals`](Objective::removals) (the weighted
+/// coverages), one call of it in place of the inserts. With removals each pass starts from
+/// `f(S)` as they give it, so the returned value is `f` of the returned items as the objective
+/// sums it, not the sum of the swaps' differences.
 ///
 /// # Errors
 /// The errors of [`greedy`](crate::greedy).
@@ -40,40 +43,62 @@ where
         selected[i] = true;
     }
     for _ in 0..LOCAL_SEARCH_MAX_SWAPS {
+        let removals = objective.removals(&items);
+        if let Some(r) = &removals {
+            value = r.value;
+        }
         let tolerance = 1e-12 * value.abs().max(1.0);
         let mut best: Option<(usize, usize, f64)> = None;
         // The states of the selection's prefixes, grown one item per position: the selection
         // without its `pos`-th item is the prefix before `pos` with the items after it inserted
-        // (the same inserts in the same order as from the empty state, half as many).
+        // (the same inserts in the same order as from the empty state, half as many). The
+        // objective's states are grown only where it gives no removals.
         let mut prefix = objective.empty_state();
         let mut cprefix = constraint.empty_state();
         let mut prefix_value = 0.0;
         for pos in 0..items.len() {
             // The selection without its `pos`-th item: objective and constraint states.
-            let mut state = prefix.clone();
             let mut cstate = cprefix.clone();
-            let mut rest = prefix_value;
             for &i in &items[pos + 1..] {
-                rest += objective.gain(&state, i);
-                objective.insert(&mut state, i);
                 constraint.insert(&mut cstate, i);
-                evaluations += 1;
             }
+            let mut state = None;
+            let rest = match &removals {
+                Some(r) => r.rest[pos],
+                None => {
+                    let mut s = prefix.clone();
+                    let mut rest = prefix_value;
+                    for &i in &items[pos + 1..] {
+                        rest += objective.gain(&s, i);
+                        objective.insert(&mut s, i);
+                        evaluations += 1;
+                    }
+                    state = Some(s);
+                    rest
+                }
+            };
             for j in (0..n).filter(|&j| !selected[j]) {
                 if !constraint.can_insert(&cstate, j) {
                     continue;
                 }
-                let candidate = rest + objective.gain(&state, j);
+                let gain = match (&removals, &state) {
+                    (Some(r), _) => r.gains[pos * n + j],
+                    (None, Some(s)) => objective.gain(s, j),
+                    (None, None) => unreachable!("a state without removals"),
+                };
+                let candidate = rest + gain;
                 evaluations += 1;
                 if candidate > value + tolerance && best.is_none_or(|(_, _, v)| candidate > v) {
                     best = Some((pos, j, candidate));
                 }
             }
             let i = items[pos];
-            prefix_value += objective.gain(&prefix, i);
-            objective.insert(&mut prefix, i);
+            if removals.is_none() {
+                prefix_value += objective.gain(&prefix, i);
+                objective.insert(&mut prefix, i);
+                evaluations += 1;
+            }
             constraint.insert(&mut cprefix, i);
-            evaluations += 1;
         }
         let Some((pos, j, v)) = best else { break };
         selected[items[pos]] = false;

@@ -2,7 +2,7 @@
 
 use std::sync::OnceLock;
 
-use super::traits::{LinearFamily, LinearObjective, Objective};
+use super::traits::{LinearFamily, LinearObjective, Objective, Removals};
 use crate::error::{Error, Result, check_nonnegative, check_selection};
 
 /// `f(S) = Σ_{e ∈ ∪_{u∈S} C_u} w_e`: each item `u` covers a set `C_u` of elements, and the value of a
@@ -333,6 +333,57 @@ impl Cover<'_> {
         }
     }
 
+    /// [`Objective::removals`] by cover counts: an element covered once in `S` is lost with the
+    /// item covering it and regained by every item covering it. Each gain against `S` is summed
+    /// afresh over the item's cover (as [`fresh_gain`](Self::fresh_gain) sums it), the weights
+    /// of the lost elements added in cover order; `f(S)` is summed over the covered elements in
+    /// element order.
+    fn removals(self, items: &[usize]) -> Removals {
+        let (n, w) = (self.covers.len(), self.weights);
+        let mut count = vec![0u32; w.len()];
+        for &i in items {
+            for &e in &self.covers[i] {
+                count[e as usize] += 1;
+            }
+        }
+        let open: Vec<f64> = count
+            .iter()
+            .map(|&c| if c == 0 { 1.0 } else { 0.0 })
+            .collect();
+        let against_s: Vec<f64> = self
+            .covers
+            .iter()
+            .map(|c| {
+                c.iter()
+                    .fold(0.0, |acc, &e| acc + w[e as usize] * open[e as usize])
+            })
+            .collect();
+        let value = count
+            .iter()
+            .zip(w)
+            .filter(|&(&c, _)| c > 0)
+            .fold(0.0, |acc, (_, &w)| acc + w);
+        let mut rest = Vec::with_capacity(items.len());
+        let mut gains = Vec::with_capacity(items.len() * n);
+        for &i in items {
+            let at = gains.len();
+            gains.extend_from_slice(&against_s);
+            let g = &mut gains[at..];
+            let mut lost = 0.0;
+            for &e in &self.covers[i] {
+                if count[e as usize] == 1 {
+                    let we = w[e as usize];
+                    lost += we;
+                    for &j in self.index.of(e as usize) {
+                        g[j as usize] += we;
+                    }
+                }
+            }
+            rest.push(value - lost);
+        }
+        Removals { value, rest, gains }
+    }
+
     /// The elements `selection` covers, marked (after checking the selection).
     fn covered_by(self, selection: &[usize]) -> Result<Vec<bool>> {
         check_selection(selection, self.covers.len())?;
@@ -406,6 +457,10 @@ impl Objective for WeightedCoverage {
 
     fn value(&self, selection: &[usize]) -> Result<f64> {
         self.shared().value(selection)
+    }
+
+    fn removals(&self, items: &[usize]) -> Option<Removals> {
+        Some(self.shared().removals(items))
     }
 }
 
@@ -590,6 +645,10 @@ impl Objective for CoverageObjective<'_> {
 
     fn value(&self, selection: &[usize]) -> Result<f64> {
         self.cover.value(selection)
+    }
+
+    fn removals(&self, items: &[usize]) -> Option<Removals> {
+        Some(self.cover.removals(items))
     }
 }
 

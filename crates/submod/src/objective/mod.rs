@@ -27,4 +27,4 @@ pub use decay::objective::{DecayObjective, DecayState};
 pub use decay::{DecayFamily, Layout};
 pub use feature::{Concave, FeatureBased, FeatureState};
 pub(crate) use traits::max_of;
-pub use traits::{LinearFamily, LinearObjective, Objective, SoftmaxStep};
+pub use traits::{LinearFamily, LinearObjective, Objective, Removals, SoftmaxStep};

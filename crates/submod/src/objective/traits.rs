@@ -80,6 +80,27 @@ pub trait Objective {
         }
         Ok(total)
     }
+
+    /// The selection `items` (distinct, in range) without each of its items in turn, for the
+    /// swap search of [`local_search`](crate::local_search): `Some` where the objective forms
+    /// them faster than by growing each `S − i` from the empty state. The default, `None`, makes
+    /// the search grow them.
+    fn removals(&self, items: &[usize]) -> Option<Removals> {
+        let _ = items;
+        None
+    }
+}
+
+/// A selection `S = items` without each of its items in turn ([`Objective::removals`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Removals {
+    /// `f(S)`.
+    pub value: f64,
+    /// `rest[pos] = f(S − items[pos])`.
+    pub rest: Vec<f64>,
+    /// `gains[pos · n + j] = Δ(j | S − items[pos])` for every unselected item `j` (`n` items;
+    /// the entries of selected items are unspecified).
+    pub gains: Vec<f64>,
 }
 
 /// An objective that is linear in a nonnegative weight vector: `f(S, w) = w · φ(S)`.
