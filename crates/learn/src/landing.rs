@@ -350,30 +350,14 @@ impl LandingModel {
             start.push(outcomes.len());
         }
         let mut probs = vec![0.0; outcomes.len()];
-        let mut hidden = vec![0.0; h];
-        for (a, pre) in pre.rows().into_iter().enumerate() {
-            for (u, &p) in hidden.iter_mut().zip(pre) {
-                *u = p.max(0.0);
-            }
-            let range = start[a]..start[a + 1];
-            let row = &mut probs[range.clone()];
-            let outs = &outcomes[range];
-            let w = |o: u32| &w2[o as usize * h..(o as usize + 1) * h];
-            let mut ls = row.chunks_exact_mut(4);
-            let mut os = outs.chunks_exact(4);
-            for (l, o) in (&mut ls).zip(&mut os) {
-                let d = dots4([w(o[0]), w(o[1]), w(o[2]), w(o[3])], &hidden);
-                for k in 0..4 {
-                    l[k] = b2[o[k] as usize] + d[k];
-                }
-            }
-            for (l, &o) in ls.into_remainder().iter_mut().zip(os.remainder()) {
-                *l = b2[o as usize] + dot(w(o), &hidden);
-            }
-            let total = exp_below(row, largest(row));
-            let inv = 1.0 / total;
-            row.iter_mut().for_each(|p| *p *= inv);
-        }
+        let layer = OutputLayer { w2, b2, h };
+        pulp::Arch::new().dispatch(Softmax {
+            layer: &layer,
+            pre: &pre,
+            start: &start,
+            outcomes: &outcomes,
+            probs: &mut probs,
+        });
         SparseForward {
             x,
             pre,
@@ -415,34 +399,15 @@ impl LandingModel {
         let (g_b1, rest) = rest.split_at_mut(h);
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
         let mut g_pre = Array2::<f64>::zeros(f.pre.raw_dim());
-        let mut hidden = vec![0.0; h];
-        for (a, (pre, mut g_h)) in f.pre.rows().into_iter().zip(g_pre.rows_mut()).enumerate() {
-            for (u, &p) in hidden.iter_mut().zip(pre) {
-                *u = p.max(0.0);
-            }
-            let Some(g_h) = g_h.as_slice_mut() else {
-                unreachable!("a new matrix's rows are contiguous")
-            };
-            let range = f.start[a]..f.start[a + 1];
-            for (&g, &o) in g_logits[range.clone()].iter().zip(&f.outcomes[range]) {
-                let o = o as usize;
-                g_b2[o] += g;
-                let w = &w2[o * h..(o + 1) * h];
-                for ((gw, gh), (&u, &w)) in g_w2[o * h..(o + 1) * h]
-                    .iter_mut()
-                    .zip(g_h.iter_mut())
-                    .zip(hidden.iter().zip(w))
-                {
-                    *gw += g * u;
-                    *gh += g * w;
-                }
-            }
-            for (gh, &p) in g_h.iter_mut().zip(pre) {
-                if p <= 0.0 {
-                    *gh = 0.0;
-                }
-            }
-        }
+        let layer = OutputLayer { w2, b2: &[], h };
+        pulp::Arch::new().dispatch(Scatter {
+            layer: &layer,
+            f,
+            g_logits,
+            g_w2,
+            g_b2,
+            g_pre: &mut g_pre,
+        });
         let mut g_w1 =
             ArrayViewMut2::from_shape((h, d), g_w1).unwrap_or_else(|_| unreachable!("h·d entries"));
         general_mat_mul(1.0, &g_pre.t(), &f.x, 1.0, &mut g_w1);
@@ -578,7 +543,140 @@ impl LandingModel {
     }
 }
 
+/// `W₂` (row-major, outcomes × `h`) and `b₂` of a landing model, for the sparse passes' kernels.
+struct OutputLayer<'a> {
+    w2: &'a [f64],
+    b2: &'a [f64],
+    h: usize,
+}
+
+impl OutputLayer<'_> {
+    /// Each UAV's logits over its outcomes (`outcomes[start[a]..start[a + 1]]`) from the hidden
+    /// pre-activations `pre`, and their softmax, into `probs` (laid out as `outcomes`).
+    #[inline(always)]
+    fn softmax_rows(
+        &self,
+        pre: &Array2<f64>,
+        start: &[usize],
+        outcomes: &[u32],
+        probs: &mut [f64],
+    ) {
+        let (w2, b2, h) = (self.w2, self.b2, self.h);
+        let mut hidden = vec![0.0; h];
+        for (a, pre) in pre.rows().into_iter().enumerate() {
+            for (u, &p) in hidden.iter_mut().zip(pre) {
+                *u = p.max(0.0);
+            }
+            let range = start[a]..start[a + 1];
+            let row = &mut probs[range.clone()];
+            let outs = &outcomes[range];
+            let w = |o: u32| &w2[o as usize * h..(o as usize + 1) * h];
+            let mut ls = row.chunks_exact_mut(4);
+            let mut os = outs.chunks_exact(4);
+            for (l, o) in (&mut ls).zip(&mut os) {
+                let d = dots4([w(o[0]), w(o[1]), w(o[2]), w(o[3])], &hidden);
+                for k in 0..4 {
+                    l[k] = b2[o[k] as usize] + d[k];
+                }
+            }
+            for (l, &o) in ls.into_remainder().iter_mut().zip(os.remainder()) {
+                *l = b2[o as usize] + dot(w(o), &hidden);
+            }
+            let total = exp_below(row, largest(row));
+            let inv = 1.0 / total;
+            row.iter_mut().for_each(|p| *p *= inv);
+        }
+    }
+
+    /// The backward pass's scatter: `W₂`'s and `b₂`'s gradients (`g_w2`, `g_b2`) and the hidden
+    /// pre-activations' (`g_pre`, zero where the ReLU is off), given each logit's upstream
+    /// `g_logits` (laid out as `f.outcomes`).
+    #[inline(always)]
+    fn scatter_rows(
+        &self,
+        f: &SparseForward,
+        g_logits: &[f64],
+        g_w2: &mut [f64],
+        g_b2: &mut [f64],
+        g_pre: &mut Array2<f64>,
+    ) {
+        let (w2, h) = (self.w2, self.h);
+        let mut hidden = vec![0.0; h];
+        for (a, (pre, mut g_h)) in f.pre.rows().into_iter().zip(g_pre.rows_mut()).enumerate() {
+            for (u, &p) in hidden.iter_mut().zip(pre) {
+                *u = p.max(0.0);
+            }
+            let Some(g_h) = g_h.as_slice_mut() else {
+                unreachable!("a new matrix's rows are contiguous")
+            };
+            let range = f.start[a]..f.start[a + 1];
+            for (&g, &o) in g_logits[range.clone()].iter().zip(&f.outcomes[range]) {
+                let o = o as usize;
+                g_b2[o] += g;
+                let w = &w2[o * h..(o + 1) * h];
+                for ((gw, gh), (&u, &w)) in g_w2[o * h..(o + 1) * h]
+                    .iter_mut()
+                    .zip(g_h.iter_mut())
+                    .zip(hidden.iter().zip(w))
+                {
+                    *gw += g * u;
+                    *gh += g * w;
+                }
+            }
+            for (gh, &p) in g_h.iter_mut().zip(pre) {
+                if p <= 0.0 {
+                    *gh = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// [`OutputLayer::softmax_rows`] as a [`pulp::WithSimd`] operation: `pulp::Arch::dispatch` runs
+/// it in a function compiled for AVX2 where the CPU has it (and for the build's target, SSE2 on
+/// baseline x86-64, elsewhere). Everything it calls is `#[inline(always)]`, so that all of it is
+/// compiled there. The kernels' arithmetic is lane-wise products and sums, never fused
+/// multiply-adds, so their bits are the same on either path.
+struct Softmax<'a> {
+    layer: &'a OutputLayer<'a>,
+    pre: &'a Array2<f64>,
+    start: &'a [usize],
+    outcomes: &'a [u32],
+    probs: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Softmax<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        self.layer
+            .softmax_rows(self.pre, self.start, self.outcomes, self.probs);
+    }
+}
+
+/// [`OutputLayer::scatter_rows`] as a [`pulp::WithSimd`] operation, as [`Softmax`].
+struct Scatter<'a> {
+    layer: &'a OutputLayer<'a>,
+    f: &'a SparseForward,
+    g_logits: &'a [f64],
+    g_w2: &'a mut [f64],
+    g_b2: &'a mut [f64],
+    g_pre: &'a mut Array2<f64>,
+}
+
+impl pulp::WithSimd for Scatter<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        self.layer
+            .scatter_rows(self.f, self.g_logits, self.g_w2, self.g_b2, self.g_pre);
+    }
+}
+
 /// `Σ aᵢ bᵢ` in four running parts.
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut parts = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
@@ -597,6 +695,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// A 4-lane vector of a chunk of 4.
+#[inline(always)]
 fn lanes(chunk: &[f64]) -> f64x4 {
     let Ok(&x) = <&[f64; 4]>::try_from(chunk) else {
         unreachable!("chunks of 4")
@@ -608,6 +707,7 @@ fn lanes(chunk: &[f64]) -> f64x4 {
 /// bits): its four running parts are one 4-lane vector, and the four rows' vectors interleave,
 /// so that no addition waits on the one before it. Rows of another length than `b` fall back to
 /// [`dot`].
+#[inline(always)]
 fn dots4(rows: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
     if rows.iter().any(|r| r.len() != b.len()) {
         return rows.map(|r| dot(r, b));
@@ -632,6 +732,7 @@ fn dots4(rows: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
 }
 
 /// The largest entry (`−∞` for none), in four running maxima so that the loop vectorises.
+#[inline(always)]
 fn largest(xs: &[f64]) -> f64 {
     let mut m = [f64::NEG_INFINITY; 4];
     let mut chunks = xs.chunks_exact(4);
@@ -659,6 +760,7 @@ static EXP2_64THS: std::sync::LazyLock<[f64; 64]> =
 /// `4·10⁻¹⁷`), and `2^m` built from its exponent bits. Within a few ulp of `f64::exp` (the test
 /// checks 4); `l − max < −708` gives 0, a weight below `10⁻³⁰⁷` of the largest. Plain
 /// multiplications and additions (no fused ones), so its bits are the same on every x86-64.
+#[inline(always)]
 fn exp_below(xs: &mut [f64], max: f64) -> f64 {
     // ln 2 = LN2_HI + LN2_LO, the first with 21 trailing zero bits (k · LN2_HI / 64 is exact).
     const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
@@ -882,19 +984,95 @@ pub fn train_landing_model<F: LinearFamily>(
 
 #[cfg(test)]
 mod tests {
-    use super::{dot, dots4, exp_below};
+    use super::{OutputLayer, Scatter, Softmax, SparseForward, dot, dots4, exp_below};
+    use ndarray::Array2;
+
+    /// A generator of uniform draws in `[−1, 1)` (a fixed LCG: the tests need no seed crate).
+    fn draws(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// The sparse passes' kernels give the same bits through pulp's dispatch (AVX2 on a CPU
+    /// that has it) as called directly (compiled for the build's target): the softmax rows and
+    /// every gradient entry of the scatter, at a hidden width with and without a remainder.
+    #[test]
+    fn dispatched_kernels_have_the_bits_of_direct_calls() {
+        let mut draw = draws(0x2545_f491_4f6c_dd1d);
+        for h in [5, 64] {
+            let (n_uavs, n_out) = (9, 40);
+            let w2: Vec<f64> = (0..n_out * h).map(|_| draw()).collect();
+            let b2: Vec<f64> = (0..n_out).map(|_| draw()).collect();
+            let pre = Array2::from_shape_fn((n_uavs, h), |_| 3.0 * draw());
+            let mut start = vec![0];
+            let mut outcomes = Vec::new();
+            for _ in 0..n_uavs {
+                outcomes.extend((0..n_out as u32).filter(|_| draw() > 0.2));
+                start.push(outcomes.len());
+            }
+            let layer = OutputLayer {
+                w2: &w2,
+                b2: &b2,
+                h,
+            };
+            let mut direct = vec![0.0; outcomes.len()];
+            layer.softmax_rows(&pre, &start, &outcomes, &mut direct);
+            let mut probs = vec![0.0; outcomes.len()];
+            pulp::Arch::new().dispatch(Softmax {
+                layer: &layer,
+                pre: &pre,
+                start: &start,
+                outcomes: &outcomes,
+                probs: &mut probs,
+            });
+            assert_eq!(
+                probs.iter().map(|p| p.to_bits()).collect::<Vec<_>>(),
+                direct.iter().map(|p| p.to_bits()).collect::<Vec<_>>(),
+                "h = {h}"
+            );
+            let g_logits: Vec<f64> = (0..outcomes.len()).map(|_| draw()).collect();
+            let f = SparseForward {
+                x: Array2::zeros((n_uavs, 1)),
+                pre,
+                start,
+                outcomes,
+                probs,
+            };
+            let grads = |dispatched: bool| {
+                let (mut g_w2, mut g_b2) = (vec![0.5; n_out * h], vec![0.25; n_out]);
+                let mut g_pre = Array2::zeros(f.pre.raw_dim());
+                if dispatched {
+                    pulp::Arch::new().dispatch(Scatter {
+                        layer: &layer,
+                        f: &f,
+                        g_logits: &g_logits,
+                        g_w2: &mut g_w2,
+                        g_b2: &mut g_b2,
+                        g_pre: &mut g_pre,
+                    });
+                } else {
+                    layer.scatter_rows(&f, &g_logits, &mut g_w2, &mut g_b2, &mut g_pre);
+                }
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                (
+                    bits(&g_w2),
+                    bits(&g_b2),
+                    g_pre.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                )
+            };
+            assert_eq!(grads(true), grads(false), "h = {h}");
+        }
+    }
 
     /// `dots4` gives each row `dot`'s bits (lengths with and without a remainder, rows of
     /// another length falling back), and `dot` is within rounding of the plain sum.
     #[test]
     fn dots4_has_the_bits_of_dot() {
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut draw = || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut draw = draws(0x9e37_79b9_7f4a_7c15);
         for n in [0, 1, 3, 4, 5, 8, 63, 64, 67] {
             let b: Vec<f64> = (0..n).map(|_| draw() * 1e3).collect();
             let rows: Vec<Vec<f64>> = (0..4)
