@@ -130,10 +130,17 @@ fn checked_header(path: &Path, what: &str) -> Result<Header> {
         .with_context(|| format!("reading {what}"))?;
     let header =
         parse_header(&head).map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))?;
-    let need = header
+    // The bytes of the nonzero axes must be addressable (what `ndarray` asks of a shape, even
+    // one with a zero-length axis and so no data): an axis of 2⁶⁴ − 1 beside one of 0 is a lie
+    // too, not an empty array.
+    let addressable = header
         .shape
         .iter()
+        .filter(|&&d| d != 0)
         .try_fold(header.item_bytes, |acc, &d| acc.checked_mul(d))
+        .filter(|&b| isize::try_from(b).is_ok());
+    let need = addressable
+        .map(|b| if header.shape.contains(&0) { 0 } else { b })
         .and_then(|b| b.checked_add(header.data_offset));
     let have = meta.len();
     if need.is_none_or(|n| n as u64 != have) {
@@ -141,7 +148,10 @@ fn checked_header(path: &Path, what: &str) -> Result<Header> {
             "reading {what}: its header declares shape {:?} of {}-byte elements ({} bytes with the header), but the file holds {have} bytes",
             header.shape,
             header.item_bytes,
-            need.map_or_else(|| "more than 2⁶⁴".to_string(), |n| n.to_string())
+            need.map_or_else(
+                || "more than this machine can address".to_string(),
+                |n| n.to_string()
+            )
         );
     }
     Ok(header)
@@ -261,6 +271,19 @@ mod tests {
         )
         .unwrap();
         assert!(read::<ndarray::Array2<f64>>(&path, "w.npy").is_err());
+        // An axis of 2⁶⁴ − 1 beside one of 0 (no data, but no array either), in either order.
+        for dims in [(u64::MAX, 0), (0, u64::MAX)] {
+            std::fs::write(
+                &path,
+                header(&format!(
+                    "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {}), }}",
+                    dims.0, dims.1
+                )),
+            )
+            .unwrap();
+            let e = read::<ndarray::Array2<f64>>(&path, "w.npy").unwrap_err();
+            assert!(format!("{e:#}").contains("w.npy"), "{e:#}");
+        }
         // A true one reads.
         let a = ndarray::Array2::<f64>::from_shape_fn((3, 4), |(i, j)| (i * 4 + j) as f64);
         ndarray_npy::write_npy(&path, &a).unwrap();
@@ -300,7 +323,10 @@ mod tests {
             let path = dir.path().join("claim.npy");
             std::fs::write(&path, &bytes).unwrap();
             let elements = shape.iter().try_fold(1u64, |a, &d| a.checked_mul(d));
-            let agrees = elements == Some(extra as u64);
+            // The nonzero axes' bytes must fit in an `isize`, also beside an axis of 0.
+            let addressable = shape.iter().filter(|&&d| d != 0).try_fold(8u64, |a, &d| a.checked_mul(d))
+                .is_some_and(|b| b <= isize::MAX as u64);
+            let agrees = addressable && elements == Some(extra as u64);
             let r1 = read::<ndarray::ArrayD<f64>>(&path, "claim.npy");
             let r2 = read::<ndarray::ArrayD<i64>>(&path, "claim.npy");
             prop_assert_eq!(r1.is_ok(), agrees && !i8_type);
