@@ -351,13 +351,7 @@ impl LandingModel {
         }
         let mut probs = vec![0.0; outcomes.len()];
         let layer = OutputLayer { w2, b2, h };
-        pulp::Arch::new().dispatch(Softmax {
-            layer: &layer,
-            pre: &pre,
-            start: &start,
-            outcomes: &outcomes,
-            probs: &mut probs,
-        });
+        layer.dispatch_softmax(&pre, &start, &outcomes, &mut probs);
         SparseForward {
             x,
             pre,
@@ -400,14 +394,7 @@ impl LandingModel {
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
         let mut g_pre = Array2::<f64>::zeros(f.pre.raw_dim());
         let layer = OutputLayer { w2, b2: &[], h };
-        pulp::Arch::new().dispatch(Scatter {
-            layer: &layer,
-            f,
-            g_logits,
-            g_w2,
-            g_b2,
-            g_pre: &mut g_pre,
-        });
+        layer.dispatch_scatter(f, g_logits, g_w2, g_b2, &mut g_pre);
         let mut g_w1 =
             ArrayViewMut2::from_shape((h, d), g_w1).unwrap_or_else(|_| unreachable!("h·d entries"));
         general_mat_mul(1.0, &g_pre.t(), &f.x, 1.0, &mut g_w1);
@@ -551,6 +538,42 @@ struct OutputLayer<'a> {
 }
 
 impl OutputLayer<'_> {
+    /// [`softmax_rows`](Self::softmax_rows) through pulp's dispatch ([`Softmax`]).
+    fn dispatch_softmax(
+        &self,
+        pre: &Array2<f64>,
+        start: &[usize],
+        outcomes: &[u32],
+        probs: &mut [f64],
+    ) {
+        pulp::Arch::new().dispatch(Softmax {
+            layer: self,
+            pre,
+            start,
+            outcomes,
+            probs,
+        });
+    }
+
+    /// [`scatter_rows`](Self::scatter_rows) through pulp's dispatch ([`Scatter`]).
+    fn dispatch_scatter(
+        &self,
+        f: &SparseForward,
+        g_logits: &[f64],
+        g_w2: &mut [f64],
+        g_b2: &mut [f64],
+        g_pre: &mut Array2<f64>,
+    ) {
+        pulp::Arch::new().dispatch(Scatter {
+            layer: self,
+            f,
+            g_logits,
+            g_w2,
+            g_b2,
+            g_pre,
+        });
+    }
+
     /// Each UAV's logits over its outcomes (`outcomes[start[a]..start[a + 1]]`) from the hidden
     /// pre-activations `pre`, and their softmax, into `probs` (laid out as `outcomes`).
     #[inline(always)]
@@ -984,7 +1007,7 @@ pub fn train_landing_model<F: LinearFamily>(
 
 #[cfg(test)]
 mod tests {
-    use super::{OutputLayer, Scatter, Softmax, SparseForward, dot, dots4, exp_below};
+    use super::{OutputLayer, SparseForward, dot, dots4, exp_below};
     use ndarray::Array2;
 
     /// A generator of uniform draws in `[−1, 1)` (a fixed LCG: the tests need no seed crate).
@@ -1022,13 +1045,7 @@ mod tests {
             let mut direct = vec![0.0; outcomes.len()];
             layer.softmax_rows(&pre, &start, &outcomes, &mut direct);
             let mut probs = vec![0.0; outcomes.len()];
-            pulp::Arch::new().dispatch(Softmax {
-                layer: &layer,
-                pre: &pre,
-                start: &start,
-                outcomes: &outcomes,
-                probs: &mut probs,
-            });
+            layer.dispatch_softmax(&pre, &start, &outcomes, &mut probs);
             assert_eq!(
                 probs.iter().map(|p| p.to_bits()).collect::<Vec<_>>(),
                 direct.iter().map(|p| p.to_bits()).collect::<Vec<_>>(),
@@ -1046,14 +1063,7 @@ mod tests {
                 let (mut g_w2, mut g_b2) = (vec![0.5; n_out * h], vec![0.25; n_out]);
                 let mut g_pre = Array2::zeros(f.pre.raw_dim());
                 if dispatched {
-                    pulp::Arch::new().dispatch(Scatter {
-                        layer: &layer,
-                        f: &f,
-                        g_logits: &g_logits,
-                        g_w2: &mut g_w2,
-                        g_b2: &mut g_b2,
-                        g_pre: &mut g_pre,
-                    });
+                    layer.dispatch_scatter(&f, &g_logits, &mut g_w2, &mut g_b2, &mut g_pre);
                 } else {
                     layer.scatter_rows(&f, &g_logits, &mut g_w2, &mut g_b2, &mut g_pre);
                 }
