@@ -340,8 +340,7 @@ impl LandingModel {
     /// [`forward`](Self::forward) with each UAV's softmax over its reach only.
     fn sparse_forward(&self, z: &[f64], reach: &Reach) -> SparseForward {
         let (x, pre) = self.hidden_layer(z);
-        let (h, stranded) = (self.hidden, self.n_vertices as u32);
-        let (w2, b2) = self.output_layer();
+        let stranded = self.n_vertices as u32;
         let mut start = vec![0];
         let mut outcomes = Vec::new();
         for r in uav_rows(z).unwrap_or_default() {
@@ -350,8 +349,8 @@ impl LandingModel {
             start.push(outcomes.len());
         }
         let mut probs = vec![0.0; outcomes.len()];
-        let layer = OutputLayer { w2, b2, h };
-        layer.dispatch_softmax(&pre, &start, &outcomes, &mut probs);
+        self.output_layer()
+            .dispatch_softmax(&pre, &start, &outcomes, &mut probs);
         SparseForward {
             x,
             pre,
@@ -361,11 +360,11 @@ impl LandingModel {
         }
     }
 
-    /// `W₂` (row-major, `o × h`) and `b₂` as slices.
-    fn output_layer(&self) -> (&[f64], &[f64]) {
+    /// `W₂` (row-major, `o × h`) and `b₂`, borrowed from the parameters.
+    fn output_layer(&self) -> OutputLayer<'_> {
         let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
         let (w2, b2) = self.theta[h * d + h..].split_at(o * h);
-        (w2, b2)
+        OutputLayer { w2, b2, h }
     }
 
     /// Each UAV's distribution over the vertices and stranded (rows: UAVs).
@@ -388,13 +387,12 @@ impl LandingModel {
     /// the logit of `f.outcomes[i]`.
     fn sparse_backward(&self, f: &SparseForward, g_logits: &[f64], grad: &mut [f64]) {
         let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
-        let (w2, _) = self.output_layer();
         let (g_w1, rest) = grad.split_at_mut(h * d);
         let (g_b1, rest) = rest.split_at_mut(h);
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
         let mut g_pre = Array2::<f64>::zeros(f.pre.raw_dim());
-        let layer = OutputLayer { w2, b2: &[], h };
-        layer.dispatch_scatter(f, g_logits, g_w2, g_b2, &mut g_pre);
+        self.output_layer()
+            .dispatch_scatter(f, g_logits, g_w2, g_b2, &mut g_pre);
         let mut g_w1 =
             ArrayViewMut2::from_shape((h, d), g_w1).unwrap_or_else(|_| unreachable!("h·d entries"));
         general_mat_mul(1.0, &g_pre.t(), &f.x, 1.0, &mut g_w1);
