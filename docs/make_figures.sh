@@ -17,8 +17,8 @@ cp "$tmp/reproduce/clustered/results.png" docs/results_clustered.png
 cp "$tmp/reproduce/paper/curves.png" docs/curves_paper.png
 $dol sweep --scenario clustered --out "$tmp/sweep"
 cp "$tmp/sweep/sweep.png" docs/sweep_clustered.png
-# The large world's results are longer runs, not made here (about 14 minutes with the
-# structured rows, and 36 minutes for the per-vertex world without them):
+# The large world's results are longer runs, not made here (about 9 minutes with the
+# structured rows, and 45 minutes for the per-vertex world):
 #   dol reproduce --config configs/large.toml → its results.png as docs/results_large.png
 #   dol reproduce --config configs/large_pervertex.toml → its results.png as docs/results_large_pervertex.png
 echo "figures written to docs/ (runs kept in $tmp)"
