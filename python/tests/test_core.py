@@ -230,26 +230,35 @@ def test_another_worlds_rollouts_and_huge_simulations_are_refused():
 
 
 def test_ctrl_c_interrupts_a_long_dol_step(tmp_path):
+    # One step of about 5 s on 2 cores (4000 rows × 200 samples), interrupted after 0.5 s: it
+    # must stop within a chunk of rows, not run to its end. The child says how long the step ran.
+    # It sets Python's own Ctrl-C handler: a shell without job control starts background jobs
+    # with SIGINT ignored, and Python then installs none (so a CI script run with `&` would
+    # test nothing but that).
     script = tmp_path / "long_step.py"
     script.write_text(
-        "import numpy as np, dol, sys\n"
+        "import numpy as np, dol, signal, sys, time\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "rng = np.random.default_rng(0)\n"
         "fam = dol.DecayFamily(rng.integers(0, 4, (90, 30)))\n"
         "w = rng.uniform(0, 1, (4000, fam.n_params))\n"
         "print('ready', flush=True)\n"
+        "start = time.monotonic()\n"
         "try:\n"
         "    dol.SmoothedGreedy(0.1).dol_step(fam, w, 10, w_true=w, samples=200)\n"
-        "    print('finished')\n"
+        "    print(f'finished after {time.monotonic() - start:.2f} s')\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted')\n"
     )
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     assert proc.stdout.readline().strip() == "ready"
-    time.sleep(1.0)
+    time.sleep(0.5)
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
-    assert out.strip() == "interrupted", out
+    out, err = proc.communicate(timeout=120)
+    assert out.strip() == "interrupted", (out, err)
     assert time.monotonic() - sent < 5.0, "Ctrl-C took more than 5 s to interrupt"
 
 
