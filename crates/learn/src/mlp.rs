@@ -110,6 +110,32 @@ pub(crate) fn glorot(d: usize, h: usize, o: usize, seed: u64) -> Vec<f64> {
     theta
 }
 
+/// The backward pass of a softplus output layer `softplus(W₂ x + b₂)` of `o` outputs over `h`
+/// hidden activations `x`: adds `∂/∂W₂` and `∂/∂b₂` of `upstream · output` to `g_w2` and `g_b2`,
+/// and returns its gradient with respect to `x`. `out` holds the layer's pre-activations.
+pub(crate) fn softplus_layer_backward(
+    out: &[f64],
+    upstream: &[f64],
+    x: &[f64],
+    w2: &[f64],
+    g_w2: &mut [f64],
+    g_b2: &mut [f64],
+) -> Vec<f64> {
+    let h = x.len();
+    let mut g_x = vec![0.0; h];
+    for (k, (&a, &u)) in out.iter().zip(upstream).enumerate() {
+        // δ₂ = u ⊙ softplus'(a₂).
+        let delta = u * sigmoid(a);
+        g_b2[k] += delta;
+        let (g_row, w_row) = (&mut g_w2[k * h..(k + 1) * h], &w2[k * h..(k + 1) * h]);
+        for i in 0..h {
+            g_row[i] += delta * x[i];
+            g_x[i] += delta * w_row[i];
+        }
+    }
+    g_x
+}
+
 /// `ln(1 + eᵃ)`, stable for large `|a|`.
 #[must_use]
 pub fn softplus(a: f64) -> f64 {
@@ -200,24 +226,11 @@ impl Predictor for Mlp {
         let (d, h, o) = (self.inputs, self.hidden, self.outputs);
         let (pre, out) = self.forward(z);
         let (_, _, w2, _) = self.split();
-        // δ₂ = u ⊙ softplus'(a₂).
-        let delta2: Vec<f64> = out
-            .iter()
-            .zip(upstream)
-            .map(|(&a, &u)| u * sigmoid(a))
-            .collect();
         let (g_w1, rest) = grad.split_at_mut(h * d);
         let (g_b1, rest) = rest.split_at_mut(h);
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
-        let mut delta1 = vec![0.0; h];
-        for k in 0..o {
-            g_b2[k] += delta2[k];
-            for i in 0..h {
-                let a = pre[i].max(0.0);
-                g_w2[k * h + i] += delta2[k] * a;
-                delta1[i] += delta2[k] * w2[k * h + i];
-            }
-        }
+        let hidden: Vec<f64> = pre.iter().map(|&a| a.max(0.0)).collect();
+        let delta1 = softplus_layer_backward(&out, upstream, &hidden, w2, g_w2, g_b2);
         for i in 0..h {
             if pre[i] <= 0.0 {
                 continue;

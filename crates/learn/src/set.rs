@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
 use crate::landing::{UAV_FEATURES, all_uav_rows, check_uav_standardizer, uav_rows};
-use crate::mlp::{Mlp, Predictor, Standardizer, sigmoid, softplus};
+use crate::mlp::{Mlp, Predictor, Standardizer, softplus, softplus_layer_backward};
 
 /// `ŵ = softplus(W₂ mean_a relu(W₁ x̂_a + b₁) + b₂)` over the UAVs `a` of a context (`x̂_a` the
 /// UAV's [`uav_rows`] standardised). Parameters `[W₁ (h×7), b₁ (h), W₂ (o×h), b₂ (o)]`. It takes
@@ -155,22 +155,10 @@ impl Predictor for SetEncoder {
             out,
         } = self.forward(z);
         let (_, _, w2, _) = self.split();
-        let delta2: Vec<f64> = out
-            .iter()
-            .zip(upstream)
-            .map(|(&a, &u)| u * sigmoid(a))
-            .collect();
         let (g_w1, rest) = grad.split_at_mut(h * d);
         let (g_b1, rest) = rest.split_at_mut(h);
         let (g_w2, g_b2) = rest.split_at_mut(o * h);
-        let mut g_pooled = vec![0.0; h];
-        for k in 0..o {
-            g_b2[k] += delta2[k];
-            for i in 0..h {
-                g_w2[k * h + i] += delta2[k] * pooled[i];
-                g_pooled[i] += delta2[k] * w2[k * h + i];
-            }
-        }
+        let g_pooled = softplus_layer_backward(&out, upstream, &pooled, w2, g_w2, g_b2);
         let n = rows.len().max(1) as f64;
         for (x, p) in rows.iter().zip(&pre) {
             for i in 0..h {
