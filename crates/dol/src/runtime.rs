@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
+use dol_experiment::store::folder::Swapped;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// How much the commands say: 0 quiet (errors and the results only), 1 normal, 2 verbose.
@@ -147,12 +148,15 @@ impl Progress {
     }
 }
 
-/// Tells the user which files of later steps a step dropped as stale.
-pub fn report_dropped(data: &Path, dropped: &[String]) {
+/// Says what a swap of `folder` did besides replacing it: the stale files it removed (not
+/// with `--quiet`), and, always, the files that appeared or changed in the folder while the
+/// run was working, which it kept and did not list.
+pub fn report_swap(folder: &Path, swapped: &Swapped) {
+    let dropped = &swapped.dropped;
     if !dropped.is_empty() {
         stage(format!(
             "  {}: removed {} made from the old data ({})",
-            data.display(),
+            folder.display(),
             if dropped.len() == 1 {
                 "one file"
             } else {
@@ -160,5 +164,12 @@ pub fn report_dropped(data: &Path, dropped: &[String]) {
             },
             dropped.join(", ")
         ));
+    }
+    for kept in &swapped.kept {
+        eprintln!(
+            "warning: {} appeared or changed in {} while dol was writing it; dol kept it, unlisted (the next step refuses the folder until it is moved out)",
+            kept.display(),
+            folder.display()
+        );
     }
 }

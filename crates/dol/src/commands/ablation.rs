@@ -14,7 +14,7 @@ use dol_learn::{GradientKind, Method, TrainConfig};
 use dol_submod::{Cardinality, Regularizer, SmoothedGreedy};
 use serde::Serialize;
 
-use crate::runtime::{progress, thread_pool};
+use crate::runtime::{progress, report_swap, thread_pool};
 use dol_experiment::store::folder::Staged;
 use dol_experiment::store::output::{write_atomic, write_csv, write_json};
 
@@ -287,7 +287,7 @@ pub fn run(args: &AblationArgs) -> Result<()> {
     write_csv(&out.join("ablation.csv"), &rows)?;
     write_json(&out.join("ablation.json"), &rows)?;
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
-    staged.commit()?;
+    report_swap(&args.out, &staged.commit()?);
     print!("{md}");
     Ok(())
 }

@@ -11,7 +11,7 @@ use dol_experiment::stats::mean_sd;
 use ndarray::Array2;
 use serde::Serialize;
 
-use crate::runtime::{report_dropped, stage};
+use crate::runtime::{report_swap, stage};
 use dol_experiment::store::data::{
     Shapes, read_data_config, read_landings, read_models, read_prepared, tables,
 };
@@ -225,7 +225,7 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
     write_atomic(&folder.out().join("evaluation.md"), md.as_bytes())?;
     write_csv(&folder.out().join("evaluation.csv"), &out_rows)?;
     write_json(&folder.out().join("evaluation.json"), &out_rows)?;
-    report_dropped(
+    report_swap(
         &args.data,
         &folder.finish(&[
             "evaluation.md".into(),

@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::plot::misalignment::{Fit, Misalignment};
 use crate::plot::save_figure;
+use crate::runtime::report_swap;
 use dol_experiment::store::folder::Staged;
 use dol_experiment::store::output::write_json;
 
@@ -210,7 +211,7 @@ pub fn run(args: &MisalignmentArgs) -> Result<()> {
     let staged = Staged::begin(&args.out, "example misalignment", &options, false)?;
     let (zs, betas, report) = compute(args.epsilon, args.steps)?;
     finish(args, &staged, &zs, &betas, &report)?;
-    staged.commit()?;
+    report_swap(&args.out, &staged.commit()?);
     Ok(())
 }
 

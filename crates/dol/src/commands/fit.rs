@@ -8,7 +8,7 @@ use dol_experiment::stats::mean_sd;
 use ndarray::{Array1, Array2};
 
 use crate::args::DataArgs;
-use crate::runtime::{report_dropped, stage};
+use crate::runtime::{report_swap, stage};
 use dol_experiment::store::data::{Shapes, read_data_config, read_evaluated, save};
 use dol_experiment::store::folder::DataFolder;
 
@@ -37,7 +37,7 @@ pub fn fit(args: &DataArgs) -> Result<()> {
         let (m, sd) = mean_sd(&r2.to_vec());
         let _ = writeln!(summary, "{name}: {n} fits, R² {m:.3} ± {sd:.3}");
     }
-    report_dropped(&args.data, &folder.finish(&written)?);
+    report_swap(&args.data, &folder.finish(&written)?);
     print!("{summary}");
     Ok(())
 }

@@ -14,7 +14,7 @@ use dol_sim::{Rollouts, World};
 use ndarray::{Array2, Array3};
 use serde::Serialize;
 
-use crate::runtime::{report_dropped, stage};
+use crate::runtime::{report_swap, stage};
 use dol_experiment::store::data::{DataConfig, save};
 use dol_experiment::store::folder::DataFolder;
 use dol_experiment::store::output::{write_csv, write_json, write_toml};
@@ -156,7 +156,7 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
     write_toml(&data.join("config.toml"), &dc)?;
     written.push("config.toml".into());
     written.extend(export_world(data, &world, &dc)?);
-    report_dropped(&args.data, &folder.finish(&written)?);
+    report_swap(&args.data, &folder.finish(&written)?);
     let e = &dc.config.experiment;
     println!(
         "generated {} / {} / {} contexts for {setting}, seed {} in {}",

@@ -15,7 +15,7 @@ use dol_sim::{World, simulate};
 use serde::Serialize;
 
 use crate::plot::{Curves, MapData, ResultPanel, ResultRow, Results, save_figure};
-use crate::runtime::{progress, thread_pool};
+use crate::runtime::{progress, report_swap, thread_pool};
 use dol_experiment::store::cells::{CellLog, CellRunner, CellStore, Shard};
 use dol_experiment::store::folder::{self, Staged};
 use dol_experiment::store::output::{ensure_dir, write_atomic, write_csv, write_json};
@@ -396,7 +396,7 @@ fn run_all(
         write_atomic(&staged.dir().join("summary.md"), summary.as_bytes())?;
         write_json(&staged.dir().join("summary.json"), &targets)?;
     }
-    staged.commit()?;
+    report_swap(&args.out, &staged.commit()?);
     if args.json {
         let scenarios: Vec<serde_json::Value> = named
             .iter()

@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::args::{RoadArgs, load_config};
 use crate::plot::{MapData, save_figure};
+use crate::runtime::report_swap;
 use dol_experiment::store::folder::Staged;
 use dol_experiment::store::output::{write_atomic, write_json};
 
@@ -232,7 +233,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     save_figure(staged.dir(), "map", &data)?;
     write_json(&staged.dir().join("summary.json"), &summary)?;
     write_atomic(&staged.dir().join("config.toml"), config_text.as_bytes())?;
-    staged.commit()?;
+    report_swap(&args.out, &staged.commit()?);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
         return Ok(());

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::plot::save_figure;
 use crate::plot::sweep::{Point, Sweep};
-use crate::runtime::{progress, thread_pool};
+use crate::runtime::{progress, report_swap, thread_pool};
 use dol_experiment::store::cells::{CellRunner, CellStore, Shard};
 use dol_experiment::store::folder::{self, Staged};
 use dol_experiment::store::output::{write_atomic, write_csv, write_json};
@@ -269,7 +269,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     write_json(&out.join("sweep.json"), &report)?;
     save_figure(out, "sweep", &sweep_figure(&report, &sizes))?;
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
-    staged.commit()?;
+    report_swap(&args.out, &staged.commit()?);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());

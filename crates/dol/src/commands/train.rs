@@ -9,7 +9,7 @@ use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 use dol_learn::Method;
 use dol_sim::World;
 
-use crate::runtime::{report_dropped, stage};
+use crate::runtime::{report_swap, stage};
 use dol_experiment::store::data::{
     DataConfig, Shapes, landing_key, read_data_config, read_landing, read_model, read_prepared,
 };
@@ -116,7 +116,7 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         serde_json::to_string(&model)?.as_bytes(),
     )?;
     write_csv(&folder.out().join(format!("log_{name}.csv")), &log)?;
-    report_dropped(
+    report_swap(
         &args.data,
         &folder.finish(&[format!("model_{name}.json"), format!("log_{name}.csv")])?,
     );
@@ -180,7 +180,7 @@ fn train_landing_cmd(
         serde_json::to_string(&model)?.as_bytes(),
     )?;
     write_csv(&folder.out().join(format!("log_{key}.csv")), &record.log)?;
-    report_dropped(
+    report_swap(
         &args.data,
         &folder.finish(&[format!("model_{key}.json"), format!("log_{key}.csv")])?,
     );
