@@ -169,6 +169,19 @@ class World:
     def from_toml(text: str, setting: tuple[int, int] = (10, 3)) -> World:
         """The world of an experiment config given as TOML text."""
     @staticmethod
+    def from_osm(
+        path: str | os.PathLike[str],
+        setting: tuple[int, int] = (10, 3),
+        config: str | None = None,
+        depot: int | None = None,
+        highways: Sequence[str] | None = None,
+        bbox: Sequence[float] | None = None,
+    ) -> World:
+        """The world on an OpenStreetMap extract's road network (.osm.pbf or .osm), read as `dol
+        import-osm` reads it: config as World(config=...), depot an OSM node id (default: the
+        vertex nearest the centre), highways the drivable classes, bbox (lon_min, lat_min,
+        lon_max, lat_max) a crop."""
+    @staticmethod
     def from_data_folder(path: str | os.PathLike[str]) -> World:
         """The world a data folder of `dol generate` was made in (its config.toml)."""
     def recharged(self, landing_vertex: ArrayLike, landing_time_s: ArrayLike, selection: Sequence[int]) -> float:

@@ -428,6 +428,27 @@ def test_world_from_file_and_from_toml_say_what_they_were_given(tmp_path):
         dol.World.from_toml(text, setting=(6, 99))
 
 
+def test_a_world_on_an_openstreetmap_extract_is_the_clis(tmp_path):
+    helsinki = ROOT / "configs" / "osm" / "helsinki.osm.pbf"
+    w = dol.World.from_osm(helsinki, setting=(6, 3))
+    assert w.n_vertices == 162
+    # The same world through the config, as `dol generate --config` reads it.
+    text = f'[world.road]\nosm = "{helsinki}"\n'
+    c = dol.World.from_toml(text, setting=(6, 3))
+    assert np.array_equal(c.vertex_xy(), w.vertex_xy())
+    # A crop, the classes and the depot are the user's; bad ones name the argument.
+    crop = dol.World.from_osm(helsinki, setting=(6, 3), bbox=(24.935, 60.164, 24.945, 60.172))
+    assert crop.n_vertices < w.n_vertices
+    with pytest.raises(ValueError, match=r"^config: .*helsinki.osm.pbf: road.depot_id = 5 is not a vertex"):
+        dol.World.from_osm(helsinki, depot=5)
+    with pytest.raises(ValueError, match=r"^bbox: 3 numbers"):
+        dol.World.from_osm(helsinki, bbox=(1, 2, 3))
+    with pytest.raises(ValueError, match=r"^config: .*no drivable way"):
+        dol.World.from_osm(helsinki, highways=["bridleway"])
+    with pytest.raises(ValueError, match=r"^path: .*missing.osm is not a file"):
+        dol.World.from_osm(tmp_path / "missing.osm")
+
+
 def test_the_torch_layers_defaults_are_the_trainers():
     # Read without importing torch: the defaults of dol.torch.dol_loss against the bundled
     # experiment config's [train] table (which a Rust test keeps equal to TrainConfig's defaults).

@@ -21,11 +21,15 @@ pub struct RoadArgs {
     /// A road network's nodes CSV (`id,x_m,y_m`), overriding the config.
     #[arg(long, requires = "edges")]
     nodes: Option<PathBuf>,
-    /// A road network's edges CSV (`from,to[,length_m]`), overriding the config.
+    /// A road network's edges CSV (`from,to[,length_m[,shape]]`), overriding the config.
     #[arg(long, requires = "nodes")]
     edges: Option<PathBuf>,
-    /// Depot node id of the network (`--nodes`, or the config's `road.nodes_csv`); ids may be
-    /// negative (`--depot -5`).
+    /// An OpenStreetMap extract (`.osm.pbf` or `.osm`) as the road network, overriding the
+    /// config (its drivable ways; see `dol import-osm`).
+    #[arg(long, conflicts_with_all = ["nodes", "edges"])]
+    osm: Option<PathBuf>,
+    /// Depot node id of the network (`--nodes` or `--osm`, or the config's `road.nodes_csv`
+    /// or `road.osm`); ids may be negative (`--depot -5`).
     #[arg(long, allow_negative_numbers = true)]
     depot: Option<i64>,
 }
@@ -40,11 +44,19 @@ impl RoadArgs {
         if let (Some(n), Some(e)) = (&self.nodes, &self.edges) {
             road.nodes_csv = Some(std::path::absolute(n)?);
             road.edges_csv = Some(std::path::absolute(e)?);
+            road.osm = None;
+            road.osm_highways = None;
+            road.osm_bbox = None;
+        }
+        if let Some(o) = &self.osm {
+            road.osm = Some(std::path::absolute(o)?);
+            road.nodes_csv = None;
+            road.edges_csv = None;
         }
         if let Some(d) = self.depot {
-            if road.nodes_csv.is_none() {
+            if !road.is_users() {
                 bail!(
-                    "--depot applies to a user's network (--nodes and --edges, or road.nodes_csv in the config); the synthetic grid's depot is fixed"
+                    "--depot applies to a user's network (--nodes and --edges, --osm, or road.nodes_csv or road.osm in the config); the synthetic grid's depot is fixed"
                 );
             }
             road.depot_id = d;

@@ -18,7 +18,8 @@ mod runtime;
 
 use clap::{Parser, Subcommand};
 use commands::{
-    ablation, bench, energy, evaluate, example, fit, generate, reproduce, simulate, sweep, train,
+    ablation, bench, energy, evaluate, example, fit, generate, import_osm, reproduce, simulate,
+    sweep, train,
 };
 
 /// Decision-oriented learning with differentiable submodular maximisation (Shi & Tokekar).
@@ -63,6 +64,9 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// The energy model at one operating point.
     Energy(energy::EnergyArgs),
+    /// An OpenStreetMap extract (`.osm.pbf` or `.osm`) as a road network: its drivable ways,
+    /// largest component and merged chains, written as nodes and edges CSV files with a report.
+    ImportOsm(import_osm::ImportOsmArgs),
     /// Print the default config, every field documented, ready to edit.
     Config {
         /// The experiment config of `dol reproduce` (world, experiment and training) instead of
@@ -91,6 +95,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(cmd) => bench::run(cmd),
         Command::Simulate(args) => simulate::run_simulate(&args),
         Command::Energy(args) => energy::run_energy(&args),
+        Command::ImportOsm(args) => import_osm::run_import_osm(&args),
         Command::Config { experiment } => {
             print!(
                 "{}",

@@ -664,3 +664,93 @@ fn fixture_config(dir: &std::path::Path) -> String {
     .unwrap();
     path.to_str().unwrap().to_string()
 }
+
+#[test]
+fn import_osm_writes_a_network_every_command_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let town = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sim/tests/data/town.osm");
+    let out = dir.path().join("osm");
+    let report = json(&[
+        "import-osm",
+        town.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(report["vertices"], 8);
+    assert_eq!(report["edges"], 9);
+    assert_eq!(report["components"], 2);
+    assert_files(
+        &out,
+        &["nodes.csv", "edges.csv", "report.json", "road.toml"],
+    );
+    let depot = report["depot"].as_i64().unwrap().to_string();
+    // A world small enough for eight vertices.
+    let small =
+        "[partition]\nn_parts = 3\n[tours]\nmin_stops = 2\nmax_stops = 4\n[recharge]\nn_ugvs = 2\n";
+    let world = dir.path().join("small.toml");
+    std::fs::write(&world, small).unwrap();
+    let with_road = dir.path().join("with_road.toml");
+    let road = std::fs::read_to_string(out.join("road.toml")).unwrap();
+    std::fs::write(&with_road, format!("{road}{small}")).unwrap();
+    let world = world.to_str().unwrap().to_string();
+    // The same world from the CSV files, from the extract and from the written road table.
+    let mut vertices = Vec::new();
+    for (name, args) in [
+        (
+            "csv",
+            vec![
+                "--nodes".to_string(),
+                out.join("nodes.csv").to_str().unwrap().to_string(),
+                "--edges".to_string(),
+                out.join("edges.csv").to_str().unwrap().to_string(),
+                "--depot".to_string(),
+                depot.clone(),
+                "--config".to_string(),
+                world.clone(),
+            ],
+        ),
+        (
+            "osm",
+            vec![
+                "--osm".into(),
+                town.to_str().unwrap().to_string(),
+                "--config".to_string(),
+                world.clone(),
+            ],
+        ),
+        (
+            "config",
+            vec!["--config".into(), with_road.to_str().unwrap().to_string()],
+        ),
+    ] {
+        let sim = dir.path().join(format!("simulate-{name}"));
+        let mut cmd: Vec<String> = ["simulate", "--quiet", "--rollouts", "5", "--json", "--out"]
+            .iter()
+            .map(|s| (*s).to_string())
+            .collect();
+        cmd.push(sim.to_str().unwrap().into());
+        cmd.extend(args);
+        let v = json(&cmd.iter().map(String::as_str).collect::<Vec<_>>());
+        vertices.push((
+            v["road"]["vertices"].clone(),
+            v["recharged"]["greedy_expected"].clone(),
+        ));
+    }
+    assert!(vertices.windows(2).all(|w| w[0] == w[1]), "{vertices:?}");
+    // A file that is not OpenStreetMap data: refused, naming it, and nothing is written.
+    let csv = out.join("nodes.csv");
+    let bad = dol(&[
+        "import-osm",
+        csv.to_str().unwrap(),
+        "--out",
+        dir.path().join("bad").to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        msg.contains("nodes.csv") && msg.contains("not an OpenStreetMap file"),
+        "{msg}"
+    );
+    assert!(!dir.path().join("bad").exists());
+}

@@ -7,7 +7,9 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-use crate::args::{bad, chain, lib, matrix, selection, shown, text, whole, whole_list, whole_or};
+use crate::args::{
+    bad, chain, floats, lib, matrix, selection, shown, text, whole, whole_list, whole_or,
+};
 use crate::objectives::{PyCoverageFamily, PyDecayFamily};
 
 /// A mobile-charging world: the road network, its partition, the candidate tours; one setting
@@ -137,6 +139,27 @@ impl PyWorld {
         Self::of_setting(cfg, setting)
     }
 
+    /// An experiment config given as `World(config=…)` takes it: TOML text, a path, or `None`.
+    fn config_of(
+        config: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<dol_experiment::config::ReproConfig> {
+        let config = config.map(|c| text(c, "config")).transpose()?;
+        // A string of one line ending in `.toml` is meant as a path: a missing file is then
+        // named as such, not parsed as TOML.
+        if let Some(c) = config.as_deref()
+            && !c.contains('\n')
+            && c.trim_end().ends_with(".toml")
+            && !std::path::Path::new(c).is_file()
+        {
+            return Err(bad("config", format!("{c} is not a file")));
+        }
+        Ok(match config.as_deref() {
+            None => dol_experiment::config::ReproConfig::default(),
+            Some(c) if std::path::Path::new(c).is_file() => config_file(c, "config")?,
+            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
+        })
+    }
+
     /// The world of `(n_a, n_g)` in `cfg`, checked as the CLI checks it.
     fn of_setting(
         cfg: dol_experiment::config::ReproConfig,
@@ -177,21 +200,7 @@ impl PyWorld {
         config: Option<&Bound<'_, PyAny>>,
         setting: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = config.map(|c| text(c, "config")).transpose()?;
-        // A string of one line ending in `.toml` is meant as a path: a missing file is then
-        // named as such, not parsed as TOML.
-        if let Some(c) = config.as_deref()
-            && !c.contains('\n')
-            && c.trim_end().ends_with(".toml")
-            && !std::path::Path::new(c).is_file()
-        {
-            return Err(bad("config", format!("{c} is not a file")));
-        }
-        let cfg = match config.as_deref() {
-            None => dol_experiment::config::ReproConfig::default(),
-            Some(c) if std::path::Path::new(c).is_file() => config_file(c, "config")?,
-            Some(text) => toml::from_str(text).map_err(|e| bad("config", e))?,
-        };
+        let cfg = Self::config_of(config)?;
         Self::build(cfg, setting)
     }
 
@@ -209,6 +218,72 @@ impl PyWorld {
             return Err(bad("path", format!("{p} is not a file")));
         }
         Self::build(config_file(&p, "path")?, setting)
+    }
+
+    /// The world of `setting` on the road network of an OpenStreetMap extract (`.osm.pbf` or
+    /// `.osm` XML, a `str` or `os.PathLike`), as `dol import-osm` reads it: the experiment
+    /// `config` (as `World(config=…)`; default: the bundled paper scenario) with `road.osm` set
+    /// to `path`, the depot at the vertex `depot` (an OSM node id; default: the vertex nearest
+    /// the centre), `highways` the classes a UGV may drive (default: osmnx's `drive` classes)
+    /// and `bbox = (lon_min, lat_min, lon_max, lat_max)` a crop.
+    #[staticmethod]
+    #[pyo3(signature = (path, setting = None, config = None, depot = None, highways = None, bbox = None))]
+    fn from_osm(
+        path: &Bound<'_, PyAny>,
+        setting: Option<&Bound<'_, PyAny>>,
+        config: Option<&Bound<'_, PyAny>>,
+        depot: Option<&Bound<'_, PyAny>>,
+        highways: Option<&Bound<'_, PyAny>>,
+        bbox: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let os = path.py().import("os")?;
+        let fspath = os
+            .call_method1("fspath", (path,))
+            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+        let p = std::path::PathBuf::from(text(&fspath, "path")?);
+        if !p.is_file() {
+            return Err(bad("path", format!("{} is not a file", p.display())));
+        }
+        let mut cfg = Self::config_of(config)?;
+        let road = &mut cfg.world.road;
+        road.osm = Some(std::path::absolute(&p).map_err(|e| bad("path", e))?);
+        road.nodes_csv = None;
+        road.edges_csv = None;
+        road.depot_id = match depot {
+            None => 0,
+            Some(d) => d.extract::<i64>().map_err(|_| {
+                bad(
+                    "depot",
+                    format!(
+                        "{} is not an OSM node id (a whole number in [{}, {}])",
+                        shown(d),
+                        i64::MIN,
+                        i64::MAX
+                    ),
+                )
+            })?,
+        };
+        road.osm_highways = highways
+            .map(|h| {
+                h.extract::<Vec<String>>()
+                    .map_err(|_| bad("highways", format!("{} is not a list of str", shown(h))))
+            })
+            .transpose()?;
+        road.osm_bbox = bbox
+            .map(|b| {
+                let (_, v) = floats(b, "bbox", 1)?;
+                <[f64; 4]>::try_from(v.as_slice()).map_err(|_| {
+                    bad(
+                        "bbox",
+                        format!(
+                            "{} numbers: bbox is (lon_min, lat_min, lon_max, lat_max)",
+                            v.len()
+                        ),
+                    )
+                })
+            })
+            .transpose()?;
+        Self::build(cfg, setting)
     }
 
     /// The world of `setting` in an experiment config given as TOML text.

@@ -89,14 +89,39 @@ fn four_numbers<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 4
     })
 }
 
+/// `road.osm_bbox`: exactly four numbers.
+fn four_degrees<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 4]>, D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 4]>::try_from(v.as_slice()).map(Some).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "{} numbers {v:?}: road.osm_bbox is [lon_min, lat_min, lon_max, lat_max], four numbers",
+            v.len()
+        ))
+    })
+}
+
 /// The road network: the default grid, or a user's files.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RoadConfig {
     /// Nodes CSV (`id,x_m,y_m`); empty for the synthetic grid.
     pub nodes_csv: Option<PathBuf>,
-    /// Edges CSV (`from,to[,length_m]`); required with `nodes_csv`.
+    /// Edges CSV (`from,to[,length_m[,shape]]`); required with `nodes_csv`.
     pub edges_csv: Option<PathBuf>,
+    /// An OpenStreetMap extract (`.osm.pbf` or `.osm` XML), instead of the CSV files: its
+    /// drivable ways, largest component, chains merged (see `RoadNetwork::from_osm`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub osm: Option<PathBuf>,
+    /// The `highway` classes a UGV may drive in `osm`; leave out for the default (osmnx's
+    /// `drive` classes, `road::osm::DEFAULT_HIGHWAYS`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub osm_highways: Option<Vec<String>>,
+    /// A crop of `osm`, `[lon_min, lat_min, lon_max, lat_max]` in degrees.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "four_degrees"
+    )]
+    pub osm_bbox: Option<[f64; 4]>,
     /// Depot node id for a user's network.
     pub depot_id: i64,
     /// Grid: nodes per side (11 → 121 nodes).
@@ -109,11 +134,46 @@ pub struct RoadConfig {
     pub seed: u64,
 }
 
+impl RoadConfig {
+    /// Whether the network is a user's (CSV files or an OpenStreetMap file), not the grid.
+    #[must_use]
+    pub fn is_users(&self) -> bool {
+        self.nodes_csv.is_some() || self.osm.is_some()
+    }
+
+    /// The user's files the network is read from, with their fields.
+    #[must_use]
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        [
+            ("road.nodes_csv", &self.nodes_csv),
+            ("road.edges_csv", &self.edges_csv),
+            ("road.osm", &self.osm),
+        ]
+        .into_iter()
+        .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
+        .collect()
+    }
+
+    /// The options of an OpenStreetMap import.
+    #[must_use]
+    pub fn osm_options(&self) -> crate::road::osm::OsmOptions {
+        let mut o = crate::road::osm::OsmOptions::default();
+        if let Some(h) = &self.osm_highways {
+            o.highways.clone_from(h);
+        }
+        o.bbox = self.osm_bbox;
+        o
+    }
+}
+
 impl Default for RoadConfig {
     fn default() -> Self {
         Self {
             nodes_csv: None,
             edges_csv: None,
+            osm: None,
+            osm_highways: None,
+            osm_bbox: None,
             depot_id: 0,
             grid_size: 11,
             spacing_m: 2000.0,
@@ -368,6 +428,7 @@ impl WorldConfig {
         for (field, slot) in [
             ("road.nodes_csv", &mut self.road.nodes_csv),
             ("road.edges_csv", &mut self.road.edges_csv),
+            ("road.osm", &mut self.road.osm),
         ] {
             if let Some(p) = slot.as_mut() {
                 if p.is_relative() {
@@ -415,6 +476,25 @@ impl WorldConfig {
                 "road.edges_csv",
                 "nodes_csv and edges_csv must be given together",
             ));
+        }
+        if road.osm.is_some() && road.nodes_csv.is_some() {
+            return Err(config_err(
+                "road.osm",
+                "give either an OpenStreetMap file (road.osm) or CSV files (road.nodes_csv and road.edges_csv), not both",
+            ));
+        }
+        if road.osm.is_none() && (road.osm_highways.is_some() || road.osm_bbox.is_some()) {
+            return Err(config_err(
+                if road.osm_bbox.is_some() {
+                    "road.osm_bbox"
+                } else {
+                    "road.osm_highways"
+                },
+                "applies to an OpenStreetMap network (road.osm)",
+            ));
+        }
+        if road.osm.is_some() {
+            road.osm_options().validate()?;
         }
         count("road.grid_size", road.grid_size, limits::GRID_SIZE)?;
         within("road.spacing_m", road.spacing_m, limits::SPACING_M)
@@ -509,10 +589,10 @@ impl WorldConfig {
                 "applies to the Sorbelli model only; the polynomial model is fitted at one payload (leave payload_kg out, or use model = \"sorbelli\")",
             ));
         }
-        if self.road.depot_id != 0 && self.road.nodes_csv.is_none() {
+        if self.road.depot_id != 0 && !self.road.is_users() {
             return Err(config_err(
                 "road.depot_id",
-                "applies to a user's network (road.nodes_csv); the synthetic grid's depot is fixed",
+                "applies to a user's network (road.nodes_csv or road.osm); the synthetic grid's depot is fixed",
             ));
         }
         Ok(())

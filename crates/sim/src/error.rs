@@ -16,6 +16,14 @@ pub enum SimError {
         /// The cause.
         source: std::io::Error,
     },
+    /// An OpenStreetMap file that cannot be read as a road network.
+    #[error("{path}: {reason}")]
+    Osm {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// A CSV file lacks a required column.
     #[error("{path}: missing column `{column}` (the header must name {expected})")]
     MissingColumn {

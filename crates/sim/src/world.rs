@@ -66,8 +66,18 @@ impl World {
     /// area that excludes the depot.
     pub fn new(config: &WorldConfig) -> Result<Self> {
         config.validate()?;
-        let road = match (&config.road.nodes_csv, &config.road.edges_csv) {
-            (Some(nodes), Some(edges)) => {
+        let road = match (
+            &config.road.osm,
+            &config.road.nodes_csv,
+            &config.road.edges_csv,
+        ) {
+            (Some(osm), _, _) => {
+                let options = config.road.osm_options();
+                // OSM ids are never 0: the default depot id means the vertex nearest the centre.
+                let depot = (config.road.depot_id != 0).then_some(config.road.depot_id);
+                RoadNetwork::from_osm(osm, &options, depot)?.0
+            }
+            (None, Some(nodes), Some(edges)) => {
                 RoadNetwork::from_csv(nodes, edges, config.road.depot_id)?
             }
             _ => {

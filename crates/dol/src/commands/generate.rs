@@ -112,14 +112,14 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         seed: args.seed,
         config,
     };
-    let inputs: Vec<PathBuf> = [
-        &dc.config.world.road.nodes_csv,
-        &dc.config.world.road.edges_csv,
-    ]
-    .into_iter()
-    .flatten()
-    .cloned()
-    .collect();
+    let inputs: Vec<PathBuf> = dc
+        .config
+        .world
+        .road
+        .files()
+        .into_iter()
+        .map(|(_, p)| p.to_path_buf())
+        .collect();
     let folder = DataFolder::create(
         &args.data,
         &toml::to_string_pretty(&dc)?,

@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod example;
 pub mod fit;
 pub mod generate;
+pub mod import_osm;
 pub mod reproduce;
 pub mod simulate;
 pub mod sweep;

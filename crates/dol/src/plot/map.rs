@@ -146,6 +146,19 @@ where
     Ok(geometry)
 }
 
+/// A path of road vertices as the points of its streets (km): each step along its edge's
+/// shape where the network has one (an OpenStreetMap network), straight otherwise.
+fn along_streets(road: &dol_sim::road::RoadNetwork, path: &[usize]) -> Vec<(f64, f64)> {
+    let mut points = Vec::with_capacity(path.len());
+    if let Some(&first) = path.first() {
+        points.push(km(road.xy()[first]));
+    }
+    for w in path.windows(2) {
+        points.extend(road.street(w[0], w[1]).into_iter().skip(1).map(km));
+    }
+    points
+}
+
 /// Candidate tours (faint), road edges and vertices (muted partition colours).
 fn draw_roads<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
@@ -161,7 +174,7 @@ where
     for tour in world.tours() {
         chart
             .draw_series(LineSeries::new(
-                tour.path.iter().map(|&v| km(xy[v])),
+                along_streets(world.road(), &tour.path),
                 faint.stroke_width(layers.scale.candidate),
             ))
             .map_err(err)?;
@@ -170,7 +183,10 @@ where
     layers.add(label, Swatch::Line(RGBColor(150, 150, 150).mix(0.5), 3));
     chart
         .draw_series(world.road().edges().iter().map(|&(a, b, _)| {
-            PathElement::new(vec![km(xy[a]), km(xy[b])], BLACK.mix(0.3).stroke_width(1))
+            PathElement::new(
+                along_streets(world.road(), &[a, b]),
+                BLACK.mix(0.3).stroke_width(1),
+            )
         }))
         .map_err(err)?;
     layers.add("road".into(), Swatch::Line(BLACK.mix(0.3), 1));
@@ -199,14 +215,13 @@ where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
-    let xy = data.world.road().xy();
     for (k, &t) in data.chosen.iter().enumerate() {
         let colour = CHOSEN[k % CHOSEN.len()];
         // Shared roads: each later tour a little narrower, so the earlier ones show at its edges.
         let width = (layers.scale.chosen + 2).saturating_sub((k as u32).min(3));
         chart
             .draw_series(LineSeries::new(
-                data.world.tours()[t].path.iter().map(|&v| km(xy[v])),
+                along_streets(data.world.road(), &data.world.tours()[t].path),
                 colour.stroke_width(width.max(1)),
             ))
             .map_err(err)?;

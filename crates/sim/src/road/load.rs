@@ -11,9 +11,11 @@ use crate::config::limits::{COORDINATE_M, CSV_BYTES, EDGE_LENGTH_M, EDGES, VERTI
 use crate::error::{Result, SimError};
 
 impl RoadNetwork {
-    /// Loads a network from a nodes CSV (`id,x_m,y_m`) and an edges CSV (`from,to[,length_m]`;
-    /// the length defaults to the Euclidean distance). Columns are found by header name, in any
-    /// order; extra columns are ignored.
+    /// Loads a network from a nodes CSV (`id,x_m,y_m`) and an edges CSV
+    /// (`from,to[,length_m[,shape]]`; the length defaults to the Euclidean distance; the shape,
+    /// for drawing, is the street's points between its ends as `x y` pairs separated by `;`, from
+    /// `from` to `to`, as `dol import-osm` writes them). Columns are found by header name, in
+    /// any order; extra columns are ignored.
     ///
     /// # Errors
     /// A distinct [`SimError`] for each fault, naming the file and line: missing column,
@@ -22,11 +24,16 @@ impl RoadNetwork {
     /// [`limits`](crate::config::limits), no rows, missing depot, disconnected network.
     pub fn from_csv(nodes: &Path, edges: &Path, depot_id: i64) -> Result<Self> {
         let Nodes { ids, xy, index } = read_nodes(nodes)?;
-        let list = read_edges(edges, &index, &xy)?;
+        let (list, shapes) = read_edges(edges, &index, &xy)?;
         let depot = *index
             .get(&depot_id)
             .ok_or(SimError::MissingDepot { depot: depot_id })?;
-        Self::new(ids, xy, list, depot)
+        let shapes = if shapes.iter().any(|s| !s.is_empty()) {
+            shapes
+        } else {
+            Vec::new()
+        };
+        Self::new_with_shapes(ids, xy, list, shapes, depot)
     }
 }
 
@@ -52,6 +59,8 @@ struct EdgeRow {
     to: i64,
     #[serde(default)]
     length_m: Option<f64>,
+    #[serde(default)]
+    shape: Option<String>,
 }
 
 /// The nodes file (`id,x_m,y_m`): every row checked, its line named in each error.
@@ -113,11 +122,7 @@ fn read_nodes(nodes: &Path) -> Result<Nodes> {
 
 /// The edges file (`from,to[,length_m]`) over the nodes `index` (their coordinates `xy` give a
 /// missing length): every row checked, its line named in each error.
-fn read_edges(
-    edges: &Path,
-    index: &BTreeMap<i64, usize>,
-    xy: &[[f64; 2]],
-) -> Result<Vec<(usize, usize, f64)>> {
+fn read_edges(edges: &Path, index: &BTreeMap<i64, usize>, xy: &[[f64; 2]]) -> Result<Edges> {
     let mut reader = open_csv(edges)?;
     let header = headers(&mut reader, edges)?;
     for name in ["from", "to"] {
@@ -125,10 +130,16 @@ fn read_edges(
     }
     let mut seen = BTreeSet::new();
     let mut list = Vec::new();
+    let mut shapes = Vec::new();
     let tail = tail_of(edges)?;
     let mut buffer = csv::StringRecord::new();
     while let Some(line) = next_record(&mut reader, &mut buffer, edges, tail)? {
-        let EdgeRow { from, to, length_m } = row_of(&buffer, &header, edges, line)?;
+        let EdgeRow {
+            from,
+            to,
+            length_m,
+            shape,
+        } = row_of(&buffer, &header, edges, line)?;
         let lookup = |node: i64| {
             index.get(&node).copied().ok_or(SimError::UnknownNode {
                 path: edges.to_path_buf(),
@@ -185,13 +196,62 @@ fn read_edges(
             });
         }
         list.push((a, b, length_m));
+        shapes.push(parse_shape(shape.as_deref().unwrap_or(""), edges, line)?);
     }
     if list.is_empty() {
         return Err(SimError::NoRows {
             path: edges.to_path_buf(),
         });
     }
-    Ok(list)
+    Ok((list, shapes))
+}
+
+/// The edges of a file and the shape of each (empty where it has none).
+type Edges = (Vec<(usize, usize, f64)>, Vec<Vec<[f64; 2]>>);
+
+/// A `shape` field: `x y` pairs separated by `;` (empty: a straight edge).
+fn parse_shape(text: &str, path: &Path, line: u64) -> Result<Vec<[f64; 2]>> {
+    let mut points = Vec::new();
+    for (k, pair) in text
+        .split(';')
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .enumerate()
+    {
+        let mut parts = pair.split_whitespace().map(str::parse::<f64>);
+        let point = match (parts.next(), parts.next(), parts.next()) {
+            (Some(Ok(x)), Some(Ok(y)), None) => [x, y],
+            _ => {
+                return Err(record_err(
+                    path,
+                    line,
+                    format!(
+                        "`shape` point {} = {pair:?} is not two numbers `x y` (a shape is `x y` pairs separated by `;`)",
+                        k + 1
+                    ),
+                ));
+            }
+        };
+        if point
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > COORDINATE_M)
+        {
+            return Err(SimError::OutOfRange {
+                path: path.to_path_buf(),
+                line,
+                field: "shape",
+                value: if point[0].is_finite() && point[0].abs() <= COORDINATE_M {
+                    point[1]
+                } else {
+                    point[0]
+                },
+                lo: -COORDINATE_M,
+                hi: COORDINATE_M,
+            });
+        }
+        points.push(point);
+    }
+    Ok(points)
 }
 
 /// The position of the column `name` in `header`, or an error naming the file and the columns

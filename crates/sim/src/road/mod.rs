@@ -6,6 +6,7 @@
 mod grid;
 mod index;
 mod load;
+pub mod osm;
 mod paths;
 
 use std::collections::VecDeque;
@@ -32,6 +33,11 @@ pub struct RoadNetwork {
     depot: usize,
     adjacency: Vec<Vec<(usize, f64)>>,
     index: Option<GridIndex>,
+    /// Per edge, the points of its street between its ends, from `a` to `b` (empty: straight);
+    /// no entry at all for a network without shapes.
+    shapes: Vec<Vec<[f64; 2]>>,
+    /// The edge index of each `(a, b)`, `a < b`, for a network with shapes.
+    edge_of: std::collections::HashMap<(usize, usize), usize>,
 }
 
 /// Networks above this many vertices get a spatial index for nearest-vertex queries.
@@ -49,6 +55,34 @@ impl RoadNetwork {
         edges: Vec<(usize, usize, f64)>,
         depot: usize,
     ) -> Result<Self> {
+        Self::new_with_shapes(ids, xy, edges, Vec::new(), depot)
+    }
+
+    /// As [`RoadNetwork::new`], with each edge's shape: the points of its street between its
+    /// ends, in the direction the edge is given (empty for a straight edge), or no shapes at
+    /// all (`shapes` empty). Shapes are for drawing; lengths are the edges' own.
+    ///
+    /// # Errors
+    /// As [`RoadNetwork::new`]; shapes that are neither empty nor one per edge, or hold a
+    /// non-finite point.
+    pub fn new_with_shapes(
+        ids: Vec<i64>,
+        xy: Vec<[f64; 2]>,
+        edges: Vec<(usize, usize, f64)>,
+        shapes: Vec<Vec<[f64; 2]>>,
+        depot: usize,
+    ) -> Result<Self> {
+        if !shapes.is_empty() && shapes.len() != edges.len() {
+            return Err(SimError::TooSmall {
+                reason: format!("{} edge shapes for {} edges", shapes.len(), edges.len()),
+            });
+        }
+        if shapes.iter().flatten().flatten().any(|c| !c.is_finite()) {
+            return Err(SimError::TooSmall {
+                reason: "an edge shape holds a non-finite point".into(),
+            });
+        }
+        let mut shapes = shapes;
         let n = xy.len();
         if depot >= n {
             return Err(SimError::TooSmall {
@@ -67,16 +101,25 @@ impl RoadNetwork {
         }
         let mut adjacency = vec![Vec::new(); n];
         let mut normalised = Vec::with_capacity(edges.len());
-        for &(a, b, len) in &edges {
+        let mut edge_of = std::collections::HashMap::new();
+        for (i, &(a, b, len)) in edges.iter().enumerate() {
             if a >= n || b >= n {
                 return Err(SimError::TooSmall {
                     reason: format!("edge ({a}, {b}) names a vertex beyond the {n} given"),
                 });
             }
+            if a > b
+                && let Some(shape) = shapes.get_mut(i)
+            {
+                shape.reverse();
+            }
             let (a, b) = (a.min(b), a.max(b));
             adjacency[a].push((b, len));
             adjacency[b].push((a, len));
             normalised.push((a, b, len));
+            if !shapes.is_empty() {
+                edge_of.insert((a, b), i);
+            }
         }
         let index = (n >= INDEX_MIN_VERTICES).then(|| GridIndex::new(&xy));
         let network = Self {
@@ -86,6 +129,8 @@ impl RoadNetwork {
             depot,
             adjacency,
             index,
+            shapes,
+            edge_of,
         };
         network.check_connected()?;
         Ok(network)
@@ -107,6 +152,36 @@ impl RoadNetwork {
     #[must_use]
     pub fn edges(&self) -> &[(usize, usize, f64)] {
         &self.edges
+    }
+
+    /// Whether the edges carry the shapes of their streets (an OpenStreetMap network).
+    #[must_use]
+    pub fn has_shapes(&self) -> bool {
+        !self.shapes.is_empty()
+    }
+
+    /// The points of edge `i`'s street between its ends, from its lower vertex to its higher
+    /// (empty for a straight edge, or a network without shapes).
+    #[must_use]
+    pub fn shape(&self, i: usize) -> &[[f64; 2]] {
+        self.shapes.get(i).map_or(&[], Vec::as_slice)
+    }
+
+    /// The polyline of the street from vertex `a` to its neighbour `b`: `a`, the edge's shape
+    /// (in that direction), `b`. Straight for a network without shapes or vertices that are
+    /// not neighbours.
+    #[must_use]
+    pub fn street(&self, a: usize, b: usize) -> Vec<[f64; 2]> {
+        let mut line = vec![self.xy[a]];
+        if let Some(&i) = self.edge_of.get(&(a.min(b), a.max(b))) {
+            if a < b {
+                line.extend_from_slice(&self.shapes[i]);
+            } else {
+                line.extend(self.shapes[i].iter().rev());
+            }
+        }
+        line.push(self.xy[b]);
+        line
     }
 
     /// The depot vertex.

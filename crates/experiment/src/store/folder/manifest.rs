@@ -140,16 +140,9 @@ pub fn open_regular(path: &Path) -> Result<File> {
 /// A road file that cannot be read.
 pub fn with_road_hashes(text: String, road: &dol_sim::config::RoadConfig) -> Result<String> {
     let mut text = text;
-    for (field, path) in [
-        ("nodes_csv", &road.nodes_csv),
-        ("edges_csv", &road.edges_csv),
-    ] {
-        if let Some(p) = path {
-            let (sha, bytes) = sha256_file(p).with_context(|| format!("road.{field}"))?;
-            text.push_str(&format!(
-                "# road.{field}: {bytes} bytes with SHA-256 {sha}\n"
-            ));
-        }
+    for (field, p) in road.files() {
+        let (sha, bytes) = sha256_file(p).with_context(|| field.to_string())?;
+        text.push_str(&format!("# {field}: {bytes} bytes with SHA-256 {sha}\n"));
     }
     Ok(text)
 }
