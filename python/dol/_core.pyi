@@ -184,6 +184,11 @@ class World:
     @staticmethod
     def from_data_folder(path: str | os.PathLike[str]) -> World:
         """The world a data folder of `dol generate` was made in (its config.toml)."""
+    def timed_landing_family(self, horizon_s: float) -> tuple[CoverageFamily, list[Floats]]:
+        """The timed landing family (events of vertex x interval of landing time up to horizon_s,
+        each tour covering those it serves) and each vertex's cuts of time."""
+    def timed_landing_weights(self, rollouts: Rollouts, horizon_s: float) -> Floats:
+        """Per event of timed_landing_family(horizon_s), the expected UAVs landing in it."""
     def recharged(self, landing_vertex: ArrayLike, landing_time_s: ArrayLike, selection: Sequence[int]) -> float:
         """Expected UAVs recharged by `selection` over (rollouts, uavs) landings (vertex, −1 where
         stranded; time in s), under this world's recharge.mode, as `dol evaluate` counts them."""

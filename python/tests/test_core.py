@@ -449,6 +449,26 @@ def test_a_world_on_an_openstreetmap_extract_is_the_clis(tmp_path):
         dol.World.from_osm(tmp_path / "missing.osm")
 
 
+def test_the_timed_landing_family_is_the_simulators_value(tmp_path):
+    text = '[world.recharge]\nmode = "timed"\nmax_wait_s = 1800.0\n'
+    world = dol.World.from_toml(text, setting=(6, 3))
+    ctx = world.contexts(0)[0][0]
+    rollouts = world.simulate(ctx, 50, seed=3)
+    horizon = 1.5 * float(np.max(rollouts.landing_time_s()))
+    family, cuts = world.timed_landing_family(horizon)
+    assert len(cuts) == world.n_vertices and all(c[0] == 0.0 and c[-1] == horizon for c in cuts)
+    assert family.n_params == sum(len(c) - 1 for c in cuts)
+    w = world.timed_landing_weights(rollouts, horizon)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        s = sorted(rng.choice(world.n_tours, size=3, replace=False).tolist())
+        assert abs(family.value(s, w) - world.expected_recharged(rollouts, s)) < 1e-12
+    with pytest.raises(ValueError, match=r"^horizon_s: .*out of range"):
+        world.timed_landing_family(-1.0)
+    with pytest.raises(ValueError, match=r"^horizon_s: "):
+        world.timed_landing_weights(rollouts, float("nan"))
+
+
 def test_the_torch_layers_defaults_are_the_trainers():
     # Read without importing torch: the defaults of dol.torch.dol_loss against the bundled
     # experiment config's [train] table (which a Rust test keeps equal to TrainConfig's defaults).

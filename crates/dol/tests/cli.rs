@@ -533,14 +533,28 @@ fn the_steps_run_end_to_end_and_fail_clearly() {
 /// same numbers: they are one pipeline, with files in between.
 #[test]
 fn the_steps_and_a_reproduce_cell_agree() {
-    let dir = temp_dir("steps-vs-reproduce");
+    steps_and_a_reproduce_cell_agree("steps-vs-reproduce", "");
+}
+
+#[test]
+fn the_steps_and_a_reproduce_cell_agree_under_timed_recharging() {
+    steps_and_a_reproduce_cell_agree(
+        "steps-vs-reproduce-timed",
+        "[world.recharge]\nmode = \"timed\"\nmax_wait_s = 1800.0\n",
+    );
+}
+
+fn steps_and_a_reproduce_cell_agree(name: &str, extra: &str) {
+    let dir = temp_dir(name);
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("small.toml");
     std::fs::write(
         &cfg,
-        "[experiment]\nsettings = [[6, 2]]\nseeds = 1\nfirst_seed = 3\ntrain_contexts = 24\n\
-         val_contexts = 8\ntest_contexts = 10\nfit_rollouts = 15\neval_rollouts = 25\n\
-         fit_selections = 20\nrandom_selections = 7\n[train]\nepochs = 4\n",
+        format!(
+            "[experiment]\nsettings = [[6, 2]]\nseeds = 1\nfirst_seed = 3\ntrain_contexts = 24\n\
+             val_contexts = 8\ntest_contexts = 10\nfit_rollouts = 15\neval_rollouts = 25\n\
+             fit_selections = 20\nrandom_selections = 7\n[train]\nepochs = 4\n{extra}"
+        ),
     )
     .unwrap();
     let (c, data, out) = (
@@ -592,6 +606,7 @@ fn the_steps_and_a_reproduce_cell_agree() {
         differ += usize::from((a - steps[0]["mean"].as_f64().unwrap()).abs() > 1e-9);
     }
     assert!(differ >= 2, "the rows are suspiciously equal");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

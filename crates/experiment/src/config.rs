@@ -285,14 +285,6 @@ impl ReproConfig {
         })?;
         self.experiment.validate()?;
         self.train.validate()?;
-        if self.experiment.structured
-            && self.world.recharge.mode != dol_sim::config::RechargeMode::Coverage
-        {
-            return Err(ExperimentError::config(
-                "experiment.structured",
-                "the landing family counts a UAV as recharged when a selected tour visits its landing vertex, which is `world.recharge.mode = \"coverage\"`; under timed recharging it also depends on when the UGV passes, which the family does not model. Set `experiment.structured = false` or use coverage mode".to_string(),
-            ));
-        }
         for (i, s) in self.experiment.settings.iter().enumerate() {
             self.check_setting(Setting::of(*s))
                 .map_err(|e| ExperimentError::InField {

@@ -874,6 +874,58 @@ impl Predictor for LandingModel {
 }
 
 impl LandingModel {
+    /// Adds `∂/∂θ` of `Σ_a Σ_o upstream[a, o] · p_a(o)` to `grad`: the gradient through each
+    /// UAV's own distribution (rows: the UAVs of `z`; columns: the vertices and stranded), where
+    /// the [`Predictor`]'s gradient gives every UAV the same upstream (through `ŵ = Σ_a p_a`).
+    /// A prediction that weighs each UAV's landings by something of its own (when it lands,
+    /// [`TimedLanding`](crate::TimedLanding)) goes through here. Outcomes outside a UAV's
+    /// reach have probability 0 and get no gradient.
+    ///
+    /// # Errors
+    /// An `upstream` that is not UAVs × (vertices + 1).
+    pub fn accumulate_probability_gradient(
+        &self,
+        z: &[f64],
+        upstream: &Array2<f64>,
+        grad: &mut [f64],
+    ) -> Result<()> {
+        let n_uavs = uav_rows(z)?.len();
+        if upstream.dim() != (n_uavs, self.n_vertices + 1) {
+            return Err(LearnError::Data(format!(
+                "an upstream of shape {:?} for {n_uavs} UAVs over {} outcomes",
+                upstream.dim(),
+                self.n_vertices + 1
+            )));
+        }
+        match &self.reach {
+            None => {
+                let f = self.forward(z);
+                let mut g = f.probs.clone();
+                for (mut row, u) in g.rows_mut().into_iter().zip(upstream.rows()) {
+                    let mean: f64 = row.iter().zip(u).map(|(p, u)| p * u).sum();
+                    for (p, u) in row.iter_mut().zip(u) {
+                        *p *= u - mean;
+                    }
+                }
+                self.backward(&f, &g, grad);
+            }
+            Some(reach) => {
+                let mut f = self.sparse_forward(z, reach);
+                let mut g = std::mem::take(&mut f.probs);
+                for (a, w) in f.start.windows(2).enumerate() {
+                    let (p, outcomes) = (&mut g[w[0]..w[1]], &f.outcomes[w[0]..w[1]]);
+                    let u = |o: u32| upstream[[a, o as usize]];
+                    let mean: f64 = p.iter().zip(outcomes).map(|(p, &o)| p * u(o)).sum();
+                    for (p, &o) in p.iter_mut().zip(outcomes) {
+                        *p *= u(o) - mean;
+                    }
+                }
+                self.sparse_backward(&f, &g, grad);
+            }
+        }
+        Ok(())
+    }
+
     /// `ŵ_v = Σ_a p_a(v)`: the expected landings per vertex of the UAVs' distributions `probs`.
     fn vertex_sums(&self, probs: &Array2<f64>) -> Vec<f64> {
         (0..self.n_vertices)
@@ -936,7 +988,8 @@ pub struct LandingExample<'a> {
     pub landings: Landings,
 }
 
-/// Trains `init` by cross-entropy on the training contexts' raw landings (Adam, batches of
+/// Trains `init`'s place network ([`PlaceModel`](crate::PlaceModel): a landing model, or one
+/// deciding through a timed family) by cross-entropy on the training contexts' raw landings (Adam, batches of
 /// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
 /// validation decisions (`config.maximizer` on `family` with the predicted weights) recharge
 /// most on average — the rule every method shares ([`EarlyStopping`](crate::EarlyStopping)). `observe` sees each
@@ -945,15 +998,15 @@ pub struct LandingExample<'a> {
 ///
 /// # Errors
 /// Invalid options, empty data, malformed landings, or a diverging network.
-pub fn train_landing_model<F: LinearFamily>(
+pub fn train_landing_model<F: LinearFamily, M: crate::timed::PlaceModel>(
     family: &F,
     k: usize,
-    init: LandingModel,
+    init: M,
     train: &[LandingExample<'_>],
     val: &[Example<'_>],
     config: &TrainConfig,
     observe: &mut dyn FnMut(&EpochLog),
-) -> Result<Trained<LandingModel>> {
+) -> Result<Trained<M>> {
     config.validate()?;
     if train.is_empty() || val.is_empty() {
         return Err(LearnError::Data(
@@ -974,13 +1027,13 @@ pub fn train_landing_model<F: LinearFamily>(
         (&train_ex, &val_ex),
         config,
         observe,
-        &mut |model: &mut LandingModel, epoch| {
+        &mut |model: &mut M, epoch| {
             order.shuffle(&mut shuffle_rng);
             for (b, batch) in order.chunks(config.batch).enumerate() {
                 let scale = 1.0 / batch.len() as f64;
                 let current = &*model;
                 let total = gradient.sum(batch, |i, grad| {
-                    current.cross_entropy(
+                    current.place().cross_entropy(
                         &train[i].example.z,
                         &train[i].landings,
                         scale,

@@ -20,6 +20,7 @@ pub mod mlp;
 pub mod reach;
 pub mod set;
 pub mod spec;
+pub mod timed;
 pub mod train;
 
 pub use error::{LearnError, Result};
@@ -37,5 +38,8 @@ pub use set::{Network, SetEncoder};
 pub use spec::{
     Example, GradientKind, LinearFamily, Method, PredictorKind, SelectionValue, TrainConfig,
     decide, decide_with,
+};
+pub use timed::{
+    LandingTimeModel, LandingTimes, PlaceModel, TimeEvents, TimedLanding, timed_weights,
 };
 pub use train::{EarlyStopping, EpochLog, Trained, Trainer, TrainingSet, run_epoch, train};

@@ -88,6 +88,21 @@ pub(crate) fn config_file(
 }
 
 impl PyWorld {
+    /// The timed family's events up to `horizon_s`, which must be a positive finite number.
+    fn events(&self, horizon_s: &Bound<'_, PyAny>) -> PyResult<dol_learn::TimeEvents> {
+        let h: f64 = horizon_s
+            .extract()
+            .map_err(|_| bad("horizon_s", format!("{} is not a number", shown(horizon_s))))?;
+        if !(h.is_finite() && h > 0.0 && h <= 1e9) {
+            return Err(bad(
+                "horizon_s",
+                format!("{h} is out of range: a horizon is in (0, 1e9] seconds"),
+            ));
+        }
+        dol_experiment::pipeline::timed_events(&self.world, h)
+            .map_err(|e| bad("horizon_s", chain(&e)))
+    }
+
     /// `rollouts` as rollouts this World simulated; an error naming `rollouts` for another
     /// object, or another World's rollouts.
     fn own<'a>(&self, rollouts: &'a Bound<'_, PyAny>) -> PyResult<&'a PyRollouts> {
@@ -521,6 +536,48 @@ impl PyWorld {
         let landings = dol_learn::Landings::from_rollouts(&vertices, rollouts.inner.n_uavs, n)
             .map_err(lib("rollouts"))?;
         Ok(landings.expected_per_vertex(n).into_pyarray(py))
+    }
+
+    /// The timed landing family of this world (recharge mode "timed"): per road vertex, events
+    /// of landing time between the moments any tour's service of the vertex starts or stops
+    /// (up to `horizon_s`; a later landing counts in the vertex's last event), each tour
+    /// covering the events it serves under `recharge.max_wait_s`. With `timed_landing_weights`
+    /// as weights, `value(S, w)` is the expected number `S` recharges, exactly, for landings
+    /// before the horizon (the pipeline's horizon is 1.5 × the latest training landing).
+    /// Returns the family and each vertex's cuts of time (seconds; events are the intervals
+    /// between consecutive cuts, vertex after vertex).
+    fn timed_landing_family<'py>(
+        &self,
+        py: Python<'py>,
+        horizon_s: &Bound<'py, PyAny>,
+    ) -> PyResult<(PyCoverageFamily, Bound<'py, PyList>)> {
+        let events = self.events(horizon_s)?;
+        let family = dol_experiment::pipeline::timed_family(&self.world, &events)
+            .map_err(|e| bad("world", chain(&e)))?;
+        let cuts: Vec<Bound<'py, PyArray1<f64>>> = (0..events.n_vertices())
+            .map(|v| events.cuts(v).to_vec().into_pyarray(py))
+            .collect();
+        Ok((PyCoverageFamily { inner: family }, PyList::new(py, cuts)?))
+    }
+
+    /// The timed landing family's true weights over `rollouts` of one context: per event, the
+    /// expected number of UAVs landing at its vertex within its interval of time.
+    fn timed_landing_weights<'py>(
+        &self,
+        rollouts: &Bound<'py, PyAny>,
+        horizon_s: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let py = rollouts.py();
+        let rollouts = self.own(rollouts)?;
+        let events = self.events(horizon_s)?;
+        let r = rollouts.inner.n_rollouts.max(1) as f64;
+        let mut w = vec![0.0; events.n_events()];
+        for l in &rollouts.inner.landings {
+            if let Some(v) = l.vertex {
+                w[events.event(v, l.time_s)] += 1.0 / r;
+            }
+        }
+        Ok(w.into_pyarray(py))
     }
 
     /// The expected number of UAVs recharged by the tours `selection` over `rollouts`.

@@ -166,8 +166,10 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         .maximizer(world.tours().len(), cfg.n_g)?;
     let full =
         (how != dol_submod::Maximizer::Greedy || cfg.config.experiment.structured).then_some(how);
-    let cover = pipeline::landing_family(&world)?;
-    let landing = read_landings(&args.data, cover.n_elements())?;
+    let train = read_prepared(&args.data, &world, &shapes, Split::Train)?;
+    let events = pipeline::structured_events(&world, &train)?;
+    let cover = pipeline::structured_family(&world, events.as_ref())?;
+    let landing = read_landings(&args.data, world.road().n_vertices(), events.as_ref())?;
     let evaluation = pipeline::evaluate(
         &pipeline::EvalSetup {
             family: &family,

@@ -138,7 +138,8 @@ fn train_landing_cmd(
     val: &[Prepared],
     method: Method,
 ) -> Result<()> {
-    let cover = pipeline::landing_family(world)?;
+    let events = pipeline::structured_events(world, train)?;
+    let cover = pipeline::structured_family(world, events.as_ref())?;
     let how = cfg
         .config
         .experiment
@@ -147,6 +148,7 @@ fn train_landing_cmd(
     let setup = pipeline::StructuredSetup {
         world,
         family: &cover,
+        events: events.as_ref(),
         n_g: cfg.n_g,
         config: &cfg.config,
         seed: cfg.seed,
@@ -168,7 +170,13 @@ fn train_landing_cmd(
         ));
     };
     let (model, record) = if method == Method::Dol {
-        let start = read_landing(&args.data, Method::TwoStage, cover.n_elements()).context(
+        let start = read_landing(
+            &args.data,
+            Method::TwoStage,
+            world.road().n_vertices(),
+            events.as_ref(),
+        )
+        .context(
             "`--method landing-dol` starts from the landing model: run `dol train --method landing` first",
         )?;
         pipeline::train_landing_dol(&setup, data, &start, &mut observe)?

@@ -201,6 +201,9 @@ pub struct Prepared {
     /// The fit rollouts' landing vertices, rollout-major (`None`: stranded): the landing
     /// model's training data.
     pub landings: Vec<Option<usize>>,
+    /// The fit rollouts' landing times (s), rollout-major as `landings` (for a stranded UAV, the
+    /// time it reached the trigger): the landing-time model's data.
+    pub landing_times: Vec<f64>,
 }
 
 /// Fits every context of `raw` ([`fit_all`]) and keeps what training and evaluation need.
@@ -225,6 +228,7 @@ pub fn prepare(family: &DecayFamily, raw: Vec<RawContext>, ridge: f64) -> Result
         .zip(fits)
         .map(|(c, fit)| Prepared {
             landings: c.fit_rollouts.landings.iter().map(|l| l.vertex).collect(),
+            landing_times: c.fit_rollouts.landings.iter().map(|l| l.time_s).collect(),
             z: c.z,
             w_true: fit.w,
             r2: fit.r2,

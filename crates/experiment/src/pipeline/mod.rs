@@ -15,6 +15,7 @@ mod evaluate;
 mod model;
 mod row;
 mod structured;
+mod timed;
 
 pub use data::{
     Evaluated, Prepared, RawContext, RawData, Split, contexts, fit_all, generate, prepare,
@@ -27,8 +28,12 @@ use model::TableValue;
 pub use model::{Model, Splits, TrainingRecord};
 pub use row::{Row, serialize_label};
 pub use structured::{
-    LandingTrained, StructuredSetup, landing_family, landing_weights, train_landing,
-    train_landing_dol, train_structured,
+    LandingTrained, StructuredSetup, TimedParts, landing_family, landing_weights,
+    structured_events, structured_family, train_landing, train_landing_dol, train_structured,
+};
+pub use timed::{
+    MAX_EVENTS_PER_VERTEX, horizon_of, landing_times_of, timed_events, timed_family,
+    timed_landing_weights,
 };
 
 use crate::error::{ExperimentError, Result};
@@ -365,11 +370,13 @@ pub fn run_cell(
             )?);
         }
     }
-    let cover = landing_family(world)?;
+    let events = structured_events(world, &cell.train)?;
+    let cover = structured_family(world, events.as_ref())?;
     let landing = if config.experiment.structured {
         let setup = StructuredSetup {
             world,
             family: &cover,
+            events: events.as_ref(),
             n_g: setting.n_g,
             config,
             seed,
@@ -521,6 +528,7 @@ mod tests {
         let setup = StructuredSetup {
             world: &world,
             family: &cover,
+            events: None,
             n_g: setting.n_g,
             config: &config,
             seed: 5,
@@ -629,6 +637,7 @@ mod tests {
         let setup = StructuredSetup {
             world: &world,
             family: &cover,
+            events: None,
             n_g: setting.n_g,
             config: &config,
             seed: 6,
@@ -680,20 +689,76 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_structured_rows_refuse_timed_recharging_saying_why() {
-        let (mut config, _, _) = small();
+    /// The paper's world with timed recharging and a wait shorter than the tours' loops, so
+    /// that when a UAV lands matters.
+    fn timed() -> (ReproConfig, World, Setting) {
+        let (mut config, _, setting) = small();
         config.world.recharge.mode = dol_sim::config::RechargeMode::Timed;
-        let e = config.validate().expect_err("refused");
-        let msg = format!("{e:#}");
+        config.world.recharge.max_wait_s = 1800.0;
+        let world = setting.world(&config).expect("the timed world builds");
+        (config, world, setting)
+    }
+
+    #[test]
+    fn the_timed_familys_value_is_the_simulators_expected_number_recharged() {
+        use dol_submod::Objective as _;
+        use rand::SeedableRng as _;
+        let (config, world, setting) = timed();
+        let cell = PreparedCell::new(&config, &world, setting, 3).expect("cell");
+        let events = timed_events(&world, horizon_of(&cell.train)).expect("events");
+        let family = timed_family(&world, &events).expect("family");
+        let cover = landing_family(&world).expect("family");
+        let n_tours = world.tours().len();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut checked, mut differs_from_coverage) = (0, 0);
+        // Every training context's landings fall before the horizon (it is 1.5 × the latest).
+        for c in &cell.train {
+            let w = timed_landing_weights(c, &events, setting.n_a).expect("weights");
+            let f = family.with_weights(&w).expect("objective");
+            let w_place = landing_weights(c, world.road().n_vertices()).expect("w");
+            let coverage = cover.with_weights(&w_place).expect("objective");
+            for k in 1..=3 {
+                let s = rand::seq::index::sample(&mut rng, n_tours, k).into_vec();
+                let (a, b) = (f.value(&s).expect("value"), c.fit_table.expected(&s));
+                assert!((a - b).abs() <= 1e-12, "{s:?}: family {a}, simulator {b}");
+                checked += usize::from(b > 0.0);
+                differs_from_coverage +=
+                    usize::from((coverage.value(&s).expect("v") - b).abs() > 0.1);
+            }
+        }
         assert!(
-            msg.contains("experiment.structured") && msg.contains("coverage"),
-            "{msg}"
+            checked > 40,
+            "too few selections recharge anyone: {checked}"
         );
-        config.experiment.structured = false;
+        assert!(
+            differs_from_coverage > 40,
+            "timed recharging barely differs from coverage here ({differs_from_coverage}): the test would be vacuous"
+        );
+        assert!(events.n_events() > world.road().n_vertices());
+    }
+
+    #[test]
+    fn the_structured_rows_run_under_timed_recharging() {
+        let (mut config, _, _) = timed();
         config
             .validate()
-            .expect("without the structured rows, timed recharging runs");
+            .expect("timed recharging with the structured rows is valid");
+        config.train.epochs = 3;
+        let setting = Setting { n_a: 6, n_g: 2 };
+        let world = setting.world(&config).expect("world");
+        let cell = run_cell(&config, &world, setting, 1, &[Method::TwoStage]).expect("cell runs");
+        let rows: Vec<Row> = cell.evaluation.rows().collect();
+        for m in [Method::TwoStage, Method::Dol] {
+            let values = cell.evaluation.values(Row::Landing(m));
+            assert_eq!(values.len(), config.experiment.test_contexts, "{rows:?}");
+            assert!(values.iter().all(|v| (0.0..=6.0).contains(v)));
+        }
+        // The landing model decides at least as well as the random selection on average.
+        let mean = |r: Row| {
+            let v = cell.evaluation.values(r);
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        assert!(mean(Row::Landing(Method::TwoStage)) >= mean(Row::Random));
     }
 }
 

@@ -1,11 +1,14 @@
 //! The structured rows: the landing family (weighted coverage of the road vertices, weighted by
 //! expected landings), the landing model trained on the raw landings by per-UAV cross-entropy,
-//! and DOL on the landing family started from it.
+//! and DOL on the landing family started from it. Under timed recharging the family is the
+//! timed one ([`super::timed`]: events of vertex × time interval), and the landing model also
+//! predicts when each UAV lands ([`LandingTimeModel`]).
 
 use crate::error::{ExperimentError, Result};
 use dol_learn::{
-    EpochLog, Example, LandingExample, LandingModel, Landings, Method, Predictor, Reach,
-    SelectionValue, Trainer, decide_with, train_landing_model,
+    EpochLog, Example, LandingExample, LandingModel, LandingTimeModel, Landings, Method,
+    PlaceModel, Predictor, Reach, SelectionValue, TimeEvents, TimedLanding, Trainer, decide_with,
+    timed_weights, train_landing_model,
 };
 use dol_sim::World;
 use dol_submod::{CoverageFamily, Maximizer};
@@ -13,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::Prepared;
 use super::model::{Splits, TableValue, TrainingRecord};
+use super::timed::{landing_times_of, timed_landing_weights};
 use crate::config::ReproConfig;
 
 /// The landing family of a world: each tour covers the road vertices it visits. With a
@@ -28,6 +32,33 @@ pub fn landing_family(world: &World) -> Result<CoverageFamily> {
         .map(|t| t.vertices.iter().map(|&v| v as u32).collect())
         .collect();
     Ok(CoverageFamily::new(covers, world.road().n_vertices())?)
+}
+
+/// The events of `world`'s structured rows: the timed family's, from the training contexts
+/// `train` ([`horizon_of`](super::horizon_of)), under timed recharging; `None` in coverage mode.
+///
+/// # Errors
+/// As [`timed_events`](super::timed_events).
+pub fn structured_events(world: &World, train: &[Prepared]) -> Result<Option<TimeEvents>> {
+    Ok(match world.config().recharge.mode {
+        dol_sim::RechargeMode::Timed => Some(super::timed::timed_events(
+            world,
+            super::timed::horizon_of(train),
+        )?),
+        dol_sim::RechargeMode::Coverage => None,
+    })
+}
+
+/// The family the structured rows decide through: the landing family over the vertices, or with
+/// `events` (timed recharging) the timed family over them.
+///
+/// # Errors
+/// As [`landing_family`] and [`timed_family`](super::timed_family).
+pub fn structured_family(world: &World, events: Option<&TimeEvents>) -> Result<CoverageFamily> {
+    match events {
+        None => landing_family(world),
+        Some(e) => super::timed::timed_family(world, e),
+    }
 }
 
 /// A context's expected landings per vertex from its fit rollouts: the landing family's true
@@ -56,9 +87,31 @@ pub struct LandingTrained {
     pub best_epoch: usize,
     /// The kept network's validation value (its decisions by the full-strength maximiser).
     pub val_value: f64,
+    /// Under timed recharging: when the UAVs land, and the events the family is over.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timed: Option<TimedParts>,
+}
+
+/// What a landing model deciding through a timed family adds to the place network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimedParts {
+    /// When each UAV lands.
+    pub time: LandingTimeModel,
+    /// The timed family's events.
+    pub events: TimeEvents,
 }
 
 impl LandingTrained {
+    /// The predicted weights of the family it decides through: expected landings per vertex,
+    /// or per event under timed recharging.
+    #[must_use]
+    pub fn predict(&self, z: &[f64]) -> Vec<f64> {
+        match &self.timed {
+            None => self.model.predict(z),
+            Some(t) => timed_weights(&self.model, &t.time, &t.events, z),
+        }
+    }
+
     /// The decision on a raw context vector.
     ///
     /// # Errors
@@ -70,7 +123,7 @@ impl LandingTrained {
         z: &[f64],
         how: Maximizer,
     ) -> Result<Vec<usize>> {
-        Ok(decide_with(family, n_g, &self.model.predict(z), how)?)
+        Ok(decide_with(family, n_g, &self.predict(z), how)?)
     }
 }
 
@@ -82,10 +135,17 @@ struct StructuredData<'a> {
     val: Vec<Example<'a>>,
 }
 
-fn example<'o>(c: &Prepared, o: &'o TableValue<'o>, n_vertices: usize) -> Result<Example<'o>> {
+/// The family's true weights of a context: its expected landings per vertex, or per event.
+type TrueWeights<'a> = &'a dyn Fn(&Prepared) -> Result<Vec<f64>>;
+
+fn example<'o>(
+    c: &Prepared,
+    o: &'o TableValue<'o>,
+    w_true: TrueWeights<'_>,
+) -> Result<Example<'o>> {
     Ok(Example {
         z: c.z.clone(),
-        w_true: landing_weights(c, n_vertices)?,
+        w_true: w_true(c)?,
         oracle: o as &dyn SelectionValue,
     })
 }
@@ -96,6 +156,7 @@ impl<'a> StructuredData<'a> {
         oracles_train: &'a [TableValue<'a>],
         oracles_val: &'a [TableValue<'a>],
         n_vertices: usize,
+        w_true: TrueWeights<'_>,
     ) -> Result<Self> {
         let Splits { train, val } = data;
         Ok(Self {
@@ -104,7 +165,7 @@ impl<'a> StructuredData<'a> {
                 .zip(oracles_train)
                 .map(|(c, o)| {
                     Ok(LandingExample {
-                        example: example(c, o, n_vertices)?,
+                        example: example(c, o, w_true)?,
                         landings: landings_of(c, n_vertices)?,
                     })
                 })
@@ -112,12 +173,12 @@ impl<'a> StructuredData<'a> {
             train: train
                 .iter()
                 .zip(oracles_train)
-                .map(|(c, o)| example(c, o, n_vertices))
+                .map(|(c, o)| example(c, o, w_true))
                 .collect::<Result<_>>()?,
             val: val
                 .iter()
                 .zip(oracles_val)
-                .map(|(c, o)| example(c, o, n_vertices))
+                .map(|(c, o)| example(c, o, w_true))
                 .collect::<Result<_>>()?,
         })
     }
@@ -126,10 +187,12 @@ impl<'a> StructuredData<'a> {
 /// The decision-side inputs every structured trainer shares.
 #[derive(Clone, Copy)]
 pub struct StructuredSetup<'a> {
-    /// The world (its recharge mode must be coverage).
+    /// The world.
     pub world: &'a World,
-    /// Its landing family.
+    /// Its landing family: over the vertices in coverage mode, over `events` in timed mode.
     pub family: &'a CoverageFamily,
+    /// The timed family's events (timed recharging), or `None` (coverage).
+    pub events: Option<&'a TimeEvents>,
     /// Tours chosen per context.
     pub n_g: usize,
     /// The experiment's config (`config.train` is every trainer's options).
@@ -142,10 +205,37 @@ pub struct StructuredSetup<'a> {
 
 impl StructuredSetup<'_> {
     fn check(&self) -> Result<()> {
-        if self.world.config().recharge.mode != dol_sim::config::RechargeMode::Coverage {
-            return Err(ExperimentError::Data("the structured rows need `world.recharge.mode = \"coverage\"` (set `experiment.structured = false` for timed recharging)".to_string()));
+        let timed = self.world.config().recharge.mode == dol_sim::config::RechargeMode::Timed;
+        if timed != self.events.is_some() {
+            return Err(ExperimentError::Data(format!(
+                "the structured rows of a world with {} recharging need {}",
+                if timed { "timed" } else { "coverage" },
+                if timed {
+                    "the timed family's events"
+                } else {
+                    "the landing family over the vertices, without events"
+                }
+            )));
+        }
+        let n = self
+            .events
+            .map_or(self.world.road().n_vertices(), TimeEvents::n_events);
+        if self.family.n_elements() != n {
+            return Err(ExperimentError::Data(format!(
+                "a landing family over {} elements for {n} vertices or events",
+                self.family.n_elements()
+            )));
         }
         Ok(())
+    }
+
+    /// The family's true weights of a context.
+    fn true_weights(&self) -> impl Fn(&Prepared) -> Result<Vec<f64>> + '_ {
+        let n = self.world.road().n_vertices();
+        move |c: &Prepared| match self.events {
+            None => landing_weights(c, n),
+            Some(e) => timed_landing_weights(c, e, dol_learn::uav_rows(&c.z)?.len()),
+        }
     }
 
     fn train_config(&self) -> dol_learn::TrainConfig {
@@ -169,7 +259,7 @@ pub fn train_landing(
     observe: &mut dyn FnMut(&EpochLog),
 ) -> Result<(LandingTrained, TrainingRecord)> {
     setup.check()?;
-    let n_vertices = setup.family.n_elements();
+    let n_vertices = setup.world.road().n_vertices();
     let oracles_train: Vec<TableValue<'_>> = data
         .train
         .iter()
@@ -177,7 +267,8 @@ pub fn train_landing(
         .collect();
     let oracles_val: Vec<TableValue<'_>> =
         data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
-    let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices)?;
+    let w_true = setup.true_weights();
+    let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let zs: Vec<&[f64]> = data.train.iter().map(|c| c.z.as_slice()).collect();
     let mut init = LandingModel::new(
         &zs,
@@ -196,6 +287,46 @@ pub fn train_landing(
         init = init.with_reach(reach)?;
     }
     let tc = setup.train_config();
+    let Some(events) = setup.events else {
+        let ce = train_landing_model(
+            setup.family,
+            setup.n_g,
+            init,
+            &d.train_ce,
+            &d.val,
+            &tc,
+            observe,
+        )?;
+        return Ok(finish(Method::TwoStage, ce));
+    };
+    // Timed: first when the UAVs land (by its own likelihood on validation), then where, with
+    // the validation decisions through the timed family.
+    let times = |split: &[Prepared]| -> Result<Vec<dol_learn::LandingTimes>> {
+        split
+            .iter()
+            .map(|c| landing_times_of(c, dol_learn::uav_rows(&c.z)?.len()))
+            .collect()
+    };
+    let (train_times, val_times) = (times(data.train)?, times(data.val)?);
+    fn pairs<'b>(
+        split: &'b [Prepared],
+        t: &'b [dol_learn::LandingTimes],
+    ) -> Vec<(&'b [f64], &'b dol_learn::LandingTimes)> {
+        split.iter().map(|c| c.z.as_slice()).zip(t).collect()
+    }
+    let time = LandingTimeModel::new(
+        &zs,
+        &train_times,
+        setup.config.train.landing_hidden,
+        setup.seed ^ 0x71e5,
+    )?
+    .fit(
+        &pairs(data.train, &train_times),
+        &pairs(data.val, &val_times),
+        &tc,
+    )?
+    .0;
+    let init = TimedLanding::new(init, time, events.clone())?;
     let ce = train_landing_model(
         setup.family,
         setup.n_g,
@@ -220,7 +351,7 @@ pub fn train_landing_dol(
     observe: &mut dyn FnMut(&EpochLog),
 ) -> Result<(LandingTrained, TrainingRecord)> {
     setup.check()?;
-    let n_vertices = setup.family.n_elements();
+    let n_vertices = setup.world.road().n_vertices();
     if start.model.n_vertices() != n_vertices {
         return Err(ExperimentError::Data(format!(
             "the landing model to start from predicts over {} vertices, the world has {n_vertices}",
@@ -234,21 +365,58 @@ pub fn train_landing_dol(
         .collect();
     let oracles_val: Vec<TableValue<'_>> =
         data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
-    let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices)?;
+    let w_true = setup.true_weights();
+    let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let tc = setup.train_config();
-    let dol = Trainer::new(setup.family, setup.n_g, &tc)
-        .observe(observe)
-        .run(Method::Dol, start.model.clone(), &d.train, &d.val)?;
-    Ok(finish(Method::Dol, dol))
+    let trainer = Trainer::new(setup.family, setup.n_g, &tc).observe(observe);
+    match (&start.timed, setup.events) {
+        (None, None) => {
+            let dol = trainer.run(Method::Dol, start.model.clone(), &d.train, &d.val)?;
+            Ok(finish(Method::Dol, dol))
+        }
+        (Some(t), Some(events)) if t.events == *events => {
+            let init = TimedLanding::new(start.model.clone(), t.time.clone(), t.events.clone())?;
+            let dol = trainer.run(Method::Dol, init, &d.train, &d.val)?;
+            Ok(finish(Method::Dol, dol))
+        }
+        _ => Err(ExperimentError::Data(
+            "the landing model to start from was trained for another recharge mode or other landing events; retrain it (`dol train --method landing`)".into(),
+        )),
+    }
 }
 
-fn finish(method: Method, t: dol_learn::Trained<LandingModel>) -> (LandingTrained, TrainingRecord) {
+/// What a place model trained as `M` keeps: its network, and its timed parts.
+trait Kept: PlaceModel {
+    fn into_parts(self) -> (LandingModel, Option<TimedParts>);
+}
+
+impl Kept for LandingModel {
+    fn into_parts(self) -> (LandingModel, Option<TimedParts>) {
+        (self, None)
+    }
+}
+
+impl Kept for TimedLanding {
+    fn into_parts(self) -> (LandingModel, Option<TimedParts>) {
+        (
+            self.place,
+            Some(TimedParts {
+                time: self.time,
+                events: self.events,
+            }),
+        )
+    }
+}
+
+fn finish<M: Kept>(method: Method, t: dol_learn::Trained<M>) -> (LandingTrained, TrainingRecord) {
+    let (model, timed) = t.model.into_parts();
     (
         LandingTrained {
             method,
-            model: t.model,
+            model,
             best_epoch: t.best_epoch,
             val_value: t.best_val_value,
+            timed,
         },
         TrainingRecord {
             method,

@@ -410,12 +410,19 @@ pub fn read_prepared(
         vec![None; z.len()]
     };
     let vertex: Array3<i64> = npy(data, &format!("{name}_landing_vertex.npy"))?;
+    let time: Array3<f64> = npy(data, &format!("{name}_landing_time_s.npy"))?;
     let landings = (0..n).map(|c| {
-        vertex
+        let times = time
+            .index_axis(ndarray::Axis(0), c)
+            .iter()
+            .copied()
+            .collect();
+        let vertices = vertex
             .index_axis(ndarray::Axis(0), c)
             .iter()
             .map(|&v| usize::try_from(v).ok())
-            .collect::<Vec<_>>()
+            .collect::<Vec<_>>();
+        (vertices, times)
     });
     Ok(z.into_iter()
         .zip(w)
@@ -423,24 +430,27 @@ pub fn read_prepared(
         .zip(fit_tables.into_iter().zip(eval_tables))
         .zip(landings)
         .map(
-            |((((z, w_true), r2), (fit_table, eval_table)), landings)| Prepared {
+            |((((z, w_true), r2), (fit_table, eval_table)), (landings, landing_times))| Prepared {
                 z,
                 w_true,
                 r2,
                 fit_table,
                 eval_table,
                 landings,
+                landing_times,
             },
         )
         .collect())
 }
 
 /// Reads `model_landing.json` or `model_landing-dol.json` and checks it: its parameters, its
-/// standardiser, and that it predicts over the world's `n_vertices`.
+/// standardiser, that it predicts over the world's `n_vertices`, and that it decides through
+/// the family of the folder's recharge mode (`events`: the timed family's, or `None`).
 pub fn read_landing(
     data: &Path,
     method: Method,
     n_vertices: usize,
+    events: Option<&dol_learn::TimeEvents>,
 ) -> Result<pipeline::LandingTrained> {
     let path = data.join(format!("model_{}.json", landing_key(method)));
     let model: pipeline::LandingTrained = serde_json::from_slice(
@@ -461,18 +471,44 @@ pub fn read_landing(
             model.model.n_vertices()
         );
     }
+    match (&model.timed, events) {
+        (None, None) => {}
+        (Some(t), Some(e)) if t.events == *e => t
+            .time
+            .check()
+            .map_err(|e| ExperimentError::Store(format!("{}: {e}", path.display())))?,
+        (t, _) => bail!(
+            "{} was trained {}, not for this folder's {}; retrain it (`dol train --method {}`)",
+            path.display(),
+            if t.is_some() {
+                "for timed recharging or on other landings"
+            } else {
+                "for coverage recharging"
+            },
+            if events.is_some() {
+                "timed recharging"
+            } else {
+                "coverage recharging"
+            },
+            landing_key(method)
+        ),
+    }
     Ok(model)
 }
 
 /// The structured models present in `data`, in table order.
-pub fn read_landings(data: &Path, n_vertices: usize) -> Result<Vec<pipeline::LandingTrained>> {
+pub fn read_landings(
+    data: &Path,
+    n_vertices: usize,
+    events: Option<&dol_learn::TimeEvents>,
+) -> Result<Vec<pipeline::LandingTrained>> {
     let mut out = Vec::new();
     for method in [Method::TwoStage, Method::Dol] {
         if data
             .join(format!("model_{}.json", landing_key(method)))
             .exists()
         {
-            out.push(read_landing(data, method, n_vertices)?);
+            out.push(read_landing(data, method, n_vertices, events)?);
         }
     }
     Ok(out)
