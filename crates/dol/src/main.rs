@@ -11,10 +11,11 @@
 //! - [`plot`]: the figures;
 //! - [`runtime`]: threads, progress bars and stage lines.
 
+#[macro_use]
+mod runtime;
 mod args;
 mod commands;
 mod plot;
-mod runtime;
 
 use clap::{Parser, Subcommand};
 use commands::{
@@ -96,17 +97,14 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(args) => simulate::run_simulate(&args),
         Command::Energy(args) => energy::run_energy(&args),
         Command::ImportOsm(args) => import_osm::run_import_osm(&args),
-        Command::Config { experiment } => {
-            print!(
-                "{}",
-                if experiment {
-                    EXPERIMENT_CONFIG
-                } else {
-                    DEFAULT_CONFIG
-                }
-            );
-            Ok(())
-        }
+        Command::Config { experiment } => runtime::write_stdout(format_args!(
+            "{}",
+            if experiment {
+                EXPERIMENT_CONFIG
+            } else {
+                DEFAULT_CONFIG
+            }
+        )),
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Ablation(args) => ablation::run(&args),
         Command::Sweep(args) => sweep::run(&args),
@@ -120,7 +118,7 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
             // The whole chain of causes, without a backtrace: the message names what is wrong.
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", dol_text::shorten_numbers(&format!("{err:#}")));
             std::process::ExitCode::FAILURE
         }
     }

@@ -39,6 +39,40 @@ pub fn verbose() -> bool {
     VERBOSITY.load(Ordering::Relaxed) >= 2
 }
 
+/// Writes to standard output without panicking: a closed pipe (`dol … | head`) ends the
+/// process quietly, as Unix tools do, and any other failure (a full disk, `> /dev/full`) is an
+/// error naming standard output. Every command prints its results through [`out!`] and
+/// [`outln!`], after its files are written.
+///
+/// # Errors
+/// A write or flush that fails other than on a closed pipe.
+pub fn write_stdout(args: std::fmt::Arguments<'_>) -> Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    match stdout.write_fmt(args).and_then(|()| stdout.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => Err(anyhow::Error::new(e).context("writing the results to standard output")),
+    }
+}
+
+/// `print!` through [`write_stdout`], returning its error from the enclosing function.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::runtime::write_stdout(format_args!($($arg)*))?
+    };
+}
+
+/// `println!` through [`write_stdout`], returning its error from the enclosing function.
+macro_rules! outln {
+    () => {
+        $crate::runtime::write_stdout(format_args!("\n"))?
+    };
+    ($($arg:tt)*) => {
+        $crate::runtime::write_stdout(format_args!("{}\n", format_args!($($arg)*)))?
+    };
+}
+
 /// A line about where the run is, on stderr (not with `--quiet`).
 pub fn stage(message: impl AsRef<str>) {
     if !quiet() {
@@ -53,9 +87,10 @@ pub fn detail(message: impl AsRef<str>) {
     }
 }
 
-/// The most threads `--threads` may ask for (each has its own stack; thousands exhaust the
-/// process's limits before doing any work).
-pub const MAX_THREADS: usize = 1024;
+/// The most threads `--threads` may ask for: results do not depend on the count, and past a few
+/// dozen the pool's synchronisation outweighs its work (on 2 cores, `reproduce --quick` took
+/// 3.3 s with 1 thread, 8.2 s with 256 and over a minute with 1024).
+pub const MAX_THREADS: usize = 64;
 
 /// A rayon pool of `threads` workers (default: every core), and its size.
 ///

@@ -800,7 +800,7 @@ fn every_size_is_bounded_and_every_message_says_what_happened() {
             "--out",
             s(&dir.join("x")),
         ],
-        &["--threads", "[1, 1024]"],
+        &["--threads", "[1, 64]"],
     );
     for flag in ["--items", "--batch", "--samples", "--parts"] {
         refused(&["bench", "smoothed-greedy", flag, "1000000000"], &[flag]);

@@ -143,8 +143,9 @@ pub mod limits {
     /// 27 405 is within; each decision then visits every selection once).
     pub const EXACT_SELECTIONS: u128 = 100_000;
     /// Landings a cell keeps in memory: contexts × rollouts × UAVs over the splits and the test
-    /// contexts' fresh rollouts (each about 64 bytes; 10⁸ is 6.4 GB).
-    pub const LANDINGS: u128 = 100_000_000;
+    /// contexts' fresh rollouts (each about 64 bytes): the simulator's own limit of one
+    /// simulation, [`dol_sim::config::limits::LANDINGS`] (2 × 10⁷, 1.3 GB).
+    pub const LANDINGS: u128 = dol_sim::config::limits::LANDINGS;
 }
 
 impl ExperimentConfig {

@@ -236,12 +236,24 @@ impl TrainConfig {
         count("batch", self.batch, (1, 100_000))?;
         within("lr", self.lr, (0.0, 10.0))?;
         count("samples", self.samples, (2, 10_000))?;
-        // Below 1e-6 the softmax's 1/ε overflows gains of ordinary size.
-        if !(self.epsilon.is_finite() && (1e-6..=1e6).contains(&self.epsilon)) {
-            return bad(
-                "epsilon",
-                &format!("{:?} must lie in [1e-6, 1e6]", self.epsilon),
-            );
+        // The smoothed greedy's one range (below it the softmax's 1/ε overflows gains of
+        // ordinary size), for the first and the last epoch's ε alike.
+        let (lo, hi) = dol_submod::EPSILON;
+        for (field, e) in [
+            ("epsilon", Some(self.epsilon)),
+            ("epsilon_final", self.epsilon_final),
+        ] {
+            if let Some(e) = e
+                && !(e.is_finite() && (lo..=hi).contains(&e))
+            {
+                return bad(
+                    field,
+                    &format!(
+                        "{} is out of range: ε must lie in [1e-6, 1e6] (smaller overflows the smoothed greedy's softmax, larger is uniform)",
+                        dol_text::number(e)
+                    ),
+                );
+            }
         }
         // 4096 hidden units on 10⁵ inputs is 3 GB of parameters and Adam moments.
         count("hidden", self.hidden, (1, 4096))?;
@@ -252,11 +264,6 @@ impl TrainConfig {
         )?;
         if !(self.mse_weight >= 0.0 && self.mse_weight.is_finite()) {
             return bad("mse_weight", "must be finite and ≥ 0");
-        }
-        if let Some(e) = self.epsilon_final
-            && !(e > 0.0 && e.is_finite())
-        {
-            return bad("epsilon_final", "must be finite and > 0");
         }
         if !(self.pfyl_sigma > 0.0 && self.pfyl_sigma.is_finite()) {
             return bad("pfyl_sigma", "must be finite and > 0");

@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 /// A `ValueError` naming the argument.
 pub(crate) fn bad(arg: &str, reason: impl Display) -> PyErr {
-    PyValueError::new_err(format!("{arg}: {reason}"))
+    PyValueError::new_err(dol_text::shorten_numbers(&format!("{arg}: {reason}")))
 }
 
 /// A library error as a `ValueError`, with the argument it concerns.

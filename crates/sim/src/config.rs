@@ -54,6 +54,10 @@ pub mod limits {
     pub const WAIT_S: (f64, f64) = (1.0, 1e7);
     /// `recharge.n_rollouts`.
     pub const ROLLOUTS: (usize, usize) = (1, 100_000);
+    /// Landings one simulation holds: rollouts × UAVs, of about 64 bytes each (2 × 10⁷ is
+    /// 1.3 GB and about 12 s of flights on 2 cores here). Every simulation is checked against
+    /// it ([`simulate`](crate::simulate)), and so every config and command that asks for one.
+    pub const LANDINGS: u128 = 20_000_000;
 }
 
 /// Everything that defines a mobile-charging world and how contexts are drawn. Every field has a
@@ -383,7 +387,7 @@ fn count(field: &str, v: usize, (lo, hi): (usize, usize)) -> Result<()> {
 /// string belongs as "invalid type: map", which names neither.
 #[must_use]
 pub fn toml_reason(e: &toml::de::Error) -> String {
-    e.to_string().replace(
+    dol_text::shorten_numbers(&e.to_string()).replace(
         "invalid type: map, expected",
         "found a table or a date-time where the config expects",
     )
@@ -602,6 +606,19 @@ impl WorldConfig {
         let r = &self.recharge;
         within("recharge.max_wait_s", r.max_wait_s, limits::WAIT_S)?;
         count("recharge.n_rollouts", r.n_rollouts, limits::ROLLOUTS)?;
+        let landings = r.n_rollouts as u128 * self.uav.n_uavs as u128;
+        if landings > limits::LANDINGS {
+            return Err(config_err(
+                "recharge.n_rollouts",
+                format!(
+                    "{} rollouts of uav.n_uavs = {} UAVs are {landings} landings, more than the {} one simulation may hold (about {:.1} GB); lower either",
+                    r.n_rollouts,
+                    self.uav.n_uavs,
+                    limits::LANDINGS,
+                    limits::LANDINGS as f64 * 64e-9
+                ),
+            ));
+        }
         if r.n_ugvs == 0 {
             return Err(config_err("recharge.n_ugvs", "must be at least 1"));
         }

@@ -16,6 +16,12 @@ pub enum SimError {
         /// The cause.
         source: std::io::Error,
     },
+    /// Work or memory past a documented limit.
+    #[error("{reason}")]
+    TooLarge {
+        /// What would be too large, with the estimate and the limit.
+        reason: String,
+    },
     /// An OpenStreetMap file that cannot be read as a road network.
     #[error("{path}: {reason}")]
     Osm {

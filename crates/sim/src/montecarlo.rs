@@ -43,6 +43,17 @@ pub fn simulate(
     context_index: u64,
 ) -> Result<Rollouts> {
     context.validate()?;
+    let landings = n_rollouts as u128 * context.circles.len() as u128;
+    if landings > crate::config::limits::LANDINGS {
+        return Err(crate::error::SimError::TooLarge {
+            reason: format!(
+                "{n_rollouts} rollouts of {} UAVs are {landings} landings, more than the {} one simulation may hold (about {:.1} GB)",
+                context.circles.len(),
+                crate::config::limits::LANDINGS,
+                crate::config::limits::LANDINGS as f64 * 64e-9
+            ),
+        });
+    }
     let model = world.model();
     let wind_unit = context.wind.unit();
     // Each rollout writes its UAVs' landings into its own stretch of one buffer.

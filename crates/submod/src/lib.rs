@@ -79,7 +79,7 @@ pub use constraint::{
 pub use error::{Error, Result};
 pub use estimator::{Baseline, exact_gradient, score_function};
 pub use maximize::{
-    Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
+    EPSILON, Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
     SmoothedGreedy, binomial, branch_and_bound, exhaustive, greedy, lazy_greedy, local_search,
     maximize, stochastic_greedy,
 };

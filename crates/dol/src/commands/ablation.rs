@@ -288,7 +288,7 @@ pub fn run(args: &AblationArgs) -> Result<()> {
     write_json(&out.join("ablation.json"), &rows)?;
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     report_swap(&args.out, &staged.commit()?);
-    print!("{md}");
+    out!("{md}");
     Ok(())
 }
 

@@ -43,8 +43,26 @@ pub enum BenchCommand {
     Coverage(super::bench_coverage::CoverageArgs),
 }
 
+/// The most elementary steps (gain evaluations times their cost, multiply-adds) one bench run
+/// may ask for, repetitions included: about a minute at the benches' slowest rate here.
+pub const WORK_BUDGET: f64 = 2e10;
+
+/// Refuses a bench whose estimated work, `sizes`' product, exceeds [`WORK_BUDGET`], with the
+/// estimate in the message.
+pub fn check_work(what: &str, sizes: &[(&str, usize)]) -> Result<()> {
+    let work: f64 = sizes.iter().map(|&(_, v)| v as f64).product();
+    if work > WORK_BUDGET {
+        let names: Vec<String> = sizes.iter().map(|(n, v)| format!("{n} {v}")).collect();
+        bail!(
+            "{what}: {} is about {work:.1e} steps of work, more than the {WORK_BUDGET:.0e} a bench may take (about a minute here); make them smaller",
+            names.join(" × "),
+        );
+    }
+    Ok(())
+}
+
 /// Refuses sizes whose product (what a bench holds in memory) exceeds `limit`.
-fn check_product(what: &str, sizes: &[(&str, usize)], limit: u128) -> Result<()> {
+pub fn check_product(what: &str, sizes: &[(&str, usize)], limit: u128) -> Result<()> {
     let product: u128 = sizes.iter().map(|&(_, v)| v as u128).product();
     if product > limit {
         let names: Vec<String> = sizes.iter().map(|(n, v)| format!("{n} {v}")).collect();
@@ -158,6 +176,16 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
     if args.items.saturating_mul(args.parts) > 50_000_000 {
         bail!("--items × --parts above 5·10⁷: the bench's dense rows would not fit in memory");
     }
+    // The fit's normal equations: rows × parameters² per context, twice (dol's and nnls').
+    check_work(
+        "dol bench fit",
+        &[
+            ("2 × --reps", 2 * args.reps),
+            ("(--items + --selections)", args.items + args.selections),
+            ("3 × --parts", 3 * args.parts),
+            ("3 × --parts", 3 * args.parts),
+        ],
+    )?;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     // A tour touches a few parts (one in five by default), with 1–6 vertices in each.
     let counts: Vec<Vec<u32>> = (0..args.items)
@@ -244,7 +272,7 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
         max_relative_kkt_residual: kkt,
     };
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
         let against = match o {
             Some(o) => format!(
@@ -253,7 +281,7 @@ fn fit_bench(args: &FitArgs) -> Result<()> {
             ),
             None => "nnls crate not run (above 2000 weights: a 560 × 7200 fit of it was still running after 10 minutes)".into(),
         };
-        println!(
+        outln!(
             "fit of {m} rows × {d} params (median of {}): {method} {n:.2} ms, {against}; largest relative KKT residual {kkt:.1e}",
             args.reps
         );
@@ -297,7 +325,7 @@ pub struct SmoothedArgs {
     #[arg(long, value_enum, default_value_t = LayoutArg::Auto)]
     layout: LayoutArg,
     /// Worker threads.
-    #[arg(long, default_value_t = 1, value_parser = count(1, 1024))]
+    #[arg(long, default_value_t = 1, value_parser = count(1, crate::runtime::MAX_THREADS as u64))]
     threads: usize,
     /// Timed repetitions of the step (the median is reported).
     #[arg(long, default_value_t = 200, value_parser = count(1, 100_000))]
@@ -439,6 +467,35 @@ impl<'a> SmoothedBench<'a> {
         if args.density.is_some_and(|d| !(d > 0.0 && d <= 1.0)) || args.max_count == 0 {
             bail!("--density must lie in (0, 1] and --max-count be at least 1");
         }
+        if args.k > args.items {
+            bail!(
+                "--k {} exceeds --items {}: a selection of {} distinct items does not exist",
+                args.k,
+                args.items,
+                args.k
+            );
+        }
+        // Each sample takes k steps over the items, a gain costing about a part each.
+        check_work(
+            "dol bench smoothed-greedy",
+            &[
+                ("--reps", args.reps),
+                ("--batch", args.batch),
+                ("--samples", args.samples),
+                ("--k", args.k),
+                ("--items", args.items),
+                ("--parts", args.parts),
+            ],
+        )?;
+        check_product(
+            "dol bench smoothed-greedy",
+            &[
+                ("--batch", args.batch),
+                ("--items", args.items),
+                ("--parts", args.parts),
+            ],
+            200_000_000,
+        )?;
         let layout = match args.layout {
             LayoutArg::Auto => Layout::Auto,
             LayoutArg::Sparse => Layout::Sparse,
@@ -604,15 +661,15 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
         checksum,
     };
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        print_smoothed(&report);
+        print_smoothed(&report)?;
     }
     Ok(())
 }
 
-fn print_smoothed(r: &SmoothedReport<'_>) {
-    println!(
+fn print_smoothed(r: &SmoothedReport<'_>) -> Result<()> {
+    outln!(
         "smoothed greedy, N={} P={} |Γ|={} K={} B={} S={} ε={} {:?}, {} layout, {} thread(s), {} reps",
         r.items,
         r.parts,
@@ -626,12 +683,14 @@ fn print_smoothed(r: &SmoothedReport<'_>) {
         r.threads,
         r.reps
     );
-    println!(
+    outln!(
         "  per step   {:>10.3} ms (median; min {:.3} ms)",
-        r.per_step_ms, r.min_step_ms
+        r.per_step_ms,
+        r.min_step_ms
     );
-    println!("  per sample {:>10.3} µs", r.per_sample_us);
-    println!("  checksum   {:.12e}", r.checksum);
+    outln!("  per sample {:>10.3} µs", r.per_sample_us);
+    outln!("  checksum   {:.12e}", r.checksum);
+    Ok(())
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -661,6 +720,20 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
         "dol bench greedy",
         &[("--items", args.items), ("--dims", args.dims)],
         200_000_000,
+    )?;
+    if args.k > args.items {
+        bail!("--k {} exceeds --items {}", args.k, args.items);
+    }
+    // Plain greedy's k rounds over every item, a gain costing a dimension each (lazy greedy
+    // does less, but is bounded by the same).
+    check_work(
+        "dol bench greedy",
+        &[
+            ("--reps", args.out.reps),
+            ("--k", args.k),
+            ("--items", args.items),
+            ("--dims", args.dims),
+        ],
     )?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let x: Vec<f64> = (0..args.items * args.dims)
@@ -700,26 +773,30 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
         selected: sel.items,
     };
     if args.out.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "{:?} greedy on Σ_d √(Σ x_id), N={} D={} K={}, {} reps",
-            args.algorithm, args.items, args.dims, args.k, args.out.reps
+            args.algorithm,
+            args.items,
+            args.dims,
+            args.k,
+            args.out.reps
         );
-        println!(
+        outln!(
             "  time       {:>10.3} ms (median; min {:.3} ms)",
             report.seconds * 1e3,
             report.min_seconds * 1e3
         );
-        println!("  value      {:.6}", report.value);
-        println!("  gain evals {}", report.gain_evaluations);
+        outln!("  value      {:.6}", report.value);
+        outln!("  gain evals {}", report.gain_evaluations);
         let head: Vec<String> = report
             .selected
             .iter()
             .take(10)
             .map(usize::to_string)
             .collect();
-        println!("  selected   {} …", head.join(", "));
+        outln!("  selected   {} …", head.join(", "));
     }
     Ok(())
 }
@@ -737,7 +814,7 @@ pub struct BenchSimArgs {
     #[arg(long, value_enum, default_value_t = ModelArg::Sorbelli)]
     model: ModelArg,
     /// Worker threads.
-    #[arg(long, default_value_t = 1, value_parser = crate::args::count(1, 1024))]
+    #[arg(long, default_value_t = 1, value_parser = crate::args::count(1, crate::runtime::MAX_THREADS as u64))]
     threads: usize,
     /// Seed.
     #[arg(long, default_value_t = 0)]
@@ -764,6 +841,27 @@ pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
     if args.uavs == 0 || args.rollouts == 0 || args.out.reps == 0 || args.threads == 0 {
         bail!("--uavs, --rollouts, --reps and --threads must be at least 1");
     }
+    let landings = args.uavs as u128 * args.rollouts as u128;
+    if landings > dol_sim::config::limits::LANDINGS {
+        bail!(
+            "--uavs {} × --rollouts {} are {} landings, more than the {} one simulation may hold (about {:.1} GB)",
+            args.uavs,
+            args.rollouts,
+            landings,
+            dol_sim::config::limits::LANDINGS,
+            dol_sim::config::limits::LANDINGS as f64 * 64e-9
+        );
+    }
+    // About 60 legs a UAV, each a few steps of the energy model.
+    check_work(
+        "dol bench simulate",
+        &[
+            ("--reps", args.out.reps),
+            ("--uavs", args.uavs),
+            ("--rollouts", args.rollouts),
+            ("60 legs", 60),
+        ],
+    )?;
     let mut cfg = WorldConfig::default();
     cfg.uav.n_uavs = args.uavs;
     cfg.energy.model = match args.model {
@@ -798,9 +896,9 @@ pub fn run_bench_simulate(args: &BenchSimArgs) -> Result<()> {
         legs_per_rollout: legs,
     };
     if args.out.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "simulate: {} UAVs, {} rollouts, {:?} model, {} thread(s): {:.1} ms → {:.0} rollouts/s ({:.0} legs per rollout)",
             args.uavs,
             args.rollouts,

@@ -102,9 +102,31 @@ fn instances(args: &CoverageArgs) -> Result<Instances> {
     if args.k > args.items {
         bail!("--k ({}) exceeds --items ({})", args.k, args.items);
     }
-    if !(args.epsilon.is_finite() && args.epsilon > 0.0) {
-        bail!("--epsilon must be a positive number");
+    let (lo, hi) = dol_submod::EPSILON;
+    if !(args.epsilon.is_finite() && (lo..=hi).contains(&args.epsilon)) {
+        bail!(
+            "--epsilon {} is out of range [1e-6, 1e6] (the smoothed greedy's)",
+            dol_text::number(args.epsilon)
+        );
     }
+    super::bench::check_product(
+        "dol bench coverage",
+        &[("--items", args.items), ("--cover", args.cover)],
+        50_000_000,
+    )?;
+    // Each sample's k steps update the gains of the items sharing each newly covered element;
+    // the local search and the fresh-sum objective cost about as much again.
+    super::bench::check_work(
+        "dol bench coverage",
+        &[
+            ("--reps", args.out.reps),
+            ("--batch", args.batch),
+            ("--samples", args.samples),
+            ("--k", args.k),
+            ("--items", args.items),
+            ("--cover", args.cover),
+        ],
+    )?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let others: Vec<u32> = (args.hub as u32..args.elements as u32).collect();
     let covers = (0..args.items)
@@ -210,9 +232,9 @@ pub fn run(args: &CoverageArgs) -> Result<()> {
         fresh_sums,
     };
     if args.out.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "coverage: N={} items over {} elements, covers of {} ({} shared), K={}, {} instances × {} samples, ε={}, {} reps alternated",
             args.items,
             args.elements,
@@ -228,14 +250,18 @@ pub fn run(args: &CoverageArgs) -> Result<()> {
             ("kept gains (the family)", &report.kept_gains),
             ("fresh sums (baseline)", &report.fresh_sums),
         ] {
-            println!(
+            outln!(
                 "  {name:<24} step {:>9.2} ms (min {:.2})   local search {:>9.2} ms   checksum {:.6}",
-                t.step_ms, t.min_step_ms, t.local_search_ms, t.checksum
+                t.step_ms,
+                t.min_step_ms,
+                t.local_search_ms,
+                t.checksum
             );
         }
-        println!(
+        outln!(
             "  kept / fresh: step {:.2}×, local search {:.2}×",
-            report.step_ratio, report.local_search_ratio
+            report.step_ratio,
+            report.local_search_ratio
         );
     }
     Ok(())

@@ -109,21 +109,24 @@ pub fn run_energy(args: &EnergyArgs) -> Result<()> {
         hover_power_w: hover,
     };
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
+        outln!(
             "{:?} model, {} m/s with {} m/s wind at {}° (0 = tailwind)",
-            args.model, args.speed_mps, args.wind_mps, args.relative_wind_deg
+            args.model,
+            args.speed_mps,
+            args.wind_mps,
+            args.relative_wind_deg
         );
-        println!("  power          {power_w:10.1} W");
-        println!("  energy/metre   {per_m:10.2} J/m");
-        println!(
+        outln!("  power          {power_w:10.1} W");
+        outln!("  energy/metre   {per_m:10.2} J/m");
+        outln!(
             "  battery        {:10.0} J (range {:.2} km at this point)",
             report.battery_j,
             report.range_m / 1000.0
         );
         if let Some(h) = hover {
-            println!("  hover power    {h:10.1} W");
+            outln!("  hover power    {h:10.1} W");
         }
     }
     Ok(())

@@ -236,9 +236,9 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         ])?,
     );
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out_rows)?);
+        outln!("{}", serde_json::to_string_pretty(&out_rows)?);
     } else {
-        print!("{md}");
+        out!("{md}");
     }
     Ok(())
 }

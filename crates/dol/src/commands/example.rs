@@ -27,7 +27,7 @@ pub struct MisalignmentArgs {
     #[arg(long, default_value_t = 0.05)]
     epsilon: f64,
     /// Gradient steps of the decision-oriented training.
-    #[arg(long, default_value_t = 3000, value_parser = crate::args::count(1, 1_000_000))]
+    #[arg(long, default_value_t = 3000, value_parser = crate::args::count(1, 20_000))]
     steps: usize,
 }
 
@@ -271,16 +271,16 @@ fn finish(
     let fits = fits(report);
     save_figure(staged.dir(), "misalignment", &figure(zs, betas, &fits))?;
     write_json(&staged.dir().join("misalignment.json"), report)?;
-    println!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
+    outln!("optimal decision boundary z* = {Z_STAR} (β = {BETA_STAR})");
     for (name, m) in [("MSE", &report.mse), ("DOL", &report.dol)] {
-        println!(
+        outln!(
             "{name:>4}: boundary z = {:.4}, suboptimal decisions on {:.1} % of z ∈ [0, {Z_MAX}], MSE {:.5}",
             m.boundary_z,
             100.0 * m.suboptimal_fraction,
             m.mse
         );
     }
-    println!(
+    outln!(
         "wrote {}/{{misalignment.svg, misalignment.png, misalignment.json}}",
         args.out.display()
     );

@@ -38,6 +38,6 @@ pub fn fit(args: &DataArgs) -> Result<()> {
         let _ = writeln!(summary, "{name}: {n} fits, R² {m:.3} ± {sd:.3}");
     }
     report_swap(&args.data, &folder.finish(&written)?);
-    print!("{summary}");
+    out!("{summary}");
     Ok(())
 }

@@ -158,7 +158,7 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
     written.extend(export_world(data, &world, &dc)?);
     report_swap(&args.data, &folder.finish(&written)?);
     let e = &dc.config.experiment;
-    println!(
+    outln!(
         "generated {} / {} / {} contexts for {setting}, seed {} in {}",
         e.train_contexts,
         e.val_contexts,

@@ -228,10 +228,10 @@ pub fn run_import_osm(args: &ImportOsmArgs) -> Result<()> {
     write_atomic(&staged.dir().join("road.toml"), road_toml.as_bytes())?;
     report_swap(&args.out, &staged.commit()?);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&json)?);
+        outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
-        print!("{}", text(&shown, &report, depot, &options));
-        println!(
+        out!("{}", text(&shown, &report, depot, &options));
+        outln!(
             "wrote {}/nodes.csv, edges.csv, report.json and road.toml",
             args.out.display()
         );

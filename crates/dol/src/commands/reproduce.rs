@@ -338,8 +338,8 @@ fn run_shard(
     check_scenarios(&cells, &plan.scenarios)?;
     let mut runner = CellRunner::new(Some(shard));
     plan.cells(&args.out, &mut runner, pool)?;
-    println!("{}", runner.summary(&cells));
-    println!(
+    outln!("{}", runner.summary(&cells));
+    outln!(
         "run `dol reproduce` with the same options and no --shard to assemble the tables once every shard has finished"
     );
     Ok(())
@@ -366,7 +366,10 @@ fn run_all(
     {
         let tables = tables_of(scenario, runs);
         let info = RunInfo {
-            command: std::env::args().collect::<Vec<_>>().join(" "),
+            command: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join(" "),
             seconds: *seconds,
             threads,
             cells: &runner.log,
@@ -402,7 +405,7 @@ fn run_all(
             .iter()
             .map(|s| serde_json::json!({ "scenario": s.name, "tables": s.tables }))
             .collect();
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
                 "out": args.out,
@@ -414,8 +417,8 @@ fn run_all(
             }))?
         );
     } else {
-        print!("{summary}");
-        println!(
+        out!("{summary}");
+        outln!(
             "wrote {} in {seconds:.1} s on {threads} thread(s)",
             args.out.display()
         );

@@ -235,11 +235,11 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     write_atomic(&staged.dir().join("config.toml"), config_text.as_bytes())?;
     report_swap(&args.out, &staged.commit()?);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
         return Ok(());
     }
     let (p, l) = (world.partition(), &summary.landings);
-    println!(
+    outln!(
         "{} vertices, {} parts (sizes {:?}, cut {}), {} tours; {} UAVs × {} rollouts: {:.0} % landed, {:.0} % stranded",
         world.road().n_vertices(),
         p.n_parts,
@@ -251,7 +251,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         100.0 * l.landed_fraction,
         100.0 * l.stranded_fraction
     );
-    println!(
+    outln!(
         "expected recharged: greedy {:?} → {:.3}; random {:.3} ± {:.3}; best single tour {} → {:.3}",
         r.greedy_selection,
         r.greedy_expected,
@@ -260,7 +260,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         r.best_single_tour,
         r.best_single_tour_expected
     );
-    println!(
+    outln!(
         "wrote {}/{{map.svg, map.png, summary.json, config.toml}}",
         args.out.display()
     );

@@ -242,8 +242,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         store.check_all()?;
         let mut runner = CellRunner::new(Some(shard));
         pool.install(|| run_sizes(&config, setting, &sizes, &store, &mut runner))?;
-        println!("{}", runner.summary(&args.out.join(folder::CELLS)));
-        println!(
+        outln!("{}", runner.summary(&args.out.join(folder::CELLS)));
+        outln!(
             "run `dol sweep` with the same options and no --shard to assemble the table once every shard has finished"
         );
         return Ok(());
@@ -271,11 +271,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     write_atomic(&out.join("config.toml"), config_text.as_bytes())?;
     report_swap(&args.out, &staged.commit()?);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    print!("{md}");
-    println!(
+    out!("{md}");
+    outln!(
         "wrote {}/{{sweep.md, sweep.csv, sweep.json, sweep.svg, sweep.png, config.toml}}",
         args.out.display()
     );

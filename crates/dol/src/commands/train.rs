@@ -120,7 +120,7 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         &args.data,
         &folder.finish(&[format!("model_{name}.json"), format!("log_{name}.csv")])?,
     );
-    println!(
+    outln!(
         "trained {name}: {} epochs, kept epoch {}",
         log.len(),
         model.best_epoch
@@ -192,7 +192,7 @@ fn train_landing_cmd(
         &args.data,
         &folder.finish(&[format!("model_{key}.json"), format!("log_{key}.csv")])?,
     );
-    println!(
+    outln!(
         "trained {key}: {} epochs, kept epoch {}",
         record.log.len(),
         model.best_epoch

@@ -71,6 +71,9 @@ impl Layers {
     }
 }
 
+/// The most 30 % SoC points a map draws.
+const MAX_POINTS: usize = 20_000;
+
 /// Marker and line sizes for a network of `n` vertices and `tours` candidates: the paper's 51
 /// vertices get 5-pixel vertices; 2400 get 1-pixel ones.
 struct Scale {
@@ -261,12 +264,22 @@ where
     }
     let label = format!("UAV task circle ({})", data.context.circles.len());
     layers.add(label, Swatch::Line(purple.to_rgba(), 2));
+    // At most MAX_POINTS of them, every k-th in rollout order: past that the dots are one
+    // red area, and an SVG of millions of circles takes minutes to write and to open.
+    let landed = data
+        .rollouts
+        .landings
+        .iter()
+        .filter(|l| l.fate == Fate::Landed)
+        .count();
+    let every = landed.div_ceil(MAX_POINTS).max(1);
     chart
         .draw_series(
             data.rollouts
                 .landings
                 .iter()
                 .filter(|l| l.fate == Fate::Landed)
+                .step_by(every)
                 .map(|l| {
                     Circle::new(
                         km(l.trigger_m),
@@ -276,9 +289,11 @@ where
                 }),
         )
         .map_err(err)?;
-    layers.add(
-        "30 % SoC points (all rollouts)".into(),
-        Swatch::Dot(RGBColor(220, 20, 60).to_rgba(), 3),
-    );
+    let label = if every == 1 {
+        "30 % SoC points (all rollouts)".to_string()
+    } else {
+        format!("30 % SoC points (every {every}th of {landed})")
+    };
+    layers.add(label, Swatch::Dot(RGBColor(220, 20, 60).to_rgba(), 3));
     Ok(())
 }

@@ -187,7 +187,10 @@ pub const FROM_CONFIG: &str = "the folder's config.toml";
 
 /// Reads `name` from the data folder, its header checked against its size before reading
 /// ([`super::npy::read`]). The error names the file.
-pub fn npy<T: ndarray_npy::ReadNpyExt>(data: &Path, name: &str) -> Result<T> {
+pub fn npy<A: super::npy::Element, D: ndarray::Dimension>(
+    data: &Path,
+    name: &str,
+) -> Result<ndarray::Array<A, D>> {
     let path = data.join(name);
     if !path.exists() {
         bail!("{} does not exist", path.display());
@@ -202,7 +205,7 @@ pub fn npy_shaped<A, D>(
     expected: &[Option<usize>],
 ) -> Result<ndarray::Array<A, D>>
 where
-    ndarray::Array<A, D>: ndarray_npy::ReadNpyExt,
+    A: super::npy::Element,
     D: ndarray::Dimension,
 {
     let a: ndarray::Array<A, D> = npy(data, name)?;

@@ -1,6 +1,9 @@
-//! Reading `.npy` files that may lie: the header is parsed and checked against the file's size
-//! before anything is allocated, so a 128-byte file whose header claims 10⁸ × 27 numbers is an
-//! error naming the file, not an allocation of 21.6 GB; then the array's shape is checked
+//! Reading `.npy` files that may lie, through one parse: the header's dictionary is parsed
+//! strictly (exactly the keys `descr`, `fortran_order` and `shape`, each once, with the values
+//! numpy writes), its shape is checked against the size of the file opened, and the data are
+//! decoded from that same open file by the same header, so no second reader can read another
+//! shape than the one checked. A 128-byte file whose header claims 10⁸ × 27 numbers is an
+//! error naming the file, not an allocation of 21.6 GB. The array's shape is then checked
 //! against the one its layout implies.
 
 use std::io::Read as _;
@@ -8,15 +11,167 @@ use std::path::Path;
 
 use crate::store::{Context as _, bail};
 use crate::{ExperimentError, Result};
-use ndarray::Dimension;
-use ndarray_npy::ReadNpyExt;
+use ndarray::{Array, Dimension, IxDyn, ShapeBuilder as _};
 
-/// The shape and element size a `.npy` header declares, and where its data start.
+/// The shape and element type a `.npy` header declares, and where its data start.
 #[derive(Debug, Clone, PartialEq, Eq)]
 struct Header {
+    descr: String,
+    fortran_order: bool,
     shape: Vec<usize>,
     item_bytes: usize,
     data_offset: usize,
+}
+
+/// An element type dol reads from `.npy` files: little-endian 8-byte floats and integers, as
+/// numpy writes them on every machine dol runs on.
+pub trait Element: Copy + Default {
+    /// The dtype's `descr` in the header.
+    const DESCR: &'static str;
+    /// The element of its 8 little-endian bytes.
+    fn from_le(bytes: [u8; 8]) -> Self;
+}
+
+impl Element for f64 {
+    const DESCR: &'static str = "<f8";
+    fn from_le(bytes: [u8; 8]) -> Self {
+        Self::from_le_bytes(bytes)
+    }
+}
+
+impl Element for i64 {
+    const DESCR: &'static str = "<i8";
+    fn from_le(bytes: [u8; 8]) -> Self {
+        Self::from_le_bytes(bytes)
+    }
+}
+
+/// A cursor over the header's dictionary text.
+struct Dict<'a>(&'a str);
+
+impl<'a> Dict<'a> {
+    fn skip_space(&mut self) {
+        self.0 = self.0.trim_start_matches([' ', '\t']);
+    }
+
+    fn eat(&mut self, token: &str) -> bool {
+        self.skip_space();
+        match self.0.strip_prefix(token) {
+            Some(rest) => {
+                self.0 = rest;
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn quoted(&mut self) -> Option<&'a str> {
+        self.skip_space();
+        let q = self.0.chars().next().filter(|c| *c == '\'' || *c == '"')?;
+        let rest = &self.0[1..];
+        let end = rest.find(q)?;
+        self.0 = &rest[end + 1..];
+        Some(&rest[..end])
+    }
+
+    /// A tuple of whole numbers as numpy writes a shape: `()`, `(5,)`, `(3, 4)`, `(3, 4,)`;
+    /// `(5)` is the number 5 in Python, not a tuple, and refused as numpy would.
+    fn shape(&mut self) -> Option<Vec<usize>> {
+        if !self.eat("(") {
+            return None;
+        }
+        let mut dims = Vec::new();
+        if self.eat(")") {
+            return Some(dims);
+        }
+        loop {
+            self.skip_space();
+            let digits = self.0.bytes().take_while(u8::is_ascii_digit).count();
+            if digits == 0 {
+                return None;
+            }
+            dims.push(self.0[..digits].parse().ok()?);
+            self.0 = &self.0[digits..];
+            if self.eat(",") {
+                if self.eat(")") {
+                    return Some(dims);
+                }
+            } else if self.eat(")") {
+                return (dims.len() > 1).then_some(dims);
+            } else {
+                return None;
+            }
+        }
+    }
+}
+
+/// The header's dictionary: `{'descr': …, 'fortran_order': …, 'shape': (…), }`, every key
+/// exactly once and no other.
+fn parse_dict(text: &str) -> Result<(String, bool, Vec<usize>), String> {
+    let body = text.trim_end_matches(['\n', ' ', '\0']);
+    let mut d = Dict(body);
+    if !d.eat("{") {
+        return Err("the header is not a dictionary".into());
+    }
+    let (mut descr, mut fortran, mut shape) = (None, None, None);
+    loop {
+        if d.eat("}") {
+            break;
+        }
+        let key = d
+            .quoted()
+            .ok_or("the header's dictionary has a key that is not a string")?;
+        if !d.eat(":") {
+            return Err(format!("the header's key '{key}' has no value"));
+        }
+        let seen = match key {
+            "descr" => descr
+                .replace(
+                    d.quoted()
+                        .ok_or("'descr' is not a string (a structured dtype?)")?
+                        .to_string(),
+                )
+                .is_some(),
+            "fortran_order" => fortran
+                .replace(if d.eat("True") {
+                    true
+                } else if d.eat("False") {
+                    false
+                } else {
+                    return Err("'fortran_order' is neither True nor False".into());
+                })
+                .is_some(),
+            "shape" => shape
+                .replace(
+                    d.shape()
+                        .ok_or("'shape' is not a tuple of non-negative whole numbers")?,
+                )
+                .is_some(),
+            other => {
+                return Err(format!(
+                    "the header has the key '{other}', which a .npy header does not"
+                ));
+            }
+        };
+        if seen {
+            return Err(format!("the header gives '{key}' twice"));
+        }
+        if !d.eat(",") {
+            if d.eat("}") {
+                break;
+            }
+            return Err("the header's dictionary is malformed".into());
+        }
+    }
+    d.skip_space();
+    if !d.0.is_empty() {
+        return Err("the header has text after its dictionary".into());
+    }
+    Ok((
+        descr.ok_or("the header has no 'descr'")?,
+        fortran.ok_or("the header has no 'fortran_order'")?,
+        shape.ok_or("the header has no 'shape'")?,
+    ))
 }
 
 /// The first bytes of the file: the magic string, the version, the header's length and text.
@@ -38,36 +193,15 @@ fn parse_header(bytes: &[u8]) -> Result<Header, String> {
         .filter(|&e| e <= bytes.len())
         .ok_or("the header is longer than the file")?;
     let text = std::str::from_utf8(&bytes[start..end]).map_err(|_| "the header is not text")?;
-    let descr = quoted_value(text, "descr").ok_or("the header has no 'descr'")?;
+    let (descr, fortran_order, shape) = parse_dict(text)?;
     let item_bytes = item_bytes(&descr).ok_or_else(|| format!("unsupported dtype '{descr}'"))?;
-    let shape = shape_value(text).ok_or("the header has no readable 'shape'")?;
     Ok(Header {
+        descr,
+        fortran_order,
         shape,
         item_bytes,
         data_offset: end,
     })
-}
-
-/// The string value of `'key': '…'` in the header's dictionary.
-fn quoted_value(text: &str, key: &str) -> Option<String> {
-    let at = text.find(&format!("'{key}'"))?;
-    let rest = text[at + key.len() + 2..].trim_start().strip_prefix(':')?;
-    let rest = rest.trim_start().strip_prefix('\'')?;
-    Some(rest[..rest.find('\'')?].to_string())
-}
-
-/// The tuple of `'shape': (…)`.
-fn shape_value(text: &str) -> Option<Vec<usize>> {
-    let at = text.find("'shape'")?;
-    let rest = text[at + 7..].trim_start().strip_prefix(':')?;
-    let rest = rest.trim_start().strip_prefix('(')?;
-    let inner = &rest[..rest.find(')')?];
-    inner
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.trim_end_matches('L').parse().ok())
-        .collect()
 }
 
 /// The size of one element of a simple dtype (`<f8`, `|b1`, `<i4`, `<U10`, …).
@@ -82,29 +216,67 @@ fn item_bytes(descr: &str) -> Option<usize> {
     }
 }
 
-/// Reads the `.npy` file `path` into `T` after checking that its header's shape fits the file's
-/// size exactly; `what` names it in errors (e.g. the file's path or `--weights FILE`).
+/// Reads the `.npy` file `path` as an array of `A` with `D`'s dimensions: one open file, one
+/// header parse (checked against the file's size exactly), the data decoded by it. `what`
+/// names the file in errors (e.g. its path or `--weights FILE`).
 ///
 /// # Errors
-/// A missing or non-regular file, a malformed or lying header, or a dtype or dimensionality
-/// other than `T`'s (naming `what`).
-pub fn read<T: ReadNpyExt>(path: &Path, what: &str) -> Result<T> {
-    checked_header(path, what)?;
-    let file = std::fs::File::open(path).with_context(|| format!("reading {what}"))?;
-    T::read_npy(std::io::BufReader::new(file))
+/// A missing or non-regular file, a malformed, ambiguous or lying header, or a dtype or
+/// dimensionality other than `A`'s and `D`'s (naming `what`).
+pub fn read<A: Element, D: Dimension>(path: &Path, what: &str) -> Result<Array<A, D>> {
+    let (mut file, header) = checked_header(path, what)?;
+    if header.descr != A::DESCR {
+        bail!(
+            "reading {what}: its elements are '{}', but dol reads '{}' here ({})",
+            header.descr,
+            A::DESCR,
+            if A::DESCR == "<f8" {
+                "float64: numpy.save(path, a.astype(numpy.float64))"
+            } else {
+                "int64: numpy.save(path, a.astype(numpy.int64))"
+            }
+        );
+    }
+    if let Some(n) = D::NDIM
+        && n != header.shape.len()
+    {
+        bail!(
+            "reading {what}: it has {} dimension(s) (shape {:?}), but dol reads {n} here",
+            header.shape.len(),
+            header.shape
+        );
+    }
+    let count: usize = header.shape.iter().product();
+    let mut values = Vec::with_capacity(count);
+    let mut buf = vec![0u8; 8 << 13];
+    let mut left = count;
+    while left > 0 {
+        let chunk = left.min(buf.len() / 8);
+        file.read_exact(&mut buf[..chunk * 8])
+            .with_context(|| format!("reading {what}"))?;
+        values.extend(buf[..chunk * 8].chunks_exact(8).map(|b| {
+            let mut e = [0u8; 8];
+            e.copy_from_slice(b);
+            A::from_le(e)
+        }));
+        left -= chunk;
+    }
+    let shape = IxDyn(&header.shape);
+    let array = if header.fortran_order {
+        Array::from_shape_vec(shape.f(), values).map(|a| a.as_standard_layout().into_owned())
+    } else {
+        Array::from_shape_vec(shape, values)
+    }
+    .map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))?;
+    array
+        .into_dimensionality::<D>()
         .map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))
 }
 
-/// A number as a message shows it: plainly when it is of ordinary size, else in scientific
-/// notation (`1e300`, not a 301-digit integer).
+/// A number as a message shows it ([`dol_text::number`], the one formatter of every crate).
 #[must_use]
 pub fn number(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
+    dol_text::number(v)
 }
 
 /// The shape the header of the `.npy` file `path` declares (checked against the file's size as
@@ -113,21 +285,41 @@ pub fn number(v: f64) -> String {
 /// # Errors
 /// As [`read`].
 pub fn shape_of(path: &Path, what: &str) -> Result<Vec<usize>> {
-    Ok(checked_header(path, what)?.shape)
+    Ok(checked_header(path, what)?.1.shape)
 }
 
-/// The header of `path`, checked against the file's size.
-fn checked_header(path: &Path, what: &str) -> Result<Header> {
-    let meta = std::fs::metadata(path).with_context(|| format!("reading {what}"))?;
-    if !meta.is_file() {
-        bail!("{what} is not a regular file");
-    }
-    let mut head = Vec::with_capacity(4096);
-    std::fs::File::open(path)
+/// `path` opened (a regular file, without blocking), its header parsed and checked against the
+/// size of the opened file; the reader is left at the first byte of the data.
+fn checked_header(path: &Path, what: &str) -> Result<(std::io::BufReader<std::fs::File>, Header)> {
+    let file =
+        crate::store::folder::open_regular(path).with_context(|| format!("reading {what}"))?;
+    let have = file
+        .metadata()
         .with_context(|| format!("reading {what}"))?
-        .take(1 << 16)
-        .read_to_end(&mut head)
-        .with_context(|| format!("reading {what}"))?;
+        .len();
+    let mut reader = std::io::BufReader::new(file);
+    let mut head = Vec::with_capacity(4096);
+    let mut take = |head: &mut Vec<u8>, n: usize| {
+        (&mut reader)
+            .take(n as u64)
+            .read_to_end(head)
+            .with_context(|| format!("reading {what}"))
+    };
+    // The magic string and version, the header's length (2 bytes in version 1, 4 after), then
+    // exactly the header: the reader stops where the data start.
+    take(&mut head, 10)?;
+    if head.len() == 10 && head[6] != 1 {
+        take(&mut head, 2)?;
+    }
+    let len = match (head.get(6), head.len()) {
+        (Some(1), 10) => usize::from(u16::from_le_bytes([head[8], head[9]])),
+        (Some(_), 12) => u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize,
+        _ => 0,
+    };
+    if len > 1 << 20 {
+        bail!("reading {what}: its header claims {len} bytes, more than a .npy header has");
+    }
+    take(&mut head, len)?;
     let header =
         parse_header(&head).map_err(|e| ExperimentError::Store(format!("reading {what}: {e}")))?;
     // The bytes of the nonzero axes must be addressable (what `ndarray` asks of a shape, even
@@ -142,7 +334,6 @@ fn checked_header(path: &Path, what: &str) -> Result<Header> {
     let need = addressable
         .map(|b| if header.shape.contains(&0) { 0 } else { b })
         .and_then(|b| b.checked_add(header.data_offset));
-    let have = meta.len();
     if need.is_none_or(|n| n as u64 != have) {
         bail!(
             "reading {what}: its header declares shape {:?} of {}-byte elements ({} bytes with the header), but the file holds {have} bytes",
@@ -154,7 +345,7 @@ fn checked_header(path: &Path, what: &str) -> Result<Header> {
             )
         );
     }
-    Ok(header)
+    Ok((reader, header))
 }
 
 /// Checks that `array` has `expected` shape, where `None` leaves an axis free.
@@ -245,6 +436,24 @@ mod tests {
         ] {
             assert!(parse_header(&header(bad)).is_err(), "{bad}");
         }
+        // Every key once, no other: a second 'shape' (which a reader taking the last one would
+        // read past the size check of the first) and an unknown key are refused.
+        for bad in [
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3, 21), 'shape': (100000000, 27), }",
+            "{'descr': '<f8', 'descr': '<i8', 'fortran_order': False, 'shape': (3,), }",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3,), 'extra': 1, }",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3), }",
+            "{'descr': '<f8', 'fortran_order': 0, 'shape': (3,), }",
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3,), } trailing",
+        ] {
+            let e = parse_header(&header(bad)).unwrap_err();
+            assert!(!e.is_empty(), "{bad}");
+        }
+        let e = parse_header(&header(
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (3, 21), 'shape': (1, 2), }",
+        ))
+        .unwrap_err();
+        assert!(e.contains("'shape' twice"), "{e}");
         assert!(parse_header(b"\x93NUMP").is_err());
         assert!(parse_header(b"PK\x03\x04 not numpy at all").is_err());
     }
@@ -258,7 +467,7 @@ mod tests {
             header("{'descr': '<f8', 'fortran_order': False, 'shape': (100000000, 27), }"),
         )
         .unwrap();
-        let e = read::<ndarray::Array2<f64>>(&path, "w.npy").unwrap_err();
+        let e = read::<f64, ndarray::Ix2>(&path, "w.npy").unwrap_err();
         assert!(format!("{e:#}").contains("[100000000, 27]"), "{e:#}");
         // Overflowing products, too.
         std::fs::write(
@@ -270,7 +479,7 @@ mod tests {
             )),
         )
         .unwrap();
-        assert!(read::<ndarray::Array2<f64>>(&path, "w.npy").is_err());
+        assert!(read::<f64, ndarray::Ix2>(&path, "w.npy").is_err());
         // An axis of 2⁶⁴ − 1 beside one of 0 (no data, but no array either), in either order.
         for dims in [(u64::MAX, 0), (0, u64::MAX)] {
             std::fs::write(
@@ -281,7 +490,7 @@ mod tests {
                 )),
             )
             .unwrap();
-            let e = read::<ndarray::Array2<f64>>(&path, "w.npy").unwrap_err();
+            let e = read::<f64, ndarray::Ix2>(&path, "w.npy").unwrap_err();
             assert!(format!("{e:#}").contains("w.npy"), "{e:#}");
         }
         // A true one reads.
@@ -292,11 +501,25 @@ mod tests {
         expect_shape(&b, &[Some(3), None], "w.npy", "the config").unwrap();
         let e = expect_shape(&b, &[Some(3), Some(5)], "w.npy", "the config").unwrap_err();
         assert!(format!("{e}").contains("(3, 5)"), "{e}");
+        // Fortran order reads as the same array; another dtype is named.
+        let f = a.t().as_standard_layout().into_owned();
+        ndarray_npy::write_npy(&path, &f.t()).unwrap();
+        let back: ndarray::Array2<f64> = read(&path, "w.npy").unwrap();
+        assert_eq!(back, a);
+        ndarray_npy::write_npy(&path, &a.mapv(|x| x as i64)).unwrap();
+        let e = read::<f64, ndarray::Ix2>(&path, "w.npy").unwrap_err();
+        assert!(
+            format!("{e}").contains("'<i8'") && format!("{e}").contains("float64"),
+            "{e}"
+        );
+        let e = read::<i64, ndarray::Ix3>(&path, "w.npy").unwrap_err();
+        assert!(format!("{e}").contains("2 dimension(s)"), "{e}");
+        ndarray_npy::write_npy(&path, &a).unwrap();
         // One byte more than the header says: refused as well.
         let mut bytes = std::fs::read(&path).unwrap();
         bytes.push(0);
         std::fs::write(&path, bytes).unwrap();
-        assert!(read::<ndarray::Array2<f64>>(&path, "w.npy").is_err());
+        assert!(read::<f64, ndarray::Ix2>(&path, "w.npy").is_err());
     }
 
     use proptest::prelude::*;
@@ -327,8 +550,8 @@ mod tests {
             let addressable = shape.iter().filter(|&&d| d != 0).try_fold(8u64, |a, &d| a.checked_mul(d))
                 .is_some_and(|b| b <= isize::MAX as u64);
             let agrees = addressable && elements == Some(extra as u64);
-            let r1 = read::<ndarray::ArrayD<f64>>(&path, "claim.npy");
-            let r2 = read::<ndarray::ArrayD<i64>>(&path, "claim.npy");
+            let r1 = read::<f64, ndarray::IxDyn>(&path, "claim.npy");
+            let r2 = read::<i64, ndarray::IxDyn>(&path, "claim.npy");
             prop_assert_eq!(r1.is_ok(), agrees && !i8_type);
             prop_assert_eq!(r2.is_ok(), agrees && i8_type);
             if !agrees {

@@ -13,5 +13,5 @@ pub use greedy::{greedy, lazy_greedy};
 pub use local_search::{LOCAL_SEARCH_MAX_SWAPS, Maximizer, binomial, local_search, maximize};
 pub use selection::Selection;
 pub use smoothed::exact::{DISTRIBUTION_LIMIT, Expectation, Outcome};
-pub use smoothed::{GradSample, Regularizer, Sample, Scratch, SmoothedGreedy};
+pub use smoothed::{EPSILON, GradSample, Regularizer, Sample, Scratch, SmoothedGreedy};
 pub use stochastic::stochastic_greedy;

@@ -371,7 +371,9 @@ impl DataFolder {
                 self.manifest.files.insert(rel.clone(), entry.clone());
             }
         }
-        self.manifest.argv = std::env::args().collect();
+        self.manifest.argv = std::env::args_os()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect();
         self.manifest.write(self.staging.path())?;
         let kept = swap_in(&mut self.staging, &self.dir, &self.before)?;
         self.lock.keep();

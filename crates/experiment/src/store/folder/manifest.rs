@@ -187,7 +187,9 @@ impl Manifest {
         Self {
             dol_version: env!("CARGO_PKG_VERSION").into(),
             command: command.into(),
-            argv: std::env::args().collect(),
+            argv: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect(),
             config_sha256,
             files: BTreeMap::new(),
             inputs: BTreeMap::new(),

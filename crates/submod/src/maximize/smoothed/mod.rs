@@ -155,17 +155,24 @@ struct StepDist {
     total: f64,
 }
 
+/// The smoothing strengths ε a smoothed greedy accepts, `[1e-6, 1e6]`: below, `1/ε` times a gain
+/// of ordinary size overflows the softmax's exponent range and its gradient (a sampler that is
+/// greedy in all but name, with gradients of ±∞); above, the distribution is uniform to the last
+/// bit. Every caller (the trainer's `train.epsilon` and `epsilon_final`, the benches, the
+/// example, Python) takes this one range.
+pub const EPSILON: (f64, f64) = (1e-6, 1e6);
+
 impl SmoothedGreedy {
-    /// A smoothed greedy with the given regulariser and smoothing strength `ε > 0`.
+    /// A smoothed greedy with the given regulariser and smoothing strength `ε` in [`EPSILON`].
     ///
     /// # Errors
     /// [`Error::Parameter`] naming `epsilon` if it is not finite and positive.
     pub fn new(regularizer: Regularizer, epsilon: f64) -> Result<Self> {
-        if !(epsilon > 0.0 && epsilon.is_finite()) {
+        if !(epsilon.is_finite() && (EPSILON.0..=EPSILON.1).contains(&epsilon)) {
             return Err(Error::Parameter {
                 what: "epsilon",
                 value: epsilon,
-                reason: "must be finite and > 0",
+                reason: "out of range [1e-6, 1e6] (smaller overflows the softmax and its gradient, larger is uniform)",
             });
         }
         Ok(Self {
