@@ -243,3 +243,7 @@ def trainer_gradient(
 
 def fit_weights(features: ArrayLike, values: ArrayLike, ridge: float = 0.01) -> tuple[Floats, float]:
     """The nonnegative ridge fit of `dol fit`: (w, R²)."""
+
+def check_data_folder(path: str | os.PathLike[str]) -> str:
+    """Checks a data folder of `dol generate` as the CLI's steps do (every file listed, labelled
+    by its writer and unchanged; the road files unchanged); returns its path."""

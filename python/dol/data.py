@@ -8,8 +8,10 @@ lists (``tours.json``), the test contexts' fresh landings (``test_eval_landing_v
 scores the same weights through the same rollouts, and the two agree in coverage and in timed
 mode (tested).
 
-Every file is checked against the folder's ``manifest.json`` before it is read, as the CLI does:
-a file edited, replaced or copied in after ``dol`` wrote it is a ``ValueError`` naming it.
+The folder is checked by the CLI's own checks before anything is read (``_core.check_data_folder``:
+every file listed in ``manifest.json``, labelled by the step that writes it and unchanged, and the
+road files it was made from unchanged): a file edited, replaced or copied in after ``dol`` wrote
+it, or an edited road network, is a ``ValueError`` naming it.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import DecayFamily, World, greedy
+from . import DecayFamily, World, _core, greedy
 
 
 class DataFolder:
@@ -28,12 +30,8 @@ class DataFolder:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        manifest = self.path / "manifest.json"
-        if not manifest.is_file():
-            raise ValueError(f"path: {self.path} has no manifest.json: not a data folder of `dol generate`")
-        self._manifest = json.loads(manifest.read_text())
-        if self._manifest.get("command") != "generate":
-            raise ValueError(f"path: {self.path} holds the results of `dol {self._manifest.get('command')}`, not a data folder")
+        _core.check_data_folder(self.path)
+        self._manifest = json.loads((self.path / "manifest.json").read_text())
         self.layout = json.loads(self._read("layout.json"))
         self.tours = json.loads(self._read("tours.json"))
         self.n_g: int = self.layout["selections"]["n_g"]

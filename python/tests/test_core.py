@@ -378,10 +378,53 @@ def test_a_data_folder_is_read_as_strictly_as_the_cli_reads_it(data, tmp_path):
     z = np.load(copy / "test_z.npy")
     z[0, 0] += 1.0
     np.save(copy / "test_z.npy", z)
-    with pytest.raises(ValueError, match="^name: .*test_z.npy"):
-        DataFolder(copy).load("test_z")
+    # The CLI's own checks, before anything is read: the edited array, named.
+    with pytest.raises(ValueError, match="^path: .*test_z.npy was changed"):
+        DataFolder(copy)
     with pytest.raises(ValueError, match="^path:"):
         DataFolder(tmp_path)
+    # The config a world is built from is checked too: an edited config.toml (timed recharging
+    # with a one-second wait) is refused, not scored as zero recharges.
+    cfg = tmp_path / "cfg"
+    shutil.copytree(folder, cfg)
+    text = (cfg / "config.toml").read_text()
+    (cfg / "config.toml").write_text(text.replace('"coverage"', '"timed"').replace("max_wait_s = 3600.0", "max_wait_s = 1.0"))
+    for read in (DataFolder, dol.World.from_data_folder):
+        with pytest.raises(ValueError, match="^path: .*config.toml was changed"):
+            read(cfg)
+    # A file written into the folder after the run is refused as the CLI refuses it.
+    extra = tmp_path / "extra"
+    shutil.copytree(folder, extra)
+    (extra / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="^path: .*notes.txt"):
+        DataFolder(extra)
+
+
+def test_python_refuses_what_the_world_cannot_produce():
+    fam = dol.DecayFamily(np.array([[1, 0, 2], [0, 1, 1], [2, 2, 0], [1, 1, 1], [0, 0, 3], [3, 0, 0]]))
+    w = np.ones(9)
+    with pytest.raises(ValueError, match="^epsilon: .*out of range"):
+        dol.trainer_gradient("dol", fam, w, w, 3, epsilon=1e-320)
+    with pytest.raises(ValueError, match="^sigma: .*out of range"):
+        dol.trainer_gradient("pfyl", fam, w, w, 3, sigma=0.0)
+    with pytest.raises(ValueError, match="1e308 is out of range"):
+        dol.fit_weights(np.ones((5, 3)), np.full(5, 1e308))
+    a, b = dol.World(setting=(15, 3)), dol.World(setting=(6, 3))
+    with pytest.raises(ValueError, match="^context: not a context of this World"):
+        b.simulate(a.contexts(0)[0][0], 5)
+    r = b.simulate(b.contexts(0)[0][0], 5)
+    with pytest.raises(ValueError, match="^selection: 10 tours, but this World has n_g = 3"):
+        b.expected_recharged(r, list(range(10)))
+    with pytest.raises(ValueError, match="^landing_vertex: holds no rollout"):
+        b.recharged(np.zeros((0, 6), dtype=int), np.zeros((0, 6)), [0, 1, 2])
+    with pytest.raises(ValueError, match="complex"):
+        dol.DecayFamily(np.array([[1 + 1j, 0], [0, 1]]))
+    with pytest.raises(ValueError, match="masked"):
+        dol.DecayFamily(np.ma.masked_array([[1, 0], [0, 1]], mask=[[1, 0], [0, 0]]))
+    # Seeds take the whole u64 range, and say the right one past it.
+    assert len(dol.World().contexts(2**64 - 1)[0]) > 0
+    with pytest.raises(ValueError, match=r"\[0, 18446744073709551615\]"):
+        dol.World().contexts(2**64)
 
 
 def test_exact_and_local_search_from_python_against_brute_force():

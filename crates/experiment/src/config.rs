@@ -412,10 +412,11 @@ pub fn named(
 pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
     let config = match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|source| ExperimentError::Io {
-                path: p.to_path_buf(),
-                source,
-            })?;
+            let text =
+                dol_sim::config::read_config_text(p).map_err(|source| ExperimentError::Io {
+                    path: p.to_path_buf(),
+                    source,
+                })?;
             let mut c =
                 toml::from_str::<ReproConfig>(&text).map_err(|e| ExperimentError::Parse {
                     name: format!("config {}", p.display()),

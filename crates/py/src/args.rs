@@ -57,8 +57,9 @@ pub(crate) fn whole(x: &Bound<'_, PyAny>, arg: &str, lo: u64, hi: u64) -> PyResu
         return Err(not());
     }
     let index = x.call_method0("__index__").map_err(|_| not())?;
-    match index.extract::<i64>() {
-        Ok(v) if v >= 0 && (v as u64) >= lo && (v as u64) <= hi => Ok(v as u64),
+    // Every u64, 2⁶⁴ − 1 included (a seed); beyond, or negative, out of range.
+    match index.extract::<u64>() {
+        Ok(v) if v >= lo && v <= hi => Ok(v),
         _ => Err(not()),
     }
 }
@@ -141,6 +142,21 @@ pub(crate) fn floats(
     ndim: usize,
 ) -> PyResult<(Vec<usize>, Vec<f64>)> {
     let np = x.py().import("numpy")?;
+    // A masked array's mask, or a complex array's imaginary part, would be dropped silently by
+    // the conversion to float64: refused instead.
+    let ma = np.getattr("ma")?;
+    if ma.call_method1("isMaskedArray", (x,))?.is_truthy()? {
+        return Err(bad(
+            name,
+            "is a masked array; dol does not read masks: fill it (a.filled(value)) or drop the masked entries",
+        ));
+    }
+    if np.call_method1("iscomplexobj", (x,))?.is_truthy()? {
+        return Err(bad(
+            name,
+            "holds complex numbers; dol reads real numbers only",
+        ));
+    }
     let arr = np
         .call_method1("asarray", (x, "float64"))
         .map_err(|e| bad(name, format!("cannot be read as numbers ({e})")))?;

@@ -35,6 +35,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(losses::standard_normal, m)?)?;
     m.add_function(wrap_pyfunction!(losses::trainer_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(world::split_offset, m)?)?;
+    m.add_function(wrap_pyfunction!(world::check_data_folder, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

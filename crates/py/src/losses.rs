@@ -163,10 +163,26 @@ pub(crate) fn trainer_gradient<'py>(
         ..TrainConfig::default()
     };
     let sigma = sigma.map_or(Ok(0.5), |s| real(s, "sigma"))?;
-    if !(0.0..=1e6).contains(&sigma) {
-        return Err(bad("sigma", format!("{sigma} must lie in [0, 1e6]")));
+    if !(sigma > 0.0 && sigma <= 1e6) {
+        return Err(bad(
+            "sigma",
+            format!(
+                "{} is out of range (0, 1e6]: PFYL's perturbation needs a positive scale (the trainer's train.pfyl_sigma)",
+                dol_text::number(sigma)
+            ),
+        ));
     }
     let epsilon = epsilon.map_or(Ok(config.epsilon), |e| real(e, "epsilon"))?;
+    let (lo, hi) = dol_submod::EPSILON;
+    if !(lo..=hi).contains(&epsilon) {
+        return Err(bad(
+            "epsilon",
+            format!(
+                "{} is out of range [1e-6, 1e6] (the smoothed greedy's, as train.epsilon)",
+                dol_text::number(epsilon)
+            ),
+        ));
+    }
     let stream = whole_or(stream, "stream", 0, (0, u64::MAX))?;
     let objects = family_objects(family, "family")?;
     if objects.len() != 1 {

@@ -88,6 +88,22 @@ pub(crate) fn config_file(
 }
 
 impl PyWorld {
+    /// A selection of this world's tours: distinct indices, at most `n_g` (its UGVs).
+    fn tours_of(&self, selection: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
+        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        if s.len() > self.setting.n_g {
+            return Err(bad(
+                "selection",
+                format!(
+                    "{} tours, but this World has n_g = {} UGVs to drive them",
+                    s.len(),
+                    self.setting.n_g
+                ),
+            ));
+        }
+        Ok(s)
+    }
+
     /// The timed family's events up to `horizon_s`, which must be a positive finite number.
     fn events(&self, horizon_s: &Bound<'_, PyAny>) -> PyResult<dol_learn::TimeEvents> {
         let h: f64 = horizon_s
@@ -324,12 +340,9 @@ impl PyWorld {
             seed: u64,
             config: dol_experiment::config::ReproConfig,
         }
-        let os = path.py().import("os")?;
-        let fspath = os
-            .call_method1("fspath", (path,))
-            .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
-        let file = std::path::Path::new(&text(&fspath, "path")?).join("config.toml");
-        let t = std::fs::read_to_string(&file)
+        let dir = check_data_folder(path)?;
+        let file = std::path::Path::new(&dir).join("config.toml");
+        let t = dol_sim::config::read_config_text(&file)
             .map_err(|e| bad("path", format!("cannot read {}: {e}", file.display())))?;
         let made: Made = toml::from_str(&t).map_err(|e| {
             bad(
@@ -362,6 +375,12 @@ impl PyWorld {
             ));
         }
         let (r, u) = vertex.dim();
+        if r == 0 {
+            return Err(bad(
+                "landing_vertex",
+                "holds no rollout: an expected number recharged needs at least one",
+            ));
+        }
         if u != self.setting.n_a {
             return Err(bad(
                 "landing_vertex",
@@ -396,7 +415,7 @@ impl PyWorld {
             n_uavs: u,
             landings,
         };
-        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let s = self.tours_of(selection)?;
         let rc = &self.world.config().recharge;
         Ok(RechargeTable::new(&self.world, &rollouts, rc.mode, rc.max_wait_s).expected(&s))
     }
@@ -492,6 +511,14 @@ impl PyWorld {
         let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
         let index = whole_or(index, "index", 0, (0, u64::MAX))?;
         let ctx = context.get().inner.clone();
+        if let Err((i, why)) = self.world.check_features(&ctx.features(), self.setting.n_a) {
+            return Err(bad(
+                "context",
+                format!(
+                    "not a context of this World (entry {i} of its features: {why}); draw it with this World's contexts()"
+                ),
+            ));
+        }
         let landings = rollouts as u128 * ctx.circles.len() as u128;
         if landings > dol_experiment::config::limits::LANDINGS {
             return Err(bad(
@@ -587,11 +614,27 @@ impl PyWorld {
         selection: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
         let rollouts = self.own(rollouts)?;
-        let s = self::selection(selection, "selection", self.world.tours().len())?;
+        let s = self.tours_of(selection)?;
         let r = &self.world.config().recharge;
         let table = RechargeTable::new(&self.world, &rollouts.inner, r.mode, r.max_wait_s);
         Ok(table.expected(&s))
     }
+}
+
+/// Checks a data folder of `dol generate` as the CLI's steps check it before reading it (every
+/// file listed in its manifest, labelled by the step that writes it, unchanged, and the road
+/// files it was made from unchanged), and returns its path; a `ValueError` naming the file
+/// otherwise. `dol.data.DataFolder` and `World.from_data_folder` read through it.
+#[pyfunction]
+pub(crate) fn check_data_folder(path: &Bound<'_, PyAny>) -> PyResult<String> {
+    let os = path.py().import("os")?;
+    let fspath = os
+        .call_method1("fspath", (path,))
+        .map_err(|_| bad("path", format!("{} is not a path", shown(path))))?;
+    let dir = text(&fspath, "path")?;
+    dol_experiment::store::folder::verify_data_folder(std::path::Path::new(&dir))
+        .map_err(|e| bad("path", chain(&e)))?;
+    Ok(dir)
 }
 
 /// The stream offset of a split's first context (`"train"`, `"val"`, `"test"`).

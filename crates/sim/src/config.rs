@@ -93,6 +93,36 @@ fn four_numbers<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 4
     })
 }
 
+/// The most bytes a config file may have (the bundled ones are a few kilobytes).
+pub const CONFIG_BYTES: u64 = 16 << 20;
+
+/// Reads a config file's text: a regular file of at most [`CONFIG_BYTES`], so that a FIFO or a
+/// device in its place is an error, not a wait without end. Every config reader (world and
+/// experiment configs, a data folder's `config.toml`, Python's) reads through here.
+///
+/// # Errors
+/// A file that cannot be read, is not a regular file, is too large or is not UTF-8.
+pub fn read_config_text(path: &Path) -> std::io::Result<String> {
+    use std::io::Read as _;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::other(
+            "not a regular file (a FIFO, a device or a folder)",
+        ));
+    }
+    if meta.len() > CONFIG_BYTES {
+        return Err(std::io::Error::other(format!(
+            "{} bytes, more than the {CONFIG_BYTES} a config may have",
+            meta.len()
+        )));
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(CONFIG_BYTES + 1)
+        .read_to_string(&mut text)?;
+    Ok(text)
+}
+
 /// `road.osm_bbox`: exactly four numbers.
 fn four_degrees<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 4]>, D::Error> {
     let v = Vec::<f64>::deserialize(d)?;
@@ -412,7 +442,7 @@ impl WorldConfig {
     /// # Errors
     /// [`SimError::Io`] and the errors of [`WorldConfig::from_toml`].
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        let text = read_config_text(path).map_err(|source| SimError::Io {
             path: path.to_path_buf(),
             source,
         })?;

@@ -298,6 +298,83 @@ impl Context {
     }
 }
 
+impl World {
+    /// Whether `z` is a context vector this world can draw ([`Context::sample`]): `n_uavs`
+    /// circles with centres in the area and radii in `uav.radius_*_m`, then the wind's shape
+    /// and scale in their ranges and its direction in `[0, 2π)`. A context of another world
+    /// (another number of UAVs, another area) or a vector edited by hand is refused naming the
+    /// entry, its value and the range.
+    ///
+    /// # Errors
+    /// The first entry out of its range, as `(entry index, message)`.
+    pub fn check_features(
+        &self,
+        z: &[f64],
+        n_uavs: usize,
+    ) -> std::result::Result<(), (usize, String)> {
+        let (u, w) = (&self.config.uav, &self.config.wind);
+        let want = 3 * n_uavs + 3;
+        if z.len() != want {
+            return Err((
+                0,
+                format!(
+                    "{} entries, but a context of {n_uavs} UAVs has {want} (3 per UAV and 3 of wind)",
+                    z.len()
+                ),
+            ));
+        }
+        let a = self.area_m;
+        let n = dol_text::number;
+        // A little slack for the last bit of a value that went through a file.
+        let slack = |x: f64| 1e-9 * x.abs().max(1.0);
+        let range = |i: usize, what: &str, v: f64, lo: f64, hi: f64, open_hi: bool| {
+            let inside = v.is_finite()
+                && v >= lo - slack(lo)
+                && if open_hi { v < hi } else { v <= hi + slack(hi) };
+            if inside {
+                Ok(())
+            } else {
+                Err((
+                    i,
+                    format!(
+                        "{what} = {} is out of range [{}, {}{} (what this world draws)",
+                        n(v),
+                        n(lo),
+                        n(hi),
+                        if open_hi { ")" } else { "]" }
+                    ),
+                ))
+            }
+        };
+        for k in 0..n_uavs {
+            let (x, y, r) = (z[3 * k], z[3 * k + 1], z[3 * k + 2]);
+            range(
+                3 * k,
+                &format!("UAV {k}'s centre x_m"),
+                x,
+                a[0],
+                a[2],
+                false,
+            )?;
+            range(
+                3 * k + 1,
+                &format!("UAV {k}'s centre y_m"),
+                y,
+                a[1],
+                a[3],
+                false,
+            )?;
+            let (lo, hi) = (u.radius_min_m, u.radius_max_m);
+            range(3 * k + 2, &format!("UAV {k}'s radius_m"), r, lo, hi, false)?;
+        }
+        let i = 3 * n_uavs;
+        range(i, "the wind's shape", z[i], w.shape_min, w.shape_max, false)?;
+        let (lo, hi) = (w.scale_min_mps, w.scale_max_mps);
+        range(i + 1, "the wind's scale_mps", z[i + 1], lo, hi, false)?;
+        range(i + 2, "the wind's direction_rad", z[i + 2], 0.0, TAU, true)
+    }
+}
+
 /// A point uniform in the intersection of the disc (`centre`, `r`) and the box `a` (which holds
 /// `centre`), by rejection from the box's part of the disc's bounding square: each quadrant of
 /// that part lies at least π/4 inside the disc, so a draw is accepted with probability ≥ π/4.

@@ -270,6 +270,20 @@ fn error_messages_name_the_field() {
     let e = SmoothedGreedy::new(Regularizer::Quadratic, 0.0).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "epsilon = 0 is invalid: must be finite and > 0"
+        "epsilon = 0 is invalid: out of range [1e-6, 1e6] (smaller overflows the softmax and its gradient, larger is uniform)"
     );
+    // The edges of the one range are accepted, the numbers beyond them are not.
+    for (eps, ok) in [
+        (1e-6, true),
+        (1e6, true),
+        (1e-320, false),
+        (1e308, false),
+        (f64::NAN, false),
+    ] {
+        assert_eq!(
+            SmoothedGreedy::new(Regularizer::Entropy, eps).is_ok(),
+            ok,
+            "{eps}"
+        );
+    }
 }

@@ -322,7 +322,7 @@ fn small_epsilon_recovers_greedy() {
         let card = Cardinality::new(15, 4).unwrap();
         let g = greedy(&f, &card).unwrap().items;
         for reg in REGULARIZERS {
-            let sg = SmoothedGreedy::new(reg, 1e-7).unwrap();
+            let sg = SmoothedGreedy::new(reg, 1e-6).unwrap();
             for _ in 0..20 {
                 let s = sg.sample(&f, &card, &mut r).unwrap();
                 assert_eq!(s.items, g, "{reg:?} seed {seed}");

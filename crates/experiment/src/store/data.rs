@@ -67,7 +67,7 @@ pub fn landing_key(method: Method) -> &'static str {
 /// otherwise score one world's data on another).
 pub fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
     let path = data.join("config.toml");
-    let text = std::fs::read_to_string(&path).with_context(|| {
+    let text = dol_sim::config::read_config_text(&path).with_context(|| {
         format!(
             "reading {} (run `dol generate --data {}` first)",
             path.display(),
@@ -271,6 +271,19 @@ pub fn read_evaluated(data: &Path, split: Split, shapes: &Shapes) -> Result<Vec<
     let val_file = format!("{name}_values.npy");
     let vals: Array2<f64> = npy_shaped(data, &val_file, &[Some(n), Some(f)])?;
     finite(data, &val_file, &vals)?;
+    // A value is an expected number of UAVs recharged: within [0, n_a].
+    if let Some(((i, j), v)) = vals
+        .indexed_iter()
+        .find(|(_, v)| !(0.0..=shapes.n_a as f64).contains(*v))
+    {
+        bail!(
+            "{}: entry [{i}, {j}] = {} is out of range [0, {}]: a value is the expected number of the {} UAVs recharged",
+            data.join(&val_file).display(),
+            super::npy::number(*v),
+            shapes.n_a,
+            shapes.n_a
+        );
+    }
     (0..n)
         .map(|i| {
             let selections = (0..f)
@@ -349,6 +362,26 @@ pub fn tables(
         .collect()
 }
 
+/// Refuses a context vector the world cannot draw ([`World::check_features`]), naming the file,
+/// the row, the column and the range.
+///
+/// # Errors
+/// The first entry out of its range.
+pub fn check_contexts(
+    data: &Path,
+    name: &str,
+    z: &Array2<f64>,
+    world: &World,
+    n_a: usize,
+) -> Result<()> {
+    for (i, row) in z.outer_iter().enumerate() {
+        if let Err((j, why)) = world.check_features(&row.to_vec(), n_a) {
+            bail!("{}: entry [{i}, {j}]: {why}", data.join(name).display());
+        }
+    }
+    Ok(())
+}
+
 /// Refuses a NaN or infinite entry of `name`, naming the file, the row and the column.
 pub fn finite(data: &Path, name: &str, a: &Array2<f64>) -> Result<()> {
     if let Some(((i, j), v)) = a.indexed_iter().find(|(_, v)| !v.is_finite()) {
@@ -379,6 +412,7 @@ pub fn read_prepared(
     let z_file = format!("{name}_z.npy");
     let z_arr: Array2<f64> = npy_shaped(data, &z_file, &[Some(n), Some(shapes.dz())])?;
     finite(data, &z_file, &z_arr)?;
+    check_contexts(data, &z_file, &z_arr, world, shapes.n_a)?;
     let w_file = format!("{name}_w.npy");
     if !data.join(&w_file).exists() {
         bail!(

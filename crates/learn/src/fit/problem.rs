@@ -16,6 +16,9 @@ pub struct Fit {
     pub rmse: f64,
 }
 
+/// The largest magnitude of a feature or value the fit takes.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
 pub(super) fn check(features: &[Vec<f64>], values: &[f64], xi: f64) -> Result<usize> {
     if features.is_empty() {
         return Err(LearnError::Data("no evaluated selections to fit".into()));
@@ -42,6 +45,19 @@ pub(super) fn check(features: &[Vec<f64>], values: &[f64], xi: f64) -> Result<us
         return Err(LearnError::Data(
             "features and values must be finite".into(),
         ));
+    }
+    // Squares and sums of squares of larger magnitudes overflow f64 (the fit would give ∞ or
+    // NaN weights): an expected count is far below this.
+    if let Some(v) = features
+        .iter()
+        .flatten()
+        .chain(values)
+        .find(|v| v.abs() > MAX_MAGNITUDE)
+    {
+        return Err(LearnError::Data(format!(
+            "a feature or value of {} is out of range [-1e150, 1e150], past which the fit's sums of squares overflow",
+            dol_text::number(*v)
+        )));
     }
     if !(xi >= 0.0 && xi.is_finite()) {
         return Err(LearnError::Data(format!(

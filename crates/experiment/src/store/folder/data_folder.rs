@@ -85,6 +85,74 @@ fn check_labels(manifest: &Manifest, dir: &Path, shown: &Path) -> Result<()> {
     Ok(())
 }
 
+/// How a check treats each file, and what it advises for one missing or changed.
+type Policy<'a> = (
+    &'a dyn Fn(&FileEntry) -> Check,
+    &'a dyn Fn(&FileEntry) -> String,
+);
+
+/// The manifest of the data folder `dir` (shown as `shown`), checked as every step checks it:
+/// `generate`'s, listing every file in the folder, each labelled with the step that writes its
+/// name; with `verify`, every file and input checked by its policy.
+fn checked_manifest(dir: &Path, shown: &Path, verify: Option<Policy<'_>>) -> Result<Manifest> {
+    let Some(manifest) = Manifest::read(dir)? else {
+        bail!(
+            "{} has no {MANIFEST}: run `dol generate --data {}` first",
+            shown.display(),
+            shown.display()
+        );
+    };
+    if manifest.command != "generate" {
+        bail!(
+            "{} holds the results of `dol {}`, not a data folder of `dol generate`",
+            shown.display(),
+            manifest.command
+        );
+    }
+    let unlisted: Vec<String> = files_under(dir, "--data")?
+        .into_iter()
+        .filter(|r| !manifest.files.contains_key(r))
+        .collect();
+    if !unlisted.is_empty() {
+        bail!(
+            "{} holds {}, which its {MANIFEST} does not list (a file copied in, or left by a step that did not finish): dol reads only what it can verify; move them out of the folder",
+            shown.display(),
+            listing(&unlisted)
+        );
+    }
+    check_labels(&manifest, dir, shown)?;
+    if let Some((check, fix_for)) = verify {
+        manifest.verify_with(dir, check, fix_for)?;
+    }
+    Ok(manifest)
+}
+
+/// Checks the data folder `dir` for reading, as the steps check it (every file listed, labelled
+/// by its writer, intact, and every input unchanged), without locking or writing anything: what
+/// Python's `dol.data.DataFolder` and `dol.World.from_data_folder` read through.
+///
+/// # Errors
+/// As [`DataFolder::open`], for every file.
+pub fn verify_data_folder(dir: &Path) -> Result<Manifest> {
+    if !dir.is_dir() {
+        bail!(
+            "data folder {} does not exist{}",
+            dir.display(),
+            if dir.exists() { " (it is a file)" } else { "" }
+        );
+    }
+    let shown = dir.to_path_buf();
+    let resolved = resolve(dir, "--data")?;
+    let fix_for = |e: &FileEntry| {
+        format!(
+            "rerun `dol {}` on {} (and the steps after it)",
+            e.step,
+            shown.display()
+        )
+    };
+    checked_manifest(&resolved, &shown, Some((&|_| Check::Intact, &fix_for)))
+}
+
 /// A data folder of `dol generate/fit/train/evaluate`, locked for one step. The step reads the
 /// verified folder ([`DataFolder::dir`]) and writes its files into a staging folder
 /// ([`DataFolder::out`]); [`DataFolder::finish`] carries the files that stay valid over and
@@ -154,36 +222,14 @@ impl DataFolder {
             }
         };
         let check = |full: bool| -> Result<Manifest> {
-            let Some(manifest) = Manifest::read(&dir)? else {
-                bail!(
-                    "{} has no {MANIFEST}: run `dol generate --data {}` first",
-                    shown.display(),
-                    shown.display()
-                );
-            };
-            if manifest.command != "generate" {
-                bail!(
-                    "{} holds the results of `dol {}`, not a data folder of `dol generate`",
-                    shown.display(),
-                    manifest.command
-                );
-            }
-            let unlisted: Vec<String> = files_under(&dir, "--data")?
-                .into_iter()
-                .filter(|r| !manifest.files.contains_key(r))
-                .collect();
-            if !unlisted.is_empty() {
-                bail!(
-                    "{} holds {}, which its {MANIFEST} does not list (a file copied in, or left by a step that did not finish): dol reads only what it can verify; move them out of the folder",
-                    shown.display(),
-                    listing(&unlisted)
-                );
-            }
-            check_labels(&manifest, &dir, &shown)?;
-            if full {
-                manifest.verify_with(&dir, &check, &fix_for)?;
-            }
-            Ok(manifest)
+            checked_manifest(
+                &dir,
+                &shown,
+                full.then_some((
+                    &check as &dyn Fn(&FileEntry) -> Check,
+                    &fix_for as &dyn Fn(&FileEntry) -> String,
+                )),
+            )
         };
         check(false)?;
         let mut lock = lock(&dir, false, "--data")?;

@@ -23,7 +23,7 @@ mod names;
 mod staging;
 mod tree;
 
-pub use data_folder::{DataFolder, STEPS};
+pub use data_folder::{DataFolder, STEPS, verify_data_folder};
 pub use lock::{FolderLock, lock};
 pub use manifest::{
     Check, FileEntry, InputEntry, Manifest, open_regular, sha256_file, sha256_file_within,
