@@ -68,7 +68,8 @@ impl Decide {
     /// `exact` with more than [`limits::EXACT_SELECTIONS`] selections.
     pub fn maximizer(self, n_tours: usize, n_g: usize) -> Result<dol_submod::Maximizer> {
         use dol_submod::Maximizer;
-        let count = dol_submod::binomial(n_tours, n_g);
+        // What exact search walks: every set of at most n_g tours (one counting for both).
+        let count = dol_submod::subsets_up_to(n_tours, n_g, limits::EXACT_SELECTIONS + 1);
         Ok(match self {
             Self::Auto if count <= limits::EXACT_SELECTIONS => Maximizer::Exact,
             Self::Auto | Self::LocalSearch => Maximizer::LocalSearch,
@@ -78,7 +79,7 @@ impl Decide {
                 return Err(ExperimentError::config(
                     "experiment.decide",
                     format!(
-                        "\"exact\" would enumerate C({n_tours}, {n_g}) = {count} selections, more than {}; use \"auto\" or \"local-search\"",
+                        "\"exact\" would walk more than {} sets (every set of at most {n_g} of {n_tours} tours); use \"auto\" or \"local-search\", or a setting with fewer UGVs",
                         limits::EXACT_SELECTIONS
                     ),
                 ));

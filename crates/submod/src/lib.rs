@@ -81,7 +81,7 @@ pub use estimator::{Baseline, exact_gradient, score_function};
 pub use maximize::{
     EPSILON, Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
     SmoothedGreedy, binomial, branch_and_bound, exhaustive, greedy, lazy_greedy, local_search,
-    maximize, stochastic_greedy,
+    maximize, stochastic_greedy, subsets_up_to,
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{

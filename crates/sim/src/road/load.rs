@@ -372,6 +372,25 @@ fn row_of<T: DeserializeOwned>(
         }
         .and_then(|c| usize::try_from(c).ok());
         match at.and_then(|c| Some((header.get(c)?, record.get(c)?))) {
+            // A node id is a whole number of 64 bits: one with more is out of range, not junk.
+            Some((field, raw))
+                if ["id", "from", "to"].contains(&field)
+                    && !raw.is_empty()
+                    && raw
+                        .trim_start_matches('-')
+                        .bytes()
+                        .all(|b| b.is_ascii_digit()) =>
+            {
+                record_err(
+                    path,
+                    line,
+                    format!(
+                        "`{field}` = {raw} is out of range: node ids are whole numbers in [{}, {}]",
+                        i64::MIN,
+                        i64::MAX
+                    ),
+                )
+            }
             Some((field, raw)) => record_err(
                 path,
                 line,

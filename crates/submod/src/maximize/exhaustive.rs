@@ -226,7 +226,11 @@ impl<O: Objective + ?Sized, C: Constraint + ?Sized> Bounded<'_, O, C> {
 }
 
 /// `Σ_{i ≤ r} C(n, i)`, saturating at `cap`.
-fn subsets_up_to(n: usize, r: usize, cap: u128) -> u128 {
+/// The sets of at most `r` of `n` items, `Σ_{j ≤ r} C(n, j)` (saturating at `cap`): what
+/// [`exhaustive`] and [`branch_and_bound`] walk, and so what a caller choosing between exact
+/// search and a heuristic must count.
+#[must_use]
+pub fn subsets_up_to(n: usize, r: usize, cap: u128) -> u128 {
     let mut total: u128 = 1;
     let mut binom: u128 = 1;
     for i in 1..=r {

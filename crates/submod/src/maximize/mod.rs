@@ -8,7 +8,7 @@ mod selection;
 mod smoothed;
 mod stochastic;
 
-pub use exhaustive::{EXHAUSTIVE_LIMIT, branch_and_bound, exhaustive};
+pub use exhaustive::{EXHAUSTIVE_LIMIT, branch_and_bound, exhaustive, subsets_up_to};
 pub use greedy::{greedy, lazy_greedy};
 pub use local_search::{LOCAL_SEARCH_MAX_SWAPS, Maximizer, binomial, local_search, maximize};
 pub use selection::Selection;
