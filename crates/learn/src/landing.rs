@@ -980,6 +980,19 @@ impl LandingModel {
     }
 }
 
+/// A predictor with a landing model's place network as its parameters, trained by that
+/// network's cross-entropy ([`train_landing_model`](crate::train_landing_model)).
+pub trait PlaceModel: Predictor {
+    /// The place network.
+    fn place(&self) -> &LandingModel;
+}
+
+impl PlaceModel for LandingModel {
+    fn place(&self) -> &LandingModel {
+        self
+    }
+}
+
 /// One context for [`train_landing_model`]: its raw context vector and where its UAVs landed.
 pub struct LandingExample<'a> {
     /// The decision-side example (raw `z`, the landing family's true weights, the oracle).
@@ -998,7 +1011,7 @@ pub struct LandingExample<'a> {
 ///
 /// # Errors
 /// Invalid options, empty data, malformed landings, or a diverging network.
-pub fn train_landing_model<F: LinearFamily, M: crate::timed::PlaceModel>(
+pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
     family: &F,
     k: usize,
     init: M,

@@ -29,7 +29,7 @@ pub use fit::{
     fit_weights_normal, fit_weights_projected_gradient,
 };
 pub use landing::{
-    LandingExample, LandingModel, Landings, UAV_FEATURES, train_landing_model, uav_rows,
+    LandingExample, LandingModel, Landings, PlaceModel, UAV_FEATURES, train_landing_model, uav_rows,
 };
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};
@@ -39,7 +39,5 @@ pub use spec::{
     Example, GradientKind, LinearFamily, Method, PredictorKind, SelectionValue, TrainConfig,
     decide, decide_with,
 };
-pub use timed::{
-    LandingTimeModel, LandingTimes, PlaceModel, TimeEvents, TimedLanding, timed_weights,
-};
+pub use timed::{LandingTimeModel, LandingTimes, TimeEvents, TimedLanding, timed_weights};
 pub use train::{EarlyStopping, EpochLog, Trained, Trainer, TrainingSet, run_epoch, train};

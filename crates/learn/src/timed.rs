@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::landing::{LandingModel, all_uav_rows, uav_rows};
+use crate::landing::{LandingModel, PlaceModel, all_uav_rows, uav_rows};
 use crate::mlp::{Adam, Mlp, Predictor, Standardizer};
 use crate::spec::TrainConfig;
 
@@ -484,19 +484,6 @@ impl Predictor for TimedLanding {
 
     fn params_mut(&mut self) -> &mut [f64] {
         self.place.params_mut()
-    }
-}
-
-/// A predictor with a landing model's place network as its parameters, trained by that
-/// network's cross-entropy ([`train_landing_model`](crate::train_landing_model)).
-pub trait PlaceModel: Predictor {
-    /// The place network.
-    fn place(&self) -> &LandingModel;
-}
-
-impl PlaceModel for LandingModel {
-    fn place(&self) -> &LandingModel {
-        self
     }
 }
 

@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::args::{ModelArg, Repetitions, count, median};
+use crate::args::{ModelArg, Repetitions, check_product, check_work, count, median};
 
 /// The benches.
 #[derive(Debug, Subcommand)]
@@ -41,37 +41,6 @@ pub enum BenchCommand {
     /// (every item's gain kept in its state) against a weighted coverage of the same covers
     /// and weights (gains summed afresh), in the same command.
     Coverage(super::bench_coverage::CoverageArgs),
-}
-
-/// The most elementary steps (gain evaluations times their cost, multiply-adds) one bench run
-/// may ask for, repetitions included: about a minute at the benches' slowest rate here.
-pub const WORK_BUDGET: f64 = 2e10;
-
-/// Refuses a bench whose estimated work, `sizes`' product, exceeds [`WORK_BUDGET`], with the
-/// estimate in the message.
-pub fn check_work(what: &str, sizes: &[(&str, usize)]) -> Result<()> {
-    let work: f64 = sizes.iter().map(|&(_, v)| v as f64).product();
-    if work > WORK_BUDGET {
-        let names: Vec<String> = sizes.iter().map(|(n, v)| format!("{n} {v}")).collect();
-        bail!(
-            "{what}: {} is about {work:.1e} steps of work, more than the {WORK_BUDGET:.0e} a bench may take (about a minute here); make them smaller",
-            names.join(" × "),
-        );
-    }
-    Ok(())
-}
-
-/// Refuses sizes whose product (what a bench holds in memory) exceeds `limit`.
-pub fn check_product(what: &str, sizes: &[(&str, usize)], limit: u128) -> Result<()> {
-    let product: u128 = sizes.iter().map(|&(_, v)| v as u128).product();
-    if product > limit {
-        let names: Vec<String> = sizes.iter().map(|(n, v)| format!("{n} {v}")).collect();
-        bail!(
-            "{what}: {} is {product} entries in memory, more than {limit}; make them smaller",
-            names.join(" × ")
-        );
-    }
-    Ok(())
 }
 
 /// Arguments of `dol bench fit` (defaults: the large world's contexts).

@@ -109,14 +109,14 @@ fn instances(args: &CoverageArgs) -> Result<Instances> {
             dol_text::number(args.epsilon)
         );
     }
-    super::bench::check_product(
+    crate::args::check_product(
         "dol bench coverage",
         &[("--items", args.items), ("--cover", args.cover)],
         50_000_000,
     )?;
     // Each sample's k steps update the gains of the items sharing each newly covered element;
     // the local search and the fresh-sum objective cost about as much again.
-    super::bench::check_work(
+    crate::args::check_work(
         "dol bench coverage",
         &[
             ("--reps", args.out.reps),

@@ -125,7 +125,7 @@ pub trait Figure {
 pub fn render<F: Figure>(path: &Path, figure: &F) -> Result<Geometry> {
     register_fonts();
     let geometry = if path.extension().is_some_and(|e| e == "png") {
-        let root = BitMapBackend::new(path, F::SIZE).into_drawing_area();
+        let root = super::glyphs::Glyphs(BitMapBackend::new(path, F::SIZE)).into_drawing_area();
         let g = figure.draw(&root)?;
         root.present()
             .map_err(|e| anyhow!("writing {}: {e}", path.display()))?;

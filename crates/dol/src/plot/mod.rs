@@ -5,10 +5,12 @@
 //! Sans), so plots render on a machine with no fonts installed.
 //!
 //! `frame.rs` holds the layout every figure shares and `legend.rs` its legend; `map.rs`,
-//! `curves.rs`, `results.rs`, `sweep.rs` and `misalignment.rs` are one figure each.
+//! `curves.rs`, `results.rs`, `sweep.rs` and `misalignment.rs` are one figure each; `glyphs.rs`
+//! draws the PNGs' text (plotters drops each glyph's side bearing).
 
 pub mod curves;
 pub mod frame;
+pub mod glyphs;
 pub mod legend;
 pub mod map;
 pub mod misalignment;
