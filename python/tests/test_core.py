@@ -263,6 +263,11 @@ def test_ctrl_c_interrupts_a_long_dol_step(tmp_path):
 
 
 def cli(*args: str) -> str:
+    if not Path(DOL).is_file():
+        pytest.skip(
+            f"these tests compare Python with the dol binary, which is not at {DOL}: "
+            "build it with `cargo build --release` (or point DOL_BIN at one)"
+        )
     out = subprocess.run([DOL, *args], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     return out.stdout

@@ -28,10 +28,15 @@ use commands::{
 #[command(name = "dol", version, about, long_about = None)]
 struct Cli {
     /// Errors and results only: no progress, no stage lines.
-    #[arg(long, global = true, conflicts_with = "verbose")]
+    #[arg(
+        long,
+        global = true,
+        conflicts_with = "verbose",
+        help_heading = "Output"
+    )]
     quiet: bool,
     /// More detail: per-cell results, per-epoch losses.
-    #[arg(long, global = true)]
+    #[arg(long, global = true, help_heading = "Output")]
     verbose: bool,
     #[command(subcommand)]
     command: Command,
@@ -89,8 +94,39 @@ enum ExampleCommand {
     Misalignment(example::MisalignmentArgs),
 }
 
+/// A better word than clap's for the mistakes a newcomer makes: `--out` given to a step command
+/// (whose folder is `--data`).
+fn parse() -> Cli {
+    match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::{ContextKind, ContextValue, ErrorKind};
+            let args: Vec<String> = std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect();
+            let step = args
+                .iter()
+                .find(|a| ["generate", "fit", "train", "evaluate"].contains(&a.as_str()));
+            let out = matches!(
+                e.get(ContextKind::InvalidArg),
+                Some(ContextValue::String(a)) if a.starts_with("--out")
+            );
+            if e.kind() == ErrorKind::UnknownArgument
+                && out
+                && let Some(step) = step
+            {
+                eprintln!(
+                    "error: unexpected argument '--out': the step commands read and write a data folder, named by --data (`dol {step} --data FOLDER`)"
+                );
+                std::process::exit(2);
+            }
+            e.exit()
+        }
+    }
+}
+
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
+    let cli = parse();
     runtime::set_verbosity(cli.quiet, cli.verbose);
     let result = match cli.command {
         Command::Bench(cmd) => bench::run(cmd),

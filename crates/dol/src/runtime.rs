@@ -190,14 +190,15 @@ pub fn report_swap(folder: &Path, swapped: &Swapped) {
     let dropped = &swapped.dropped;
     if !dropped.is_empty() {
         stage(format!(
-            "  {}: removed {} made from the old data ({})",
+            "  {}: removed {} of a later step, made before this one and now stale ({}); rerun the steps after this one to make {} again",
             folder.display(),
             if dropped.len() == 1 {
                 "one file"
             } else {
                 "the files"
             },
-            dropped.join(", ")
+            dropped.join(", "),
+            if dropped.len() == 1 { "it" } else { "them" }
         ));
     }
     for kept in &swapped.kept {

@@ -350,6 +350,25 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
 }
 
 #[test]
+fn the_usual_mix_ups_get_a_hint() {
+    let cfg = temp_dir("hints");
+    std::fs::create_dir_all(&*cfg).unwrap();
+    let step = dol(&["generate", "--out", cfg.join("x").to_str().unwrap()]);
+    assert!(!step.status.success());
+    assert!(String::from_utf8_lossy(&step.stderr).contains("--data FOLDER"));
+    let world = cfg.join("world.toml");
+    std::fs::write(&world, "[energy]\nbattery_j = 1.0e6\n").unwrap();
+    let out = dol(&["reproduce", "--quick", "--config", world.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("[world.energy] instead of [energy]"));
+    let experiment = cfg.join("experiment.toml");
+    std::fs::write(&experiment, "[world.energy]\nbattery_j = 1.0e6\n").unwrap();
+    let out = dol(&["simulate", "--config", experiment.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("looks like an experiment config"));
+}
+
+#[test]
 fn misalignment_example_shows_dol_closer_to_the_optimal_boundary() {
     let dir = temp_dir("misalignment");
     dol_ok(&[
@@ -654,8 +673,20 @@ fn quiet_verbose_json_and_plain_progress_lines() {
     dol_ok(&["fit", "--data", &data]);
     let train = dol_ok(&["train", "--data", &data, "--method", "two-stage"]);
     assert!(
+        !String::from_utf8_lossy(&train.stderr).contains("epoch 1/"),
+        "per-epoch lines only with --verbose"
+    );
+    let train = dol_ok(&[
+        "--verbose",
+        "train",
+        "--data",
+        &data,
+        "--method",
+        "two-stage",
+    ]);
+    assert!(
         String::from_utf8_lossy(&train.stderr).contains("epoch 1/"),
-        "per-epoch lines"
+        "per-epoch lines with --verbose"
     );
     let v = json(&["evaluate", "--data", &data, "--json"]);
     assert!(

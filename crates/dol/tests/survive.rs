@@ -56,7 +56,7 @@ fn write(path: &Path, text: &str) -> String {
 }
 
 /// A fresh folder `name` holding the tiny config; returns both.
-fn tiny_dir(name: &str) -> (PathBuf, String) {
+fn tiny_dir(name: &str) -> (TempDir, String) {
     let dir = temp_dir(name);
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = write(&dir.join("tiny.toml"), TINY);

@@ -405,6 +405,28 @@ pub fn named(
     Ok((name, if quick { config.quick() } else { config }))
 }
 
+/// `reason` with a word for the usual mix-up: a world config (`dol simulate`'s, tables `[road]`,
+/// `[uav]`, …) given where an experiment config is read.
+fn with_hint(reason: String) -> String {
+    let world_table = [
+        "road",
+        "partition",
+        "tours",
+        "uav",
+        "wind",
+        "energy",
+        "recharge",
+    ]
+    .iter()
+    .find(|t| reason.contains(&format!("unknown field `{t}`")));
+    match world_table {
+        Some(t) => format!(
+            "{reason}\nthis looks like a world config (`dol simulate --config` reads those): in an experiment config its tables go under [world], e.g. [world.{t}] instead of [{t}]"
+        ),
+        None => reason,
+    }
+}
+
 /// Reads an experiment config from `path` (TOML), or the bundled defaults without one; `--quick`
 /// shrinks it. Validation is the caller's, after its own overrides ([`ReproConfig::validate`]).
 ///
@@ -421,7 +443,7 @@ pub fn load(path: Option<&Path>, quick: bool) -> Result<ReproConfig> {
             let mut c =
                 toml::from_str::<ReproConfig>(&text).map_err(|e| ExperimentError::Parse {
                     name: format!("config {}", p.display()),
-                    reason: dol_sim::config::toml_reason(&e),
+                    reason: with_hint(dol_sim::config::toml_reason(&e)),
                 })?;
             c.world.resolve_paths(p, "world.")?;
             c

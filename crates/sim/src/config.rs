@@ -429,9 +429,18 @@ impl WorldConfig {
     /// # Errors
     /// [`SimError::ConfigParse`] for bad TOML, [`SimError::Config`] for an invalid value.
     pub fn from_toml(text: &str, path: &Path) -> Result<Self> {
-        let config: Self = toml::from_str(text).map_err(|e| SimError::ConfigParse {
-            path: path.to_path_buf(),
-            reason: toml_reason(&e),
+        let config: Self = toml::from_str(text).map_err(|e| {
+            let mut reason = toml_reason(&e);
+            if ["world", "experiment", "train"]
+                .iter()
+                .any(|t| reason.contains(&format!("unknown field `{t}`")))
+            {
+                reason.push_str("\nthis looks like an experiment config (`dol reproduce`, `dol generate` and the other steps read those); `dol simulate` takes a world config: the tables of its [world] (e.g. [road] for [world.road]), as `dol config` prints");
+            }
+            SimError::ConfigParse {
+                path: path.to_path_buf(),
+                reason,
+            }
         })?;
         config.validate()?;
         Ok(config)

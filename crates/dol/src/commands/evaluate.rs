@@ -216,7 +216,7 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         }
     }
     let mut md = format!(
-        "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}.\n\n| method | recharged |\n|---|---|\n",
+        "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}: mean ± standard deviation over the test contexts.\n\n| method | recharged (mean ± sd) |\n|---|---|\n",
         test.len(),
         cfg.setting(),
         cfg.seed

@@ -9,7 +9,7 @@ use dol_experiment::pipeline::{self, Prepared, Split, family_of};
 use dol_learn::Method;
 use dol_sim::World;
 
-use crate::runtime::{report_swap, stage};
+use crate::runtime::{detail, report_swap, stage};
 use dol_experiment::store::data::{
     DataConfig, Shapes, landing_key, read_data_config, read_landing, read_model, read_prepared,
 };
@@ -104,8 +104,8 @@ pub fn train_cmd(args: &TrainArgs) -> Result<()> {
         method,
         data,
         &mut |l| {
-            stage(format!(
-                "  epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
+            detail(format!(
+                "epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
                 l.epoch, l.train_regret, l.val_regret, l.val_value, l.seconds
             ));
         },
@@ -164,8 +164,8 @@ fn train_landing_cmd(
         how.name()
     ));
     let mut observe = |l: &dol_learn::EpochLog| {
-        stage(format!(
-            "  epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
+        detail(format!(
+            "epoch {}/{epochs}: train regret {:.4}, validation regret {:.4}, validation value {:.3} ({:.1} s)",
             l.epoch, l.train_regret, l.val_regret, l.val_value, l.seconds
         ));
     };

@@ -83,10 +83,33 @@ pub fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&dol_ok(args).stdout).unwrap()
 }
 
-pub fn temp_dir(name: &str) -> std::path::PathBuf {
+/// A fresh folder for one test, removed when the test ends, passing or failing (on drop, which
+/// also runs while a failed assertion unwinds), so that `cargo test` leaves nothing behind.
+pub struct TempDir(std::path::PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = std::path::PathBuf;
+    fn deref(&self) -> &std::path::PathBuf {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for TempDir {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+pub fn temp_dir(name: &str) -> TempDir {
     let dir = std::env::temp_dir().join(format!("dol-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    dir
+    TempDir(dir)
 }
 
 pub fn fixture(name: &str) -> String {
