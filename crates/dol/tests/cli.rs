@@ -350,6 +350,23 @@ fn reproduce_refuses_an_out_folder_of_another_config_and_bad_configs() {
 }
 
 #[test]
+fn reproduce_runs_one_bundled_scenario_with_scenario() {
+    let dir = temp_dir("repro-one");
+    dol_ok(&[
+        "reproduce",
+        "--quick",
+        "--scenario",
+        "clustered",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(dir.join("clustered/table.json").is_file());
+    assert!(!dir.join("paper").exists(), "only the scenario asked for");
+    let both = dol(&["reproduce", "--scenario", "paper", "--config", "x.toml"]);
+    assert!(!both.status.success(), "--scenario and --config conflict");
+}
+
+#[test]
 fn the_usual_mix_ups_get_a_hint() {
     let cfg = temp_dir("hints");
     std::fs::create_dir_all(&*cfg).unwrap();

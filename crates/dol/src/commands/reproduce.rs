@@ -27,6 +27,9 @@ pub struct ReproduceArgs {
     /// bundled scenarios run, each into its own sub-folder.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Only this bundled scenario (into its sub-folder), instead of both.
+    #[arg(long, value_enum, conflicts_with = "config")]
+    scenario: Option<config::Scenario>,
     /// A small version that finishes in seconds (for CI).
     #[arg(long)]
     quick: bool,
@@ -120,7 +123,8 @@ struct SettingRuns {
     cells: Vec<CellResult>,
 }
 
-/// The scenarios of this run: the bundled two, or the one of `--config`.
+/// The scenarios of this run: the bundled two (or the one of `--scenario`), or the one of
+/// `--config`.
 fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
     let finish = |mut config: ReproConfig| -> Result<ReproConfig> {
         if args.quick {
@@ -143,7 +147,11 @@ fn scenarios(args: &ReproduceArgs) -> Result<Vec<Scenario>> {
             sub: PathBuf::new(),
         }]);
     }
-    config::Scenario::ALL
+    let bundled = match args.scenario {
+        Some(s) => vec![s],
+        None => config::Scenario::ALL.to_vec(),
+    };
+    bundled
         .into_iter()
         .map(|s| {
             Ok(Scenario {
