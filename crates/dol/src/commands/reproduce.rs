@@ -542,6 +542,7 @@ fn write_results_chart(out: &Path, name: &str, tables: &[SettingTable], quick: b
                     ci95: c.ci95_over_seeds,
                     paper: t.paper.as_ref().and_then(|p| p.of_row(c.kind)),
                     learned: c.kind.is_learned(),
+                    full_strength: c.kind.is_full_strength(),
                 })
                 .collect(),
         })

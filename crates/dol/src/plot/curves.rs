@@ -39,12 +39,24 @@ where
     // family, on another scale; their logs are in curves.csv).
     let training: Vec<&dol_experiment::pipeline::TrainingRecord> =
         run.training.iter().filter(|t| !t.landing).collect();
+    // A warm-started run begins where two-stage's kept network is: its epoch e is drawn at
+    // `starts_at + e`, joined to two-stage's validation point at `starts_at`.
     let epochs = training
         .iter()
-        .map(|t| t.log.len())
+        .map(|t| t.starts_at + t.log.len())
         .max()
         .unwrap_or(1)
         .max(2) as i32;
+    let two_stage = training
+        .iter()
+        .find(|t| t.method == dol_learn::Method::TwoStage);
+    let start_of = |t: &dol_learn::Method, at: usize| -> Option<(f64, f64)> {
+        let ts = two_stage.filter(|_| *t != dol_learn::Method::TwoStage && at > 0)?;
+        ts.log
+            .iter()
+            .find(|l| l.epoch == at)
+            .map(|l| (at as f64, l.val_regret))
+    };
     let values: Vec<f64> = training
         .iter()
         .flat_map(|t| &t.log)
@@ -59,6 +71,7 @@ where
         0.0..1.0
     };
     let y_step = (ys.end - ys.start) / 8.0;
+    let (ys_lo, ys_hi) = (ys.start, ys.end);
     let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
     let mut chart = ChartBuilder::on(&area)
         .margin(12)
@@ -73,7 +86,12 @@ where
         .x_desc("epoch")
         .y_desc("regret f(S*(w), w) − f(Ŝ, w)")
         .label_style(("sans-serif", 14))
-        .x_labels(4 * epochs as usize + 1)
+        // No minor grid and no vertical lines from the axis (a tick per epoch would grey the
+        // background): the labelled epochs get theirs below.
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(BLACK.mix(0.12))
+        .disable_x_mesh()
+        .x_labels(epochs as usize + 1)
         .x_label_formatter(&|v| {
             let l = count_label(*v);
             let keep = l
@@ -81,8 +99,19 @@ where
                 .is_ok_and(|e| e >= 1 && (e - 1) % every == 0);
             x_ticks.note(if keep { l } else { String::new() })
         })
+        // A label about every tenth of the range (clustered's regret spans 0.1 to 2.5).
+        .y_labels(20)
         .y_label_formatter(&|v| y_ticks.note(real_label(*v, y_step)))
         .draw()
+        .map_err(err)?;
+    chart
+        .draw_series((1..=epochs).step_by(every).map(|e| {
+            let x = f64::from(e);
+            PathElement::new(
+                vec![(x, ys_lo), (x, ys_hi)],
+                BLACK.mix(0.12).stroke_width(1),
+            )
+        }))
         .map_err(err)?;
     let mut legend = Legend::default();
     let m = training.len() as f64;
@@ -91,30 +120,34 @@ where
         // Methods that coincide (a warm start begins where two-stage is) stay apart: each is
         // offset a little along the epoch axis and has its own marker.
         let dx = (k as f64 - (m - 1.0) / 2.0) * 0.06;
+        let at = t.starts_at as f64;
         let val: Vec<(f64, f64)> = log
             .iter()
-            .map(|l| (l.epoch as f64 + dx, l.val_regret))
+            .map(|l| (at + l.epoch as f64 + dx, l.val_regret))
             .collect();
+        let start = start_of(&t.method, t.starts_at);
         chart
-            .draw_series(LineSeries::new(val.iter().copied(), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                start.into_iter().chain(val.iter().copied()),
+                colour.stroke_width(2),
+            ))
             .map_err(err)?;
         chart
             .draw_series(val.iter().map(|&p| marker_of::<DB>(k, p, colour)))
             .map_err(err)?;
+        let dashed = colour.mix(0.85);
         chart
             .draw_series(DashedLineSeries::new(
-                log.iter().map(|l| (l.epoch as f64 + dx, l.train_regret)),
-                5,
+                log.iter()
+                    .map(|l| (at + l.epoch as f64 + dx, l.train_regret)),
+                8,
                 4,
-                colour.mix(0.6).stroke_width(1),
+                dashed.stroke_width(2),
             ))
             .map_err(err)?;
         for (label, swatch) in [
             (format!("{name} (validation)"), swatch_of(k, colour)),
-            (
-                format!("{name} (training)"),
-                Swatch::Dashed(colour.mix(0.6), 1),
-            ),
+            (format!("{name} (training)"), Swatch::Dashed(dashed, 2)),
         ] {
             legend.add_series(&mut geometry, label, swatch);
         }

@@ -23,9 +23,14 @@ pub enum Swatch {
     Ring(RGBAColor, i32),
     /// A dot with a horizontal whisker.
     Whisker(RGBAColor),
-    /// A triangle with a thin whisker (the paper's numbers).
+    /// A hollow diamond on a thin whisker (the paper's numbers).
     Paper(RGBAColor),
+    /// A filled box (a shaded band).
+    Area(RGBAColor),
 }
+
+/// The paper's mark, a hollow diamond: its outline in pixels around the point.
+pub const DIAMOND: [(i32, i32); 5] = [(0, -6), (6, 0), (0, 6), (-6, 0), (0, -6)];
 
 /// The legend: entries drawn in the right-hand panel.
 #[derive(Default)]
@@ -116,10 +121,14 @@ where
                         c.stroke_width(1),
                     ))
                     .map_err(err)?;
+                let diamond = DIAMOND.map(|(dx, dy)| (x + 11 + dx, cy + dy));
                 panel
-                    .draw(&TriangleMarker::new((x + 11, cy), 6, c.stroke_width(2)))
+                    .draw(&PathElement::new(diamond.to_vec(), c.stroke_width(2)))
                     .map_err(err)?;
             }
+            Swatch::Area(c) => panel
+                .draw(&Rectangle::new([(x, cy - 7), (x + 22, cy + 7)], c.filled()))
+                .map_err(err)?,
         }
         for line in wrap(label, max_chars) {
             panel

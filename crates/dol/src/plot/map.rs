@@ -71,8 +71,8 @@ impl Layers {
     }
 }
 
-/// The most 30 % SoC points a map draws.
-const MAX_POINTS: usize = 20_000;
+/// The most 30 % SoC points a map draws: more would hide the roads under one red area.
+const MAX_POINTS: usize = 5_000;
 
 /// Marker and line sizes for a network of `n` vertices and `tours` candidates: the paper's 51
 /// vertices get 5-pixel vertices; 2400 get 1-pixel ones.
@@ -193,22 +193,28 @@ where
         }))
         .map_err(err)?;
     layers.add("road".into(), Swatch::Line(BLACK.mix(0.3), 1));
+    // The vertices in their part's colour; one colour where every vertex is its own part.
+    let (n, parts) = (world.road().n_vertices(), world.partition().n_parts);
+    let own = parts == n;
     chart
         .draw_series(xy.iter().enumerate().map(|(v, &p)| {
-            let colour = PALETTE[world.partition().part[v] % PALETTE.len()].mix(0.35);
+            let part = if own { 0 } else { world.partition().part[v] };
+            let colour = PALETTE[part % PALETTE.len()].mix(0.7);
             Circle::new(km(p), layers.scale.vertex, colour.filled())
         }))
         .map_err(err)?;
-    let label = format!(
-        "road vertex ({}; muted colour: its part of {})",
-        world.road().n_vertices(),
-        world.partition().n_parts
-    );
-    layers.add(label, Swatch::Dot(PALETTE[0].mix(0.35), 5));
+    let label = if own {
+        format!("road vertex ({n}; each its own part)")
+    } else {
+        format!("road vertex ({n}; its colour: its part, of {parts})")
+    };
+    layers.add(label, Swatch::Dot(PALETTE[0].mix(0.7), 5));
     Ok(())
 }
 
-/// The chosen tours, on top, in dark colours distinct from the partitions'.
+/// The chosen tours, on top, in dark colours distinct from the partitions', all of one width.
+/// A road several of them drive is drawn in alternating dashes of their colours, so that each
+/// shows along its whole length (lines side by side would hide one another).
 fn draw_chosen<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     data: &MapData<'_>,
@@ -218,20 +224,89 @@ where
     DB::ErrorType: 'static,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the map: {e}");
+    let road = data.world.road();
+    // Each road edge the chosen tours drive, with the tours (their order in `chosen`) on it.
+    let mut drivers: std::collections::BTreeMap<(usize, usize), Vec<usize>> =
+        std::collections::BTreeMap::new();
+    for (k, &t) in data.chosen.iter().enumerate() {
+        for w in data.world.tours()[t].path.windows(2) {
+            let on = drivers.entry((w[0].min(w[1]), w[0].max(w[1]))).or_default();
+            if !on.contains(&k) {
+                on.push(k);
+            }
+        }
+    }
+    let (xs, _) = map_extent(data);
+    let dash = (xs.end - xs.start) / 70.0;
+    let width = layers.scale.chosen;
+    let mut shared = false;
+    for (&(a, b), on) in &drivers {
+        let street = along_streets(road, &[a, b]);
+        if let [k] = on.as_slice() {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    street,
+                    CHOSEN[k % CHOSEN.len()].stroke_width(width),
+                )))
+                .map_err(err)?;
+            continue;
+        }
+        shared = true;
+        chart
+            .draw_series(
+                dashes(&street, dash)
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, piece)| {
+                        let k = on[i % on.len()];
+                        PathElement::new(piece, CHOSEN[k % CHOSEN.len()].stroke_width(width))
+                    }),
+            )
+            .map_err(err)?;
+    }
     for (k, &t) in data.chosen.iter().enumerate() {
         let colour = CHOSEN[k % CHOSEN.len()];
-        // Shared roads: each later tour a little narrower, so the earlier ones show at its edges.
-        let width = (layers.scale.chosen + 2).saturating_sub((k as u32).min(3));
-        chart
-            .draw_series(LineSeries::new(
-                along_streets(data.world.road(), &data.world.tours()[t].path),
-                colour.stroke_width(width.max(1)),
-            ))
-            .map_err(err)?;
-        let label = format!("chosen tour {t}");
-        layers.add(label, Swatch::Line(colour.to_rgba(), 3));
+        layers.add(
+            format!("chosen tour {t}"),
+            Swatch::Line(colour.to_rgba(), 3),
+        );
+    }
+    if shared {
+        let label = "alternating dashes: a road several chosen tours drive";
+        layers
+            .legend
+            .add(label, Swatch::Dashed(CHOSEN[1].to_rgba(), 3));
     }
     Ok(())
+}
+
+/// `line` cut into pieces of length `piece` (the last one shorter), in order.
+fn dashes(line: &[(f64, f64)], piece: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut out = Vec::new();
+    let Some(&first) = line.first() else {
+        return out;
+    };
+    let mut current = vec![first];
+    let mut left = piece;
+    for w in line.windows(2) {
+        let (mut from, to) = (w[0], w[1]);
+        let mut length = (to.0 - from.0).hypot(to.1 - from.1);
+        while length > left && piece > 0.0 {
+            let f = left / length;
+            let cut = (from.0 + f * (to.0 - from.0), from.1 + f * (to.1 - from.1));
+            current.push(cut);
+            out.push(std::mem::replace(&mut current, vec![cut]));
+            from = cut;
+            length -= left;
+            left = piece;
+        }
+        current.push(to);
+        left -= length;
+    }
+    if current.len() > 1 {
+        out.push(current);
+    }
+    out
 }
 
 /// The UAVs' task circles and every rollout's 30 % SoC point of the UAVs that landed.
@@ -265,7 +340,7 @@ where
     let label = format!("UAV task circle ({})", data.context.circles.len());
     layers.add(label, Swatch::Line(purple.to_rgba(), 2));
     // At most MAX_POINTS of them, every k-th in rollout order: past that the dots are one
-    // red area, and an SVG of millions of circles takes minutes to write and to open.
+    // red area over the roads, and an SVG of millions of circles takes minutes to write and open.
     let landed = data
         .rollouts
         .landings
@@ -284,7 +359,7 @@ where
                     Circle::new(
                         km(l.trigger_m),
                         layers.scale.point,
-                        RGBColor(220, 20, 60).mix(0.45).filled(),
+                        RGBColor(220, 20, 60).mix(0.22).filled(),
                     )
                 }),
         )
@@ -294,6 +369,37 @@ where
     } else {
         format!("30 % SoC points (every {every}th of {landed})")
     };
-    layers.add(label, Swatch::Dot(RGBColor(220, 20, 60).to_rgba(), 3));
+    layers.add(label, Swatch::Dot(RGBColor(220, 20, 60).mix(0.5), 3));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dashes;
+
+    fn length(line: &[(f64, f64)]) -> f64 {
+        line.windows(2)
+            .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
+            .sum()
+    }
+
+    #[test]
+    fn dashes_cut_a_street_into_joined_pieces_of_the_length_asked() {
+        // An L-shaped street of length 3 + 4.5 = 7.5, in pieces of 1: eight of them.
+        let street = [(0.0, 0.0), (3.0, 0.0), (3.0, 4.5)];
+        let pieces = dashes(&street, 1.0);
+        assert_eq!(pieces.len(), 8);
+        for p in &pieces[..7] {
+            assert!((length(p) - 1.0).abs() < 1e-12, "{p:?}");
+        }
+        assert!((length(&pieces[7]) - 0.5).abs() < 1e-12);
+        for w in pieces.windows(2) {
+            assert_eq!(w[0].last(), w[1].first(), "pieces join");
+        }
+        assert_eq!(pieces[0].first(), Some(&(0.0, 0.0)));
+        assert_eq!(pieces[7].last(), Some(&(3.0, 4.5)));
+        // The corner is inside the fourth piece, kept as a point of it.
+        assert!(pieces[3].contains(&(3.0, 0.0)));
+        assert!(dashes(&[], 1.0).is_empty());
+    }
 }

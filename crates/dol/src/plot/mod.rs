@@ -1,7 +1,7 @@
 //! Plots. Every figure is laid out the same way: a title fitted to the canvas (wrapped, then
 //! shrunk), the data on the left, and the legend in a panel of its own on the right, so a legend
 //! never covers data; count axes get integer ticks; ranges are fitted to the data. Each figure
-//! reports where it put things ([`Geometry`]), which the tests check. Fonts are embedded (DejaVu
+//! reports where it put things ([`Geometry`](frame::Geometry)), which the tests check. Fonts are embedded (DejaVu
 //! Sans), so plots render on a machine with no fonts installed.
 //!
 //! `frame.rs` holds the layout every figure shares and `legend.rs` its legend; `map.rs`,
@@ -160,6 +160,7 @@ pub(crate) mod tests {
                         ci95: if i == 4 { f64::NAN } else { 0.1 },
                         paper: (i < 2).then_some((5.5 + s as f64, 0.5)),
                         learned: i < 5,
+                        full_strength: i >= 7,
                     })
                     .collect(),
             })
@@ -202,6 +203,12 @@ pub(crate) mod tests {
                     landing: false,
                     val_value_full: None,
                     val_value: 8.0,
+                    // Warm starts begin at two-stage's kept epoch (its last here).
+                    starts_at: if method.is_decision_focused() {
+                        epochs
+                    } else {
+                        0
+                    },
                 })
                 .collect();
             let cell = CellResult {
@@ -215,6 +222,16 @@ pub(crate) mod tests {
             let g = render_png(&Curves(&cell));
             check(&format!("curves, {epochs} epochs"), &g);
             assert_eq!(g.legend_entries.len(), 2 * dol_learn::Method::ALL.len());
+            // The x axis reaches the warm-started runs' last epoch, drawn after two-stage's.
+            let last = g.x_ticks[0]
+                .iter()
+                .filter_map(|t| t.parse::<usize>().ok())
+                .max()
+                .unwrap();
+            assert!(
+                last + (2 * epochs).div_ceil(10) > 2 * epochs,
+                "{epochs}: last tick {last}"
+            );
             // The y range is the data's, not from 0: no label below 0.5.
             assert!(
                 g.y_ticks[0]

@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::frame::{Figure, Geometry, PALETTE, Rect, Ticks, frame, padded, real_label};
-use super::legend::{Legend, Swatch, draw_legend};
+use super::legend::{DIAMOND, Legend, Swatch, draw_legend};
 
 /// One row of the main-result chart: ours (mean, 95 % half-width) and the paper's (mean, sd).
 pub struct ResultRow {
@@ -19,6 +19,8 @@ pub struct ResultRow {
     pub paper: Option<(f64, f64)>,
     /// Whether it is a trained predictor (else a baseline or an oracle, drawn in grey).
     pub learned: bool,
+    /// Whether it decides at full strength (drawn on a shaded band below the paper's set-up).
+    pub full_strength: bool,
 }
 
 /// One panel (setting) of the main-result chart.
@@ -60,6 +62,10 @@ where
     let each = (w.saturating_sub(names)) / n as u32;
     let mut rest = area;
     let mut any_paper = false;
+    let any_full = r
+        .panels
+        .iter()
+        .any(|p| p.rows.iter().any(|row| row.full_strength));
     for (p, result) in r.panels.iter().enumerate() {
         let width = if p == 0 { names + each } else { each };
         let (this, next) = if p + 1 < n {
@@ -74,7 +80,7 @@ where
     }
     draw_legend(
         &panel,
-        &results_legend(any_paper, &mut geometry),
+        &results_legend(any_paper, any_full, &mut geometry),
         &mut geometry,
     )?;
     Ok(geometry)
@@ -115,6 +121,7 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing the results: {e}");
     let rows = result.rows.len().max(1);
     let xs = value_range(result);
+    let (xs_start, xs_end) = (xs.start, xs.end);
     let x_step = (xs.end - xs.start) / 6.0;
     let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
     let labels: Vec<String> = result.rows.iter().map(|r| r.label.clone()).collect();
@@ -129,6 +136,8 @@ where
         .configure_mesh()
         .x_desc("avg # UAVs recharged")
         .label_style(("sans-serif", 13))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(BLACK.mix(0.15))
         .y_labels(rows)
         .x_labels(6)
         .x_label_formatter(&|v| x_ticks.note(real_label(*v, x_step)))
@@ -146,46 +155,54 @@ where
         })
         .draw()
         .map_err(err)?;
+    // The rows at full strength sit on a shaded band, below a rule that parts them from the
+    // paper's set-up.
+    if let Some(first) = result.rows.iter().position(|r| r.full_strength) {
+        let top = (rows - first) as f64 - 0.5;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(xs_start, -0.5), (xs_end, top)],
+                BAND.filled(),
+            )))
+            .map_err(err)?;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(xs_start, top), (xs_end, top)],
+                BLACK.mix(0.5).stroke_width(1),
+            )))
+            .map_err(err)?;
+    }
     let mut any_paper = false;
     for (i, row) in result.rows.iter().enumerate() {
         let y = (rows - 1 - i) as f64;
-        let colour = if row.learned {
-            PALETTE[0]
-        } else {
-            RGBColor(90, 90, 90)
-        };
+        let colour = if row.learned { OURS } else { BASELINE };
         if row.ci95.is_finite() {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (row.mean - row.ci95, y + 0.1),
-                        (row.mean + row.ci95, y + 0.1),
-                    ],
-                    colour.stroke_width(2),
-                )))
-                .map_err(err)?;
+            whisker(
+                &mut chart,
+                row.mean,
+                row.ci95,
+                y + 0.12,
+                colour.stroke_width(2),
+            )
+            .map_err(err)?;
         }
         chart
             .draw_series(std::iter::once(Circle::new(
-                (row.mean, y + 0.1),
+                (row.mean, y + 0.12),
                 5,
                 colour.filled(),
             )))
             .map_err(err)?;
         if let Some((m, sd)) = row.paper {
+            // The paper's mean ± sd of its own simulator: a hollow diamond on a thin line, below
+            // ours, in another colour (it is not an interval of the mean).
             any_paper = true;
+            whisker(&mut chart, m, sd, y - 0.22, PAPER.stroke_width(1)).map_err(err)?;
             chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(m - sd, y - 0.2), (m + sd, y - 0.2)],
-                    PALETTE[3].stroke_width(1),
-                )))
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(TriangleMarker::new(
-                    (m, y - 0.2),
-                    6,
-                    PALETTE[3].stroke_width(2),
-                )))
+                .draw_series(std::iter::once(
+                    EmptyElement::at((m, y - 0.22))
+                        + PathElement::new(DIAMOND.to_vec(), PAPER.stroke_width(2)),
+                ))
                 .map_err(err)?;
         }
     }
@@ -193,19 +210,56 @@ where
     Ok(any_paper)
 }
 
+/// Our rows: learned, and baselines or oracles.
+const OURS: RGBColor = PALETTE[0];
+const BASELINE: RGBColor = RGBColor(90, 90, 90);
+/// The paper's numbers.
+const PAPER: RGBColor = RGBColor(200, 30, 30);
+/// The full-strength rows' band (translucent: the grid shows through).
+const BAND: RGBAColor = RGBAColor(40, 90, 170, 0.09);
+
+/// A horizontal whisker `mean ± half` at `y`, with end caps a tenth of a row high.
+fn whisker<DB: DrawingBackend, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    mean: f64,
+    half: f64,
+    y: f64,
+    style: ShapeStyle,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let (lo, hi) = (mean - half, mean + half);
+    chart.draw_series(
+        [
+            vec![(lo, y), (hi, y)],
+            vec![(lo, y - 0.08), (lo, y + 0.08)],
+            vec![(hi, y - 0.08), (hi, y + 0.08)],
+        ]
+        .into_iter()
+        .map(|points| PathElement::new(points, style)),
+    )?;
+    Ok(())
+}
+
 /// The legend of the results figure (the paper's entry where a panel drew its numbers), its
 /// series noted in `geometry`.
-fn results_legend(any_paper: bool, geometry: &mut Geometry) -> Legend {
+fn results_legend(any_paper: bool, any_full: bool, geometry: &mut Geometry) -> Legend {
     let mut legend = Legend::default();
     for (label, colour) in [
-        ("learned row: mean over seeds, 95 % CI", PALETTE[0]),
-        ("baseline or oracle: the same", RGBColor(90, 90, 90)),
+        ("learned row: mean over seeds, 95 % CI", OURS),
+        ("baseline or oracle: the same", BASELINE),
     ] {
         legend.add_series(geometry, label, Swatch::Whisker(colour.to_rgba()));
     }
     if any_paper {
-        let label = "the paper's Table I: mean ± sd (its simulator)";
-        legend.add_series(geometry, label, Swatch::Paper(PALETTE[3].to_rgba()));
+        let label = "the paper's Table I: mean ± sd over its test contexts (its own simulator; not an interval of the mean)";
+        legend.add_series(geometry, label, Swatch::Paper(PAPER.to_rgba()));
+    }
+    if any_full {
+        let label = "shaded: rows at full strength (exact or local-search decisions)";
+        legend.add(label, Swatch::Area(BAND));
     }
     legend
 }

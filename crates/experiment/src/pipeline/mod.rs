@@ -274,6 +274,10 @@ pub fn train_methods(
             (Some(t), Method::TwoStage) => t.clone(),
             _ => train_model(family, n_g, method, data, config, seed, warm)?,
         };
+        let starts_at = match warm {
+            Some(w) if method.is_decision_focused() => w.best_epoch,
+            _ => 0,
+        };
         training.push(TrainingRecord {
             method,
             log,
@@ -281,6 +285,7 @@ pub fn train_methods(
             val_value: model.val_value,
             landing: false,
             val_value_full: None,
+            starts_at,
         });
         models.push(model);
     }

@@ -73,6 +73,15 @@ pub struct TrainingRecord {
     /// best full-strength row is chosen on).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val_value_full: Option<f64>,
+    /// Under a warm start, the epoch of two-stage's run whose network this one began from (its
+    /// kept epoch): the loss curves draw this run from there. 0 for a run from a fresh network.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub starts_at: usize,
+}
+
+/// Whether a count is zero (serde's `skip_serializing_if` passes a reference).
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl TrainingRecord {

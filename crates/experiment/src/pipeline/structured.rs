@@ -425,6 +425,7 @@ fn finish<M: Kept>(method: Method, t: dol_learn::Trained<M>) -> (LandingTrained,
             val_value: t.best_val_value,
             landing: true,
             val_value_full: Some(t.best_val_value),
+            starts_at: 0,
         },
     )
 }
