@@ -53,6 +53,9 @@ pub enum ExperimentError {
     /// The world could not be built, or a user's file read.
     #[error(transparent)]
     Sim(#[from] dol_sim::SimError),
+    /// A unit of work numbered past its random stream's field.
+    #[error(transparent)]
+    Stream(#[from] dol_streams::StreamError),
     /// An objective or a maximiser refused its input.
     #[error(transparent)]
     Submod(#[from] dol_submod::Error),

@@ -30,6 +30,9 @@ pub enum LearnError {
         /// The learning rate.
         lr: f64,
     },
+    /// A unit of work numbered past its random stream's field.
+    #[error(transparent)]
+    Stream(#[from] dol_streams::StreamError),
     /// An error of the decision layer.
     #[error(transparent)]
     Submod(#[from] dol_submod::Error),

@@ -13,9 +13,7 @@
 
 use ndarray::linalg::general_mat_mul;
 use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis};
-use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use wide::f64x4;
 
@@ -981,7 +979,7 @@ impl LandingModel {
 }
 
 /// A predictor with a landing model's place network as its parameters, trained by that
-/// network's cross-entropy ([`train_landing_model`](crate::train_landing_model)).
+/// network's cross-entropy ([`train_landing_model`]).
 pub trait PlaceModel: Predictor {
     /// The place network.
     fn place(&self) -> &LandingModel;
@@ -1001,7 +999,7 @@ pub struct LandingExample<'a> {
     pub landings: Landings,
 }
 
-/// Trains `init`'s place network ([`PlaceModel`](crate::PlaceModel): a landing model, or one
+/// Trains `init`'s place network ([`PlaceModel`]: a landing model, or one
 /// deciding through a timed family) by cross-entropy on the training contexts' raw landings (Adam, batches of
 /// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
 /// validation decisions (`config.maximizer` on `family` with the predicted weights) recharge
@@ -1031,7 +1029,7 @@ pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
     let lr = config.landing_lr;
     let mut adam = Adam::new(init.params().len(), lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut shuffle_rng = dol_streams::Purpose::Shuffle.rng(config.seed, 0);
     let n_params = init.params().len();
     let mut gradient = crate::train::BatchGradient::new(n_params, config.batch.min(order.len()));
     crate::train::fit_epochs(

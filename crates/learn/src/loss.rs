@@ -4,12 +4,11 @@
 //! decision-focused loss may add `λ · ‖ŵ − w‖² / d` (`mse_weight`), the combined loss of the
 //! decision-focused-learning literature.
 
+use dol_streams::Purpose;
 use dol_submod::{
     Baseline, Cardinality, GradSample, LinearObjective, Regularizer, Scratch, SmoothedGreedy,
     lazy_greedy, score_function,
 };
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::Result;
@@ -154,8 +153,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         {
             return Ok(exact.gradient.iter().map(|v| -v).collect());
         }
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(stream);
+        let mut rng = Purpose::Gradient.rng(self.seed, stream);
         // The sampler's buffers are the thread's, kept from call to call (the sampler resets what
         // it reads): at thousands of weights, fresh ones cost page faults at every example.
         SAMPLER_BUFFERS.with_borrow_mut(|(scratch, samples)| {
@@ -183,8 +181,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
     }
 
     fn pfyl_gradient(&self, w_hat: &[f64], target: &[f64], stream: u64) -> Result<Vec<f64>> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(stream);
+        let mut rng = Purpose::Gradient.rng(self.seed, stream);
         let mut g: Vec<f64> = target.iter().map(|v| -v).collect();
         let scale = 1.0 / self.samples as f64;
         let mut perturbed = vec![0.0; w_hat.len()];

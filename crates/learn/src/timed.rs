@@ -10,9 +10,7 @@
 //! recharged under the model, exactly.
 
 use ndarray::Array2;
-use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
@@ -306,7 +304,7 @@ impl LandingTimeModel {
             Ok(s / val.len() as f64)
         };
         let mut adam = Adam::new(self.net.params().len(), config.landing_lr);
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x71e);
+        let mut rng = dol_streams::Purpose::LandingTimeShuffle.rng(config.seed, 0);
         let mut order: Vec<usize> = (0..train.len()).collect();
         let (mut best, mut best_loss, mut since) = (self.clone(), val_loss(&self)?, 0);
         let mut grad = vec![0.0; self.net.params().len()];

@@ -4,10 +4,9 @@
 
 use std::time::Instant;
 
+use dol_streams::Purpose;
 use dol_submod::{Maximizer, Objective};
-use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -167,7 +166,7 @@ pub fn run_epoch<F: LinearFamily, P: Predictor>(
         let current = &*model;
         let total = gradient.sum(batch, |i, grad| {
             let ex = &train[i];
-            let stream = ((epoch as u64) << 40) | ((b as u64) << 20) | i as u64;
+            let stream = dol_streams::gradient(epoch as u64, b as u64, i as u64)?;
             current.chain(
                 &ex.z,
                 |w_hat| -> Result<Vec<f64>> {
@@ -368,7 +367,7 @@ fn run_training<F: LinearFamily, P: Predictor>(
         .collect::<Result<_>>()?;
     let mut adam = Adam::new(init.params().len(), config.lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut shuffle_rng = Purpose::Shuffle.rng(config.seed, 0);
     let (train_refs, val_refs): (Vec<&Example<'_>>, Vec<&Example<'_>>) =
         (train.iter().collect(), val.iter().collect());
     fit_epochs(

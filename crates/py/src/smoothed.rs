@@ -9,7 +9,6 @@ use ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
@@ -29,9 +28,7 @@ pub(crate) struct PySmoothed {
 
 /// The per-instance ChaCha8 generator of `dol_step` and `sample`: `seed`, stream `b`.
 pub(crate) fn rng_of(seed: u64, b: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(b);
-    rng
+    dol_streams::Purpose::Caller.rng(seed, b)
 }
 
 #[pymethods]

@@ -641,11 +641,12 @@ pub(crate) fn check_data_folder(path: &Bound<'_, PyAny>) -> PyResult<String> {
 #[pyfunction]
 pub(crate) fn split_offset(split: &Bound<'_, PyAny>) -> PyResult<u64> {
     use dol_experiment::pipeline::Split;
-    Ok(match text(split, "split")?.as_str() {
+    match text(split, "split")?.as_str() {
         "train" => Split::Train,
         "val" => Split::Val,
         "test" => Split::Test,
         other => return Err(bad("split", format!("`{other}`: train, val or test"))),
     }
-    .first_index())
+    .context_number(0)
+    .map_err(|e| bad("split", e))
 }

@@ -164,6 +164,9 @@ pub enum SimError {
         /// What is missing.
         reason: String,
     },
+    /// A unit of work numbered past its random stream's field.
+    #[error("{0}")]
+    Stream(#[from] dol_streams::StreamError),
     /// The physics gave a non-finite or non-positive quantity.
     #[error("simulation: {0}")]
     Physics(String),

@@ -1,6 +1,6 @@
 //! Monte Carlo rollouts of a context and the expected number of UAVs recharged by a selection.
 
-use rand::SeedableRng;
+use dol_streams::Purpose;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
@@ -22,12 +22,14 @@ pub struct Rollouts {
 }
 
 /// The random stream of rollout `rollout` of context `context_index` under `seed`: one ChaCha8
-/// stream per (context, rollout), so results do not depend on how rollouts are spread over threads.
-#[must_use]
-pub fn rollout_rng(seed: u64, context_index: u64, rollout: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream((context_index << 24) | (rollout & 0xFF_FFFF));
-    rng
+/// stream per (context, rollout) ([`dol_streams::rollout`]), so results do not depend on how
+/// rollouts are spread over threads.
+///
+/// # Errors
+/// [`SimError::Stream`](crate::SimError::Stream) past 2⁴⁰ contexts or 2²⁴ rollouts.
+pub fn rollout_rng(seed: u64, context_index: u64, rollout: u64) -> Result<ChaCha8Rng> {
+    let stream = dol_streams::rollout(context_index, rollout)?;
+    Ok(Purpose::Rollouts.rng(seed, stream))
 }
 
 /// Runs `n_rollouts` rollouts of `context` in parallel (each: every UAV flies its circle with
@@ -54,6 +56,15 @@ pub fn simulate(
             ),
         });
     }
+    if n_rollouts as u64 > 1 << dol_streams::ROLLOUT_BITS {
+        return Err(crate::error::SimError::TooLarge {
+            reason: format!(
+                "{n_rollouts} rollouts of one context: at most {} (each rollout has its own random stream, numbered in {} bits)",
+                1u64 << dol_streams::ROLLOUT_BITS,
+                dol_streams::ROLLOUT_BITS
+            ),
+        });
+    }
     let model = world.model();
     let wind_unit = context.wind.unit();
     // Each rollout writes its UAVs' landings into its own stretch of one buffer.
@@ -63,7 +74,7 @@ pub fn simulate(
         .par_chunks_mut(n_uavs.max(1))
         .enumerate()
         .try_for_each(|(r, out)| {
-            let mut rng = rollout_rng(seed, context_index, r as u64);
+            let mut rng = rollout_rng(seed, context_index, r as u64)?;
             for (slot, c) in out.iter_mut().zip(&context.circles) {
                 *slot = fly(
                     c,

@@ -27,7 +27,7 @@ fn context(world: &World, seed: u64) -> Context {
 fn reference_trigger(world: &World, ctx: &Context, seed: u64, r: u64, u: usize) -> ([f64; 2], f64) {
     let model = Sorbelli::default();
     let cfg = &world.config().uav;
-    let mut rng = rollout_rng(seed, 0, r);
+    let mut rng = rollout_rng(seed, 0, r).unwrap();
     // Earlier UAVs of the rollout consume the stream first: replay them.
     let mut result = ([0.0; 2], 0.0);
     for (k, c) in ctx.circles.iter().enumerate() {

@@ -10,6 +10,7 @@ use std::time::Instant;
 use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use dol_sim::{Context, World, WorldConfig, simulate};
+use dol_streams::Purpose;
 use dol_submod::{
     Baseline, Cardinality, Concave, DecayFamily, FeatureBased, GradSample, Layout,
     LinearObjective as _, Regularizer, Scratch, SmoothedGreedy, greedy, lazy_greedy,
@@ -521,7 +522,7 @@ impl<'a> SmoothedBench<'a> {
     }
 
     /// One training step: the per-instance gradients `∇_ŵ E[f(S, w_true)]`.
-    fn step(&self, step_index: u64) -> Result<Vec<Vec<f64>>, dol_submod::Error> {
+    fn step(&self, step_index: u64) -> Result<Vec<Vec<f64>>> {
         self.instances
             .par_iter()
             // At most four pieces per thread: an instance takes a few µs, and finer splits
@@ -534,19 +535,14 @@ impl<'a> SmoothedBench<'a> {
     }
 
     /// One instance's score-function gradient, in the calling thread's workspace.
-    fn gradient(
-        &self,
-        step_index: u64,
-        b: usize,
-        inst: &Instance,
-    ) -> Result<Vec<f64>, dol_submod::Error> {
+    fn gradient(&self, step_index: u64, b: usize, inst: &Instance) -> Result<Vec<f64>> {
         let slot = rayon::current_thread_index().unwrap_or(0) % self.workspaces.len();
         let mut guard = self.workspaces[slot]
             .lock()
             .unwrap_or_else(PoisonError::into_inner);
         let ws = &mut *guard;
-        let mut rng = ChaCha8Rng::seed_from_u64(self.args.seed);
-        rng.set_stream((step_index << 32) | b as u64);
+        let stream = dol_streams::pack(&[("step", step_index, 32), ("instance", b as u64, 32)])?;
+        let mut rng = Purpose::Caller.rng(self.args.seed, stream);
         let f = inst.family.with_weights(&inst.w_hat)?;
         self.sampler.sample_many_with_gradient(
             &f,
@@ -595,7 +591,7 @@ fn smoothed(args: &SmoothedArgs) -> Result<()> {
     let mut times = Vec::with_capacity(args.reps);
     let mut checksum = 0.0;
     pool.install(|| -> Result<()> {
-        bench.step(u64::MAX)?; // warm-up
+        bench.step(u64::from(u32::MAX))?; // warm-up
         for rep in 0..args.reps {
             let start = Instant::now();
             let grads = bench.step(rep as u64)?;
@@ -718,8 +714,7 @@ fn greedy_bench(args: &GreedyArgs) -> Result<()> {
             Algo::Lazy => lazy_greedy(&f, &card)?,
             Algo::Greedy => greedy(&f, &card)?,
             Algo::Stochastic => {
-                let mut r = ChaCha8Rng::seed_from_u64(args.seed);
-                r.set_stream(rep as u64);
+                let mut r = Purpose::Caller.rng(args.seed, rep as u64);
                 stochastic_greedy(&f, &card, 0.01, &mut r)?
             }
         };

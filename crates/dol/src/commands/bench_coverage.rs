@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Result, bail};
 use clap::Args;
+use dol_streams::Purpose;
 use dol_submod::{
     Cardinality, CoverageFamily, GradSample, LinearObjective, Maximizer, Regularizer, Scratch,
     SmoothedGreedy, WeightedCoverage, maximize,
@@ -164,8 +165,8 @@ fn run_once<O: LinearObjective>(
     let mut checksum = 0.0;
     let start = Instant::now();
     for (b, obj) in objs.iter().enumerate() {
-        let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ rep);
-        rng.set_stream(b as u64);
+        let stream = dol_streams::pack(&[("repetition", rep, 32), ("instance", b as u64, 32)])?;
+        let mut rng = Purpose::Caller.rng(args.seed, stream);
         sampler.sample_many_with_gradient(obj, &card, &mut rng, &mut scratch, &mut out)?;
         for s in &out {
             checksum += s.ln_prob + s.grad_ln_prob.iter().sum::<f64>();

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use dol_sim::{Context, Fate, RechargeTable, Rollouts, World, simulate};
+use dol_streams::Purpose;
 use dol_submod::{Cardinality, Objective, lazy_greedy};
 use rand::SeedableRng;
 use rand::seq::index::sample;
@@ -150,7 +151,7 @@ fn recharge_summary(
     let greedy = lazy_greedy(&objective, &Cardinality::new(n_tours, k)?)?;
     let greedy_expected = table.expected(&greedy.items);
     debug_assert!((objective.value(&greedy.items)? - greedy_expected).abs() < 1e-9);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let mut rng = Purpose::SimulateRandom.rng(seed, 0);
     let draws = 1000;
     let random: Vec<f64> = (0..draws)
         .map(|_| table.expected(&sample(&mut rng, n_tours, k).into_vec()))

@@ -3,10 +3,9 @@
 use crate::error::{ExperimentError, Result};
 use dol_learn::{Fit, fit_weights};
 use dol_sim::{Context, RechargeTable, Rollouts, World, simulate};
+use dol_streams::Purpose;
 use dol_submod::{DecayFamily, LinearObjective};
-use rand::SeedableRng;
 use rand::seq::index::sample;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::config::ExperimentConfig;
@@ -36,12 +35,15 @@ impl Split {
         }
     }
 
-    /// Index of the split's first context in the rollout and selection streams: splits are 2²⁰
-    /// contexts apart, so no two contexts of a cell share a stream (context `i` of a split uses
-    /// `2 (first_index + i)` for its fit rollouts and `2 (first_index + i) + 1` for its evaluation).
-    #[must_use]
-    pub fn first_index(self) -> u64 {
-        (self as u64) << 20
+    /// The number of context `i` of the split in the rollout and selection streams
+    /// ([`dol_streams::context`]): splits are 2²⁰ contexts apart, so no two contexts of a cell
+    /// share a stream (context number `n` uses [`dol_streams::rollout_context`]`(n, false)` =
+    /// `2 n` for its fit rollouts and `2 n + 1` for its evaluation).
+    ///
+    /// # Errors
+    /// [`dol_streams::StreamError`] for `i` past 2²⁰ (the config's limit on contexts is lower).
+    pub fn context_number(self, i: usize) -> Result<u64, dol_streams::StreamError> {
+        dol_streams::context(self as u64, i as u64)
     }
 
     fn size(self, e: &ExperimentConfig) -> usize {
@@ -98,11 +100,10 @@ impl RawData {
 }
 
 /// The contexts of a cell: drawn in order (training, validation, test) from the ChaCha8 stream
-/// `n_a` of `seed`.
+/// `n_a` of `seed` ([`Purpose::Contexts`]).
 #[must_use]
 pub fn contexts(world: &World, e: &ExperimentConfig, seed: u64) -> [Vec<Context>; 3] {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(world.config().uav.n_uavs as u64);
+    let mut rng = Purpose::Contexts.rng(seed, world.config().uav.n_uavs as u64);
     Split::ALL.map(|s| {
         (0..s.size(e))
             .map(|_| Context::sample(world, &mut rng))
@@ -127,18 +128,19 @@ pub fn generate(world: &World, e: &ExperimentConfig, n_g: usize, seed: u64) -> R
         ctxs.par_iter()
             .enumerate()
             .map(|(i, ctx)| {
-                let index = split.first_index() + i as u64;
-                let fit_rollouts = simulate(world, ctx, e.fit_rollouts, seed, 2 * index)?;
+                let number = split.context_number(i)?;
+                let fit_index = dol_streams::rollout_context(number, false)?;
+                let fit_rollouts = simulate(world, ctx, e.fit_rollouts, seed, fit_index)?;
                 let fit_table = RechargeTable::new(world, &fit_rollouts, mode, wait);
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xF17);
-                rng.set_stream(index);
+                let mut rng = Purpose::FitSelections.rng(seed, number);
                 let mut selections: Vec<Vec<usize>> = (0..n_tours).map(|t| vec![t]).collect();
                 selections.extend(
                     (0..e.fit_selections).map(|_| sample(&mut rng, n_tours, n_g).into_vec()),
                 );
                 let values = selections.iter().map(|s| fit_table.expected(s)).collect();
                 let eval = if split == Split::Test {
-                    let fresh = simulate(world, ctx, e.eval_rollouts, seed, 2 * index + 1)?;
+                    let eval_index = dol_streams::rollout_context(number, true)?;
+                    let fresh = simulate(world, ctx, e.eval_rollouts, seed, eval_index)?;
                     let table = RechargeTable::new(world, &fresh, mode, wait);
                     Some((fresh, table))
                 } else {

@@ -5,12 +5,11 @@ use std::collections::HashMap;
 use crate::error::{ExperimentError, Result};
 use dol_learn::{decide, decide_with};
 use dol_sim::RechargeTable;
+use dol_streams::Purpose;
 use dol_submod::{
     Cardinality, CoverageFamily, DecayFamily, Maximizer, WeightedCoverage, lazy_greedy, maximize,
 };
-use rand::SeedableRng;
 use rand::seq::index::sample;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::data::Prepared;
@@ -65,7 +64,7 @@ impl Evaluation {
 /// Step 4: every trained model in `models` (in table order) and every baseline, on the fresh
 /// rollouts of the `test` contexts; then, with `setup.full`, the same networks and baselines
 /// decided at full strength and the structured `landing` models. The random baseline draws
-/// from the ChaCha8 generator of `seed ^ 0xAB`, context after context; the context-free
+/// from the generator of [`Purpose::RandomRow`], context after context; the context-free
 /// selection is greedy (or at full strength, the maximiser's) on the average of the
 /// `train_tables`.
 ///
@@ -101,7 +100,7 @@ pub fn evaluate(
         ));
     }
     let n_tours = family.n_items();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xAB);
+    let mut rng = Purpose::RandomRow.rng(seed, 0);
     let random = eval
         .iter()
         .map(|t| {

@@ -42,6 +42,7 @@ use dol_learn::{
     Standardizer, Trainer,
 };
 use dol_sim::{RechargeTable, World};
+use dol_streams::Purpose;
 use dol_submod::{DecayFamily, Maximizer};
 use serde::{Deserialize, Serialize};
 
@@ -168,14 +169,14 @@ impl ModelTrainer<'_> {
                     &zs,
                     config.train.hidden,
                     family.n_params(),
-                    seed ^ 0x1217,
+                    Purpose::Network.seed(seed),
                 )?)
             }
             _ => Network::Mlp(Mlp::new(
                 inputs,
                 config.train.hidden,
                 family.n_params(),
-                seed ^ 0x1217,
+                Purpose::Network.seed(seed),
             )),
         };
         let mut tc = config.train.clone();

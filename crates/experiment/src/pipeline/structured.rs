@@ -11,6 +11,7 @@ use dol_learn::{
     timed_weights, train_landing_model,
 };
 use dol_sim::World;
+use dol_streams::Purpose;
 use dol_submod::{CoverageFamily, Maximizer};
 use serde::{Deserialize, Serialize};
 
@@ -274,7 +275,7 @@ pub fn train_landing(
         &zs,
         n_vertices,
         setup.config.train.landing_hidden,
-        setup.seed ^ 0x1a4d,
+        Purpose::LandingNetwork.seed(setup.seed),
     )?;
     if setup.config.train.landing_reach {
         let mut discs = Vec::new();
@@ -318,7 +319,7 @@ pub fn train_landing(
         &zs,
         &train_times,
         setup.config.train.landing_hidden,
-        setup.seed ^ 0x71e5,
+        Purpose::LandingTimeNetwork.seed(setup.seed),
     )?
     .fit(
         &pairs(data.train, &train_times),
