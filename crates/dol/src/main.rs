@@ -7,7 +7,8 @@
 //!
 //! - [`commands`]: one file per command;
 //! - [`args`]: the argument types several commands share;
-//! - [`store`]: what dol writes and reads (result and data folders, cells, `.npy`, atomic files);
+//! - [`dol_experiment::store`]: what dol writes and reads (result and data folders, cells, `.npy`,
+//!   atomic files), shared with the Python package;
 //! - [`plot`]: the figures;
 //! - [`runtime`]: threads, progress bars and stage lines.
 

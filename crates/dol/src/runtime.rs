@@ -41,8 +41,8 @@ pub fn verbose() -> bool {
 
 /// Writes to standard output without panicking: a closed pipe (`dol … | head`) ends the
 /// process quietly, as Unix tools do, and any other failure (a full disk, `> /dev/full`) is an
-/// error naming standard output. Every command prints its results through [`out!`] and
-/// [`outln!`], after its files are written.
+/// error naming standard output. Every command prints its results through `out!` and
+/// `outln!`, after its files are written.
 ///
 /// # Errors
 /// A write or flush that fails other than on a closed pipe.

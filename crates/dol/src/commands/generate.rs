@@ -1,6 +1,6 @@
 //! `dol generate`, step 1 of the experiment step by step: contexts, their fit rollouts and
 //! evaluated selections, and the test contexts' fresh rollouts, as `.npy` files in a data folder
-//! (the layout is in [`dol_experiment::store::data`]). Each step is the [`pipeline`](dol_experiment::pipeline) step
+//! (the layout is in [`dol_experiment::store::data`]). Each step is the [`dol_experiment::pipeline`] step
 //! of the same name with its inputs read from and its outputs written to the folder, so a run of
 //! the steps gives the numbers of a `dol reproduce` cell with the same config and seed.
 

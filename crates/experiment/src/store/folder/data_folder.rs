@@ -154,7 +154,7 @@ pub fn verify_data_folder(dir: &Path) -> Result<Manifest> {
 }
 
 /// A data folder of `dol generate/fit/train/evaluate`, locked for one step. The step reads the
-/// verified folder ([`DataFolder::dir`]) and writes its files into a staging folder
+/// verified folder (the one given to [`DataFolder::open`]) and writes its files into a staging folder
 /// ([`DataFolder::out`]); [`DataFolder::finish`] carries the files that stay valid over and
 /// swaps the staging folder into place, so a killed step leaves the folder as it was.
 #[derive(Debug)]
