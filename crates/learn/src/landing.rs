@@ -779,6 +779,10 @@ static EXP2_64THS: std::sync::LazyLock<[f64; 64]> =
 /// `4·10⁻¹⁷`), and `2^m` built from its exponent bits. Within a few ulp of `f64::exp` (the test
 /// checks 4); `l − max < −708` gives 0, a weight below `10⁻³⁰⁷` of the largest. Plain
 /// multiplications and additions (no fused ones), so its bits are the same on every x86-64.
+/// `exp_below`'s lower end: below it the weight is 0 (`e^{−708}` ≈ 3·10⁻³⁰⁸, `f64`'s smallest
+/// normal number is 2.2·10⁻³⁰⁸, and `2^m` is built as a normal number).
+const EXP_UNDERFLOW: f64 = -708.0;
+
 #[inline(always)]
 fn exp_below(xs: &mut [f64], max: f64) -> f64 {
     // ln 2 = LN2_HI + LN2_LO, the first with 21 trailing zero bits (k · LN2_HI / 64 is exact).
@@ -794,7 +798,7 @@ fn exp_below(xs: &mut [f64], max: f64) -> f64 {
     for block in xs.chunks_mut(64) {
         for (x, j_out) in block.iter_mut().zip(js.iter_mut()) {
             let d = *x - max;
-            let v = d.max(-708.0);
+            let v = d.max(EXP_UNDERFLOW);
             let t = v * to_k + SHIFT;
             let k = t - SHIFT;
             let r = (v - k * hi) - k * lo;
@@ -804,7 +808,7 @@ fn exp_below(xs: &mut [f64], max: f64) -> f64 {
             let k_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
             *j_out = (k_bits & 63) as u8;
             let m_bits = ((k_bits as i64 >> 6) + 1023) as u64;
-            *x = if d < -708.0 {
+            *x = if d < EXP_UNDERFLOW {
                 0.0
             } else {
                 (1.0 + p) * f64::from_bits(m_bits << 52)

@@ -52,10 +52,14 @@ impl PySmoothed {
             }
         };
         // Below 1e-6 the softmax's 1/ε overflows gains of ordinary size (the trainer's bound).
-        if !(1e-6..=1e6).contains(&epsilon) {
+        let (lo, hi) = dol_submod::EPSILON;
+        if !(lo..=hi).contains(&epsilon) {
             return Err(bad(
                 "epsilon",
-                format!("{epsilon:e} must lie in [1e-6, 1e6]"),
+                format!(
+                    "{} is out of range [1e-6, 1e6] (the smoothed greedy's)",
+                    dol_text::number(epsilon)
+                ),
             ));
         }
         Ok(Self {

@@ -85,7 +85,7 @@ pub use maximize::{
 };
 pub use metrics::{normalized_regret_mean, normalized_regret_total, regret};
 pub use objective::{
-    Concave, CoverageFamily, CoverageObjective, DecayFamily, DecayObjective, DecayState,
+    Concave, CoverageFamily, CoverageObjective, DecayFamily, DecayObjective, DecayState, FLUSH_LOG,
     FeatureBased, Layout, LinearFamily, LinearObjective, Objective, Removals, SoftmaxStep,
     WeightedCoverage,
 };

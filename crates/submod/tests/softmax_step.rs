@@ -90,7 +90,7 @@ fn step<O: LinearObjective<State = DecayState>>(
         items,
         SoftmaxStep {
             inv_eps: 1.0 / epsilon,
-            flush_log: -50.0,
+            flush_log: dol_submod::FLUSH_LOG,
             weights: &mut weights,
             cumulative: &mut cumulative,
             expected: &mut expected,

@@ -26,5 +26,5 @@ pub use coverage::{
 pub use decay::objective::{DecayObjective, DecayState};
 pub use decay::{DecayFamily, Layout};
 pub use feature::{Concave, FeatureBased, FeatureState};
-pub(crate) use traits::max_of;
-pub use traits::{LinearFamily, LinearObjective, Objective, Removals, SoftmaxStep};
+pub use traits::{FLUSH_LOG, LinearFamily, LinearObjective, Objective, Removals, SoftmaxStep};
+pub(crate) use traits::{flush_support, kept_exponentials, max_of};

@@ -200,6 +200,13 @@ pub trait LinearFamily: Sync {
     fn with_weights<'a>(&'a self, weights: &'a [f64]) -> Result<Self::Objective<'a>>;
 }
 
+/// Softmax weights below `e^FLUSH_LOG` (≈ 2·10⁻²²) of the largest are flushed to zero without
+/// calling `exp` (the smoothed greedy's [`SoftmaxStep::flush_log`]). Their sum over any ground
+/// set below 10⁵ items is under half an ulp of the normaliser (≥ 1), so the probabilities of the
+/// other items are unchanged to the last bit or one; a flushed item is never drawn (its true
+/// probability is below 2·10⁻²²), though its `ln p` is still exact.
+pub const FLUSH_LOG: f64 = -50.0;
+
 /// The parameters and outputs of [`LinearObjective::softmax_step`] for `n` candidates `u` with
 /// gains `m_u` (the largest `m`).
 #[derive(Debug)]
@@ -207,7 +214,7 @@ pub struct SoftmaxStep<'a> {
     /// `1/ε`.
     pub inv_eps: f64,
     /// A weight whose exponent `(m_u − m)/ε` is below this is flushed to 0. Objectives may
-    /// take their fast path only for `flush_log ≥ −50` (the sampler's value).
+    /// take their fast path only for `flush_log ≥` [`FLUSH_LOG`] (the sampler's value).
     pub flush_log: f64,
     /// Out (length `n`): `c · e^{(m_u − m)/ε}`, or 0 if flushed, for a scale `c > 0` common to
     /// the step (1 in the default; the sampler uses only ratios of weights).
@@ -242,33 +249,75 @@ pub(crate) fn plain_softmax_step<O: LinearObjective + ?Sized>(
     obj.gains(state, items, gains);
     let max_gain = max_of(gains);
     let kept = step.work_items;
-    kept.clear();
-    kept.resize(n, 0);
-    let slots = kept.as_mut_slice();
-    let mut len = 0;
-    for (i, &m) in gains.iter().enumerate() {
-        slots[len] = i;
-        len += usize::from((m - max_gain) * step.inv_eps >= step.flush_log);
-    }
-    kept.truncate(len);
+    flush_support(gains, max_gain, step.inv_eps, step.flush_log, kept);
+    let len = kept.len();
     // The weights and running sums, the flushed stretches between kept positions filled at once.
     step.weights.fill(0.0);
-    let (mut total, mut next) = (0.0, 0);
-    for (&i, k) in kept.iter().zip(kept_weights.iter_mut()) {
-        let e = ((gains[i] - max_gain) * step.inv_eps).exp();
-        step.weights[i] = e;
-        *k = e;
-        step.cumulative[next..i].fill(total);
-        total += e;
-        step.cumulative[i] = total;
-        next = i + 1;
-    }
-    step.cumulative[next..].fill(total);
+    let (weights, cumulative) = (step.weights, step.cumulative);
+    let mut next = 0;
+    let total = kept_exponentials(
+        gains,
+        max_gain,
+        step.inv_eps,
+        kept,
+        |k, i, e, before, after| {
+            weights[i] = e;
+            kept_weights[k] = e;
+            cumulative[next..i].fill(before);
+            cumulative[i] = after;
+            next = i + 1;
+        },
+    );
+    cumulative[next..].fill(total);
     // The kept positions become the kept items.
     for i in kept.iter_mut() {
         *i = items[*i];
     }
     obj.add_gain_features_sum(state, kept, &kept_weights[..len], step.expected);
+    total
+}
+
+/// The positions `i` whose weight passes the flush test, `(gains[i] − max)·inv_eps ≥ flush_log`,
+/// into `support` in order: gathered without branches (which position passes is unpredictable),
+/// by writing every position and advancing only past those that pass.
+pub(crate) fn flush_support(
+    gains: &[f64],
+    max: f64,
+    inv_eps: f64,
+    flush_log: f64,
+    support: &mut Vec<usize>,
+) {
+    support.clear();
+    support.resize(gains.len(), 0);
+    let slots = support.as_mut_slice();
+    let mut len = 0;
+    for (i, &m) in gains.iter().enumerate() {
+        slots[len] = i;
+        len += usize::from((m - max) * inv_eps >= flush_log);
+    }
+    support.truncate(len);
+}
+
+/// The weights `e^{(gains[i] − max)·inv_eps}` of the positions in `support`, in order, each
+/// given to `each(k, i, e, before, after)` (its rank in `support`, its position, its weight, and
+/// the running sum before and after adding it); returns the sum. `exp` runs over the support
+/// alone. The one loop of the softmax step: the smoothed greedy's distribution and
+/// [`LinearObjective::softmax_step`]'s default both go through it, so their weights agree to the
+/// bit.
+pub(crate) fn kept_exponentials(
+    gains: &[f64],
+    max: f64,
+    inv_eps: f64,
+    support: &[usize],
+    mut each: impl FnMut(usize, usize, f64, f64, f64),
+) -> f64 {
+    let mut total = 0.0;
+    for (k, &i) in support.iter().enumerate() {
+        let e = ((gains[i] - max) * inv_eps).exp();
+        let before = total;
+        total += e;
+        each(k, i, e, before, total);
+    }
     total
 }
 

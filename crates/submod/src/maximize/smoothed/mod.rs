@@ -6,7 +6,9 @@ use super::selection::check_sizes;
 
 use crate::constraint::Constraint;
 use crate::error::{Error, Result, check_selection};
-use crate::objective::{LinearObjective, Objective, SoftmaxStep, max_of};
+use crate::objective::{
+    FLUSH_LOG, LinearObjective, Objective, SoftmaxStep, flush_support, kept_exponentials, max_of,
+};
 
 pub mod exact;
 
@@ -138,13 +140,6 @@ impl Scratch {
     }
 }
 
-/// Softmax weights below `e^FLUSH_LOG` (≈ 2·10⁻²²) of the largest are flushed to zero without
-/// calling `exp`. Their sum over any ground set below 10⁵ items is under half an ulp of the
-/// normaliser (≥ 1), so the probabilities of the other items are unchanged to the last bit or one;
-/// a flushed item is never drawn (its true probability is below 2·10⁻²²), though its `ln p` is still
-/// exact.
-const FLUSH_LOG: f64 = -50.0;
-
 /// One step's distribution over its candidates, given by unnormalised weights `v` (kept in
 /// `probs`): `p_i = v_i / total`. For the entropy case also the log-normaliser, so that
 /// `ln p_i = (m_i − m_max)/ε − log_norm`.
@@ -219,25 +214,11 @@ impl SmoothedGreedy {
         match self.regularizer {
             Regularizer::Entropy => {
                 // Shift before dividing: (m − m_max)/ε ≤ 0 never overflows. The weights stay
-                // unnormalised (the largest is 1); users divide by `total`. The support is
-                // gathered first without branches (which item passes the flush test is
-                // unpredictable).
-                support.clear();
-                support.resize(gains.len(), 0);
-                let mut len = 0;
-                for (i, &m) in gains.iter().enumerate() {
-                    support[len] = i;
-                    len += usize::from((m - m_max) * inv_eps >= FLUSH_LOG);
-                }
-                support.truncate(len);
+                // unnormalised (the largest is 1); users divide by `total`.
+                flush_support(gains, m_max, inv_eps, FLUSH_LOG, support);
                 probs.resize(gains.len(), 0.0);
-                let mut total = 0.0;
-                // `exp` over the support alone.
-                for &i in support.iter() {
-                    let e = ((gains[i] - m_max) * inv_eps).exp();
-                    probs[i] = e;
-                    total += e;
-                }
+                let total =
+                    kept_exponentials(gains, m_max, inv_eps, support, |_, i, e, _, _| probs[i] = e);
                 StepDist {
                     log_norm: total.ln(),
                     m_max,

@@ -115,6 +115,9 @@ enum Storage {
 /// Dense tables above this many entries are never built.
 const DENSE_MAX_ENTRIES: usize = 1 << 24;
 
+/// The lookup layout stores each item's per-part counts as bytes: counts up to `u8::MAX`.
+const LOOKUP_MAX_COUNT: usize = u8::MAX as usize;
+
 impl DecayFamily {
     /// Builds the family from one count vector per item (all of the same length `P ≥ 1`) and the
     /// decay parameters `Γ` (each in `(0, 1]`).
@@ -176,14 +179,16 @@ impl DecayFamily {
         let dense_ops = 0.5 * (n_items * stride) as f64;
         let lookup_ops = (n_items * n_parts + n_parts * (max_count + 1) * n_gammas) as f64;
         let layout = match layout {
-            Layout::Auto if max_count <= 255 && lookup_ops <= sparse_ops.min(dense_ops) => {
+            Layout::Auto
+                if max_count <= LOOKUP_MAX_COUNT && lookup_ops <= sparse_ops.min(dense_ops) =>
+            {
                 Layout::Lookup
             }
             Layout::Auto if dense_ops < sparse_ops && n_items * stride <= DENSE_MAX_ENTRIES => {
                 Layout::Dense
             }
             Layout::Auto => Layout::Sparse,
-            Layout::Lookup if max_count > 255 => {
+            Layout::Lookup if max_count > LOOKUP_MAX_COUNT => {
                 return Err(Error::Parameter {
                     what: "largest count",
                     value: max_count as f64,

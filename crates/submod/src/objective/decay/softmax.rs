@@ -4,7 +4,12 @@
 use super::Storage;
 use super::layout::{PAD, Run};
 use super::objective::{DecayObjective, DecayState};
-use crate::objective::traits::{SoftmaxStep, plain_softmax_step};
+use crate::objective::traits::{FLUSH_LOG, SoftmaxStep, plain_softmax_step};
+
+/// The factored pass runs while `S/ε` (the sum of the parts' largest table entries over `ε`)
+/// stays at most this: every product of factors is then above `e^{−600}`, a kept one above
+/// `e^{−650}`, far from `f64`'s underflow at `e^{−708}`.
+const FACTORED_EXPONENT_MAX: f64 = 600.0;
 
 impl DecayObjective<'_> {
     /// Lookup layout with packed groups: one pass over the candidates, with no `exp` per item.
@@ -53,7 +58,7 @@ impl DecayObjective<'_> {
                 .fold(0.0, f64::max)
         };
         let top_sum: f64 = (0..p).map(part_max).sum();
-        if !(top_sum * step.inv_eps <= 600.0 && step.flush_log >= -50.0) {
+        if !(top_sum * step.inv_eps <= FACTORED_EXPONENT_MAX && step.flush_log >= FLUSH_LOG) {
             return plain_softmax_step(self, state, items, step);
         }
         let SoftmaxStep {
