@@ -14,6 +14,7 @@
 
 mod error;
 pub mod fit;
+mod kernels;
 pub mod landing;
 pub mod loss;
 pub mod mlp;

@@ -2,6 +2,7 @@
 //! quadratic in the residual, solved by semismooth Newton (with a dense Cholesky solve per step).
 
 use crate::error::{LearnError, Result};
+use crate::kernels::dot_alternate_pairs;
 
 use super::problem::{Fit, check, quality};
 use super::triangular::{Dense, backward, forward};
@@ -149,24 +150,6 @@ fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Opti
     (norm <= 1e-9 * size).then(|| u.iter().map(|&x| x.max(0.0) * inv_xi).collect())
 }
 
-/// `a · b` with four partial sums, so that the additions are not one chain of latencies.
-fn dot4(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
-}
-
 /// Solves `A x = b` for a symmetric positive definite `A` (`n × n`, row-major, overwritten by its
 /// lower Cholesky factor); `None` if a pivot is not positive.
 fn cholesky_solve(a: &mut [f64], n: usize, b: &[f64]) -> Option<Vec<f64>> {
@@ -176,10 +159,10 @@ fn cholesky_solve(a: &mut [f64], n: usize, b: &[f64]) -> Option<Vec<f64>> {
         // L[j][k] for k < j, from the rows above; then the pivot.
         for k in 0..j {
             let row_k = &done[k * n..k * n + k];
-            let dot = dot4(&row_j[..k], row_k);
+            let dot = dot_alternate_pairs(&row_j[..k], row_k);
             row_j[k] = (row_j[k] - dot) / done[k * n + k];
         }
-        let pivot = row_j[j] - dot4(&row_j[..j], &row_j[..j]);
+        let pivot = row_j[j] - dot_alternate_pairs(&row_j[..j], &row_j[..j]);
         if pivot.is_nan() || pivot <= 0.0 {
             return None;
         }
