@@ -94,6 +94,19 @@ pub(crate) fn text(x: &Bound<'_, PyAny>, arg: &str) -> PyResult<String> {
         .map_err(|_| bad(arg, format!("{} is not a string", shown(x))))
 }
 
+/// A kind named by a string (a regularizer, a maximizer), `default` when it is not given; an
+/// unknown name is a `ValueError` listing the names the kind takes.
+pub(crate) fn kind<T: std::str::FromStr<Err = dol_submod::UnknownKind>>(
+    x: Option<&Bound<'_, PyAny>>,
+    arg: &str,
+    default: T,
+) -> PyResult<T> {
+    match x {
+        None => Ok(default),
+        Some(x) => text(x, arg)?.parse().map_err(|e| bad(arg, e)),
+    }
+}
+
 /// Lists of whole numbers in `[0, hi]` (covers, blocks).
 pub(crate) fn whole_lists(x: &Bound<'_, PyAny>, arg: &str, hi: u64) -> PyResult<Vec<Vec<u64>>> {
     let outer = x

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::args::{bad, lib, real, text, weights_of, whole, whole_list, whole_lists, whole_or};
+use crate::args::{bad, lib, real, weights_of, whole, whole_list, whole_lists, whole_or};
 use crate::objectives::{PyCoverage, PyDecayFamily, PyFeatureBased};
 
 /// The maximiser a `how` argument names (`"greedy"`, `"local-search"` or `"exact"`), `default`
@@ -15,17 +15,7 @@ pub(crate) fn maximizer(
     how: Option<&Bound<'_, PyAny>>,
     default: dol_submod::Maximizer,
 ) -> PyResult<dol_submod::Maximizer> {
-    use dol_submod::Maximizer;
-    match how.map(|h| text(h, "how")).transpose()?.as_deref() {
-        None => Ok(default),
-        Some("greedy") => Ok(Maximizer::Greedy),
-        Some("local-search") => Ok(Maximizer::LocalSearch),
-        Some("exact") => Ok(Maximizer::Exact),
-        Some(other) => Err(bad(
-            "how",
-            format!("`{other}`: greedy, local-search or exact"),
-        )),
-    }
+    crate::args::kind(how, "how", default)
 }
 
 /// A cardinality or partition-matroid constraint.

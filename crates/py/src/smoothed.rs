@@ -13,8 +13,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::args::{
-    MAX_SAMPLES, MAX_STEP_ENTRIES, bad, check_weights, finite_result, keywords, lib, matrix, real,
-    shown, text, vector, weights_of, whole, whole_or,
+    MAX_SAMPLES, MAX_STEP_ENTRIES, bad, check_weights, finite_result, keywords, kind, lib, matrix,
+    real, shown, vector, weights_of, whole, whole_or,
 };
 use crate::objectives::{Families, family_objects, with_families};
 
@@ -37,20 +37,7 @@ impl PySmoothed {
     #[pyo3(signature = (epsilon, regularizer = None))]
     fn new(epsilon: &Bound<'_, PyAny>, regularizer: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let epsilon = real(epsilon, "epsilon")?;
-        let regularizer = match regularizer {
-            Some(r) => text(r, "regularizer")?,
-            None => "entropy".into(),
-        };
-        let reg = match regularizer.as_str() {
-            "entropy" => Regularizer::Entropy,
-            "quadratic" => Regularizer::Quadratic,
-            other => {
-                return Err(bad(
-                    "regularizer",
-                    format!("`{other}`: entropy or quadratic"),
-                ));
-            }
-        };
+        let reg = kind(regularizer, "regularizer", Regularizer::Entropy)?;
         // Below 1e-6 the softmax's 1/ε overflows gains of ordinary size (the trainer's bound).
         let (lo, hi) = dol_submod::EPSILON;
         if !(lo..=hi).contains(&epsilon) {

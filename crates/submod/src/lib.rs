@@ -69,6 +69,7 @@
 pub mod constraint;
 mod error;
 pub mod estimator;
+pub mod kind;
 pub mod maximize;
 pub mod metrics;
 pub mod objective;
@@ -78,6 +79,7 @@ pub use constraint::{
 };
 pub use error::{Error, Result};
 pub use estimator::{Baseline, exact_gradient, score_function};
+pub use kind::UnknownKind;
 pub use maximize::{
     EPSILON, Expectation, GradSample, Maximizer, Outcome, Regularizer, Sample, Scratch, Selection,
     SmoothedGreedy, binomial, branch_and_bound, exhaustive, greedy, lazy_greedy, local_search,

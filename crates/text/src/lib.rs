@@ -25,6 +25,16 @@ pub fn whole(v: u128) -> String {
     }
 }
 
+/// Choices as a message lists them: `a`, `a or b`, `a, b or c`.
+#[must_use]
+pub fn either(choices: &[&str]) -> String {
+    match choices {
+        [] => String::new(),
+        [one] => (*one).to_owned(),
+        [rest @ .., last] => format!("{} or {last}", rest.join(", ")),
+    }
+}
+
 /// `text` with every number written out in more than 24 digits (what `{}` makes of `1e308` or
 /// `1e-320`, and what a decoder echoes of them) replaced by its [`number`] form. Shorter runs,
 /// such as a `u64` seed of 20 digits, stay as they are. Every message dol prints passes through

@@ -2,7 +2,6 @@
 
 pub mod ablation;
 pub mod bench;
-pub mod bench_coverage;
 pub mod energy;
 pub mod evaluate;
 pub mod example;

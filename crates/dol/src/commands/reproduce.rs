@@ -444,7 +444,7 @@ fn tables_of(scenario: &Scenario, runs: &[SettingRuns]) -> Vec<SettingTable> {
                 .decide
                 .maximizer(r.world.tours().len(), r.world.config().recharge.n_ugvs)
                 .ok()
-                .map(dol_submod::Maximizer::name);
+                .map(dol_submod::Maximizer::label);
             report::summarise(
                 &r.cells,
                 c.experiment.test_contexts,

@@ -116,6 +116,7 @@ where
 /// How a decision is made from an objective: the paper's greedy, greedy followed by swap local
 /// search, or the exact optimum by enumeration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Maximizer {
     /// [`lazy_greedy`] (the same selection as [`greedy`](crate::greedy)).
     Greedy,
@@ -127,9 +128,10 @@ pub enum Maximizer {
 }
 
 impl Maximizer {
-    /// The name tables and configs use.
+    /// How tables and reports say it in prose (`local search`, where its [`name`](Self::name)
+    /// is `local-search`).
     #[must_use]
-    pub fn name(self) -> &'static str {
+    pub fn label(self) -> &'static str {
         match self {
             Self::Greedy => "greedy",
             Self::LocalSearch => "local search",

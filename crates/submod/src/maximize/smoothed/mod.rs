@@ -14,6 +14,7 @@ pub mod exact;
 
 /// The regulariser `Ω` of each step's probability vector `p = argmax_{p∈Δ} ⟨m, p⟩ − Ω(p)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Regularizer {
     /// `Ω(p) = ε Σ p ln p`, giving `p = softmax(m / ε)`; every candidate has positive probability.
     /// The smoothing costs at most `δ = ε ln n` per step (Sakaue's Theorem 1).

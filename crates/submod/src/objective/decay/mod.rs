@@ -85,6 +85,7 @@ pub struct DecayFamily {
 
 /// How a [`DecayFamily`] evaluates gains; see its "Layouts and costs".
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Layout {
     /// Choose by the operation-count model (the default of [`DecayFamily::new`]).
     Auto,
