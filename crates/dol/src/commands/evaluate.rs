@@ -159,28 +159,12 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
             );
         }
     }
-    let how = cfg
-        .config
-        .experiment
-        .decide
-        .maximizer(world.tours().len(), cfg.n_g)?;
-    let full =
-        (how != dol_submod::Maximizer::Greedy || cfg.config.experiment.structured).then_some(how);
     let train = read_prepared(&args.data, &world, &shapes, Split::Train)?;
-    let events = pipeline::structured_events(&world, &train)?;
-    let cover = pipeline::structured_family(&world, events.as_ref())?;
-    let landing = read_landings(&args.data, world.road().n_vertices(), events.as_ref())?;
+    let plan = pipeline::CellPlan::new(&cfg.config, &world, cfg.n_g, &train)?;
+    let landing = read_landings(&args.data, world.road().n_vertices(), plan.events())?;
+    let train_tables: Vec<_> = train_tables.iter().collect();
     let evaluation = pipeline::evaluate(
-        &pipeline::EvalSetup {
-            family: &family,
-            n_g: cfg.n_g,
-            test: &test,
-            train_tables: &train_tables.iter().collect::<Vec<_>>(),
-            random_selections: cfg.config.experiment.random_selections,
-            seed: cfg.seed,
-            full,
-            landing: Some(&cover),
-        },
+        &plan.evaluation(&family, &test, &train_tables, &cfg.config, cfg.seed),
         &models,
         &landing,
     )?;

@@ -138,22 +138,8 @@ fn train_landing_cmd(
     val: &[Prepared],
     method: Method,
 ) -> Result<()> {
-    let events = pipeline::structured_events(world, train)?;
-    let cover = pipeline::structured_family(world, events.as_ref())?;
-    let how = cfg
-        .config
-        .experiment
-        .decide
-        .maximizer(world.tours().len(), cfg.n_g)?;
-    let setup = pipeline::StructuredSetup {
-        world,
-        family: &cover,
-        events: events.as_ref(),
-        n_g: cfg.n_g,
-        config: &cfg.config,
-        seed: cfg.seed,
-        how,
-    };
+    let plan = pipeline::CellPlan::new(&cfg.config, world, cfg.n_g, train)?;
+    let setup = plan.structured(world, &cfg.config, cfg.seed);
     let data = pipeline::Splits { train, val };
     let epochs = cfg.config.train.epochs;
     let key = landing_key(method);
@@ -161,7 +147,7 @@ fn train_landing_cmd(
         "train {key}: {} training and {} validation contexts, up to {epochs} epochs, validation decisions by {}",
         train.len(),
         val.len(),
-        how.name()
+        plan.how().label()
     ));
     let mut observe = |l: &dol_learn::EpochLog| {
         detail(format!(
@@ -174,7 +160,7 @@ fn train_landing_cmd(
             &args.data,
             Method::TwoStage,
             world.road().n_vertices(),
-            events.as_ref(),
+            plan.events(),
         )
         .context(
             "`--method landing-dol` starts from the landing model: run `dol train --method landing` first",

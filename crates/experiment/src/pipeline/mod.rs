@@ -13,6 +13,7 @@
 mod data;
 mod evaluate;
 mod model;
+mod plan;
 mod row;
 mod structured;
 mod timed;
@@ -26,6 +27,7 @@ pub use evaluate::{
 };
 use model::TableValue;
 pub use model::{Model, Splits, TrainingRecord};
+pub use plan::CellPlan;
 pub use row::{Row, serialize_label};
 pub use structured::{
     LandingTrained, StructuredSetup, TimedParts, landing_family, landing_weights,
@@ -360,12 +362,8 @@ pub fn run_cell(
     let family = &cell.family;
     let (models, mut training) =
         train_methods(family, setting.n_g, methods, cell.splits(), config, seed)?;
-    let how = config
-        .experiment
-        .decide
-        .maximizer(world.tours().len(), setting.n_g)?;
-    let full = (how != Maximizer::Greedy || config.experiment.structured).then_some(how);
-    if let Some(how) = full {
+    let plan = CellPlan::new(config, world, setting.n_g, &cell.train)?;
+    if let Some(how) = plan.full() {
         for (record, model) in training.iter_mut().zip(&models) {
             record.val_value_full = Some(validation_value(
                 family,
@@ -376,19 +374,9 @@ pub fn run_cell(
             )?);
         }
     }
-    let events = structured_events(world, &cell.train)?;
-    let cover = structured_family(world, events.as_ref())?;
     let landing = if config.experiment.structured {
-        let setup = StructuredSetup {
-            world,
-            family: &cover,
-            events: events.as_ref(),
-            n_g: setting.n_g,
-            config,
-            seed,
-            how,
-        };
-        let (models, records) = train_structured(&setup, cell.splits())?;
+        let (models, records) =
+            train_structured(&plan.structured(world, config, seed), cell.splits())?;
         training.extend(records);
         models
     } else {
@@ -396,16 +384,7 @@ pub fn run_cell(
     };
     let train_tables: Vec<&RechargeTable> = cell.train.iter().map(|c| &c.fit_table).collect();
     let evaluation = evaluate(
-        &EvalSetup {
-            family,
-            n_g: setting.n_g,
-            test: &cell.test,
-            train_tables: &train_tables,
-            random_selections: config.experiment.random_selections,
-            seed,
-            full,
-            landing: Some(&cover),
-        },
+        &plan.evaluation(family, &cell.test, &train_tables, config, seed),
         &models,
         &landing,
     )?;
