@@ -296,223 +296,48 @@ impl RoadNetwork {
                 .bbox
                 .is_none_or(|b| c.0 >= b[0] && c.0 <= b[2] && c.1 >= b[1] && c.1 <= b[3])
         };
-        // Raw nodes by first appearance in the ways (files list ways in id order, so this is
-        // deterministic), and the deduplicated segments between them.
-        let mut index: HashMap<i64, usize> = HashMap::new();
-        let mut ids: Vec<i64> = Vec::new();
-        let mut lonlat: Vec<(f64, f64)> = Vec::new();
-        let mut neighbours: Vec<Vec<usize>> = Vec::new();
-        let (mut missing, mut oneway_ways) = (0usize, 0usize);
-        let mut segments = 0usize;
-        for way in &ways {
-            oneway_ways += usize::from(way.oneway);
-            let mut previous: Option<usize> = None;
-            for &r in &way.refs {
-                let here = match coords.get(&r) {
-                    Some(&c) if inside(c) => Some(*index.entry(r).or_insert_with(|| {
-                        ids.push(r);
-                        lonlat.push(c);
-                        neighbours.push(Vec::new());
-                        ids.len() - 1
-                    })),
-                    _ => {
-                        missing += 1;
-                        None
-                    }
-                };
-                if let (Some(a), Some(b)) = (previous, here)
-                    && a != b
-                    && !neighbours[a].contains(&b)
-                {
-                    neighbours[a].push(b);
-                    neighbours[b].push(a);
-                    segments += 1;
-                }
-                previous = here;
-            }
+        let raw = RawGraph::of(&ways, &coords, &inside);
+        if raw.segments == 0 {
+            return Err(osm_err(path, no_segment_why(options, &coords)));
         }
-        if segments == 0 {
-            let why = match options.bbox {
-                Some(b) => format!(
-                    "no drivable road inside road.osm_bbox = [{}, {}, {}, {}]{}",
-                    b[0],
-                    b[1],
-                    b[2],
-                    b[3],
-                    extent_of(coords.values().copied())
-                        .map(|e| format!(" (the drivable nodes of the file span lon {:.5}–{:.5}, lat {:.5}–{:.5})", e[0], e[2], e[1], e[3]))
-                        .unwrap_or_default()
-                ),
-                None => "its drivable ways have no two consecutive nodes in the file".into(),
-            };
-            return Err(osm_err(path, why));
-        }
-        let raw_nodes = ids.len();
+        let raw_nodes = raw.ids.len();
+        let (component, sizes) = components(&raw.neighbours);
         // The largest connected component (the first found among equals).
-        let mut component = vec![usize::MAX; raw_nodes];
-        let mut sizes = Vec::new();
-        for start in 0..raw_nodes {
-            if component[start] != usize::MAX || neighbours[start].is_empty() {
-                continue;
-            }
-            let c = sizes.len();
-            let mut stack = vec![start];
-            component[start] = c;
-            let mut size = 0;
-            while let Some(v) = stack.pop() {
-                size += 1;
-                for &w in &neighbours[v] {
-                    if component[w] == usize::MAX {
-                        component[w] = c;
-                        stack.push(w);
-                    }
-                }
-            }
-            sizes.push(size);
-        }
         let (largest, &largest_size) = sizes
             .iter()
             .enumerate()
             .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
             .ok_or_else(|| osm_err(path, "no segment"))?;
-        let kept = |v: usize| component[v] == largest;
+        let kept: Vec<bool> = component.iter().map(|&c| c == largest).collect();
         let centre = {
-            let e = extent_of((0..raw_nodes).filter(|&v| kept(v)).map(|v| lonlat[v]))
+            let e = extent_of((0..raw_nodes).filter(|&v| kept[v]).map(|v| raw.lonlat[v]))
                 .ok_or_else(|| osm_err(path, "no segment"))?;
             ((e[0] + e[2]) / 2.0, (e[1] + e[3]) / 2.0)
         };
         let projection = Projection::around(centre);
-        // Vertices: nodes of the component where the graph branches or ends; a component that
-        // is one loop gets its first node.
-        let mut is_vertex: Vec<bool> = (0..raw_nodes)
-            .map(|v| kept(v) && neighbours[v].len() != 2)
-            .collect();
-        if !is_vertex.iter().any(|&b| b)
-            && let Some(first) = (0..raw_nodes).find(|&v| kept(v))
-        {
-            is_vertex[first] = true;
-        }
-        let length = |a: usize, b: usize| great_circle_m(lonlat[a], lonlat[b]).max(1e-3);
-        let mut chains = walk_chains(&neighbours, &is_vertex, &length);
-        // Loops and parallel chains: promote interior nodes to vertices.
-        let mut by_ends: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
-        for (i, c) in chains.iter().enumerate() {
-            let (a, b) = c.ends();
-            by_ends.entry((a.min(b), a.max(b))).or_default().push(i);
-        }
-        let mut cut: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-        for ((a, b), list) in &by_ends {
-            if a == b {
-                for &i in list {
-                    let k = chains[i].nodes.len() - 2;
-                    cut.insert(i, vec![1 + k / 3, 1 + (2 * k) / 3]);
-                }
-                continue;
-            }
-            // The direct segment (no interior node) stays whole, else the shortest chain.
-            let stays = list
-                .iter()
-                .copied()
-                .min_by(|&i, &j| {
-                    let key = |i: usize| (chains[i].nodes.len() > 2, chains[i].length());
-                    key(i)
-                        .partial_cmp(&key(j))
-                        .unwrap_or(std::cmp::Ordering::Equal)
-                })
-                .unwrap_or(list[0]);
-            for &i in list {
-                if i != stays {
-                    cut.insert(i, vec![(chains[i].nodes.len() - 1) / 2]);
-                }
-            }
-        }
-        if !cut.is_empty() {
-            let mut next = Vec::with_capacity(chains.len() + cut.len());
-            for (i, c) in chains.into_iter().enumerate() {
-                match cut.get(&i) {
-                    Some(at) => {
-                        for &k in at {
-                            is_vertex[c.nodes[k]] = true;
-                        }
-                        next.extend(c.split(at));
-                    }
-                    None => next.push(c),
-                }
-            }
-            chains = next;
-        }
+        let (is_vertex, chains) = merged_chains(&raw, &kept);
         // Vertices in OSM-id order; edges in the order of their ends.
         let mut vertices: Vec<usize> = (0..raw_nodes).filter(|&v| is_vertex[v]).collect();
-        vertices.sort_by_key(|&v| ids[v]);
-        let position: HashMap<usize, usize> =
-            vertices.iter().enumerate().map(|(i, &v)| (v, i)).collect();
-        let xy: Vec<[f64; 2]> = vertices.iter().map(|&v| projection.xy(lonlat[v])).collect();
-        let mut edges: Vec<(usize, usize, f64, Vec<[f64; 2]>)> = chains
+        vertices.sort_by_key(|&v| raw.ids[v]);
+        let xy: Vec<[f64; 2]> = vertices
             .iter()
-            .map(|c| {
-                let (a, b) = c.ends();
-                let (pa, pb) = (position[&a], position[&b]);
-                let mut shape: Vec<[f64; 2]> = c.nodes[1..c.nodes.len() - 1]
-                    .iter()
-                    .map(|&v| projection.xy(lonlat[v]))
-                    .collect();
-                if pa > pb {
-                    shape.reverse();
-                }
-                (pa.min(pb), pa.max(pb), c.length(), shape)
-            })
+            .map(|&v| projection.xy(raw.lonlat[v]))
             .collect();
-        edges.sort_by_key(|e| (e.0, e.1));
-        // How far the plane is from the sphere over the extract.
-        let mut max_error = [0.0f64, 0.0];
-        for &v in &vertices {
-            let p = projection.xy(lonlat[v]);
-            let d = great_circle_m(centre, lonlat[v]);
-            let e = (p[0].hypot(p[1]) - d).abs();
-            if e > max_error[0] {
-                max_error = [e, d];
-            }
-        }
-        let mut max_segment_error = 0.0f64;
-        for v in (0..raw_nodes).filter(|&v| kept(v)) {
-            for &w in neighbours[v].iter().filter(|&&w| w > v) {
-                let d = great_circle_m(lonlat[v], lonlat[w]);
-                if d > 1.0 {
-                    let (p, q) = (projection.xy(lonlat[v]), projection.xy(lonlat[w]));
-                    let e = ((p[0] - q[0]).hypot(p[1] - q[1]) - d).abs() / d;
-                    max_segment_error = max_segment_error.max(e);
-                }
-            }
-        }
-        let vertex_ids: Vec<i64> = vertices.iter().map(|&v| ids[v]).collect();
-        let centre_vertex = (0..xy.len())
-            .min_by(|&i, &j| {
-                let n = |k: usize| xy[k][0].hypot(xy[k][1]);
-                n(i).total_cmp(&n(j))
-            })
-            .map_or(0, |i| vertex_ids[i]);
-        let wanted = depot_id.unwrap_or(centre_vertex);
-        let depot = vertex_ids.iter().position(|&v| v == wanted).ok_or_else(|| {
-            osm_err(
-                path,
-                format!(
-                    "road.depot_id = {wanted} is not a vertex of its road network ({} vertices: the ends and intersections of its largest drivable component); the vertex nearest the centre is {centre_vertex} (`dol import-osm` writes them all)",
-                    vertex_ids.len()
-                ),
-            )
-        })?;
-        let list: Vec<(usize, usize, f64)> = edges.iter().map(|e| (e.0, e.1, e.2)).collect();
-        let shapes: Vec<Vec<[f64; 2]>> = edges.into_iter().map(|e| e.3).collect();
+        let (list, shapes) = edges_of(&chains, &vertices, &|v| projection.xy(raw.lonlat[v]));
+        let (max_error, max_segment_error) =
+            projection_errors(&projection, centre, &raw, &kept, &vertices);
+        let vertex_ids: Vec<i64> = vertices.iter().map(|&v| raw.ids[v]).collect();
+        let (depot, centre_vertex) = depot_of(path, &vertex_ids, &xy, depot_id)?;
         let report = OsmReport {
             format: format.name().into(),
             nodes_read,
             ways_read,
             highway_ways,
             drivable_ways: ways.len(),
-            oneway_ways,
-            missing_nodes: missing,
+            oneway_ways: raw.oneway_ways,
+            missing_nodes: raw.missing,
             raw_nodes,
-            raw_segments: segments,
+            raw_segments: raw.segments,
             components: sizes.len(),
             dropped_nodes: raw_nodes - largest_size,
             vertices: xy.len(),
@@ -531,6 +356,275 @@ impl RoadNetwork {
         };
         Ok((network, report))
     }
+}
+
+/// Why an extract has no segment: the crop holds none (and where the file's roads are), or its
+/// drivable ways have no two consecutive nodes in it.
+fn no_segment_why(options: &OsmOptions, coords: &HashMap<i64, (f64, f64)>) -> String {
+    match options.bbox {
+        Some(b) => format!(
+            "no drivable road inside road.osm_bbox = [{}, {}, {}, {}]{}",
+            b[0],
+            b[1],
+            b[2],
+            b[3],
+            extent_of(coords.values().copied())
+                .map(|e| format!(" (the drivable nodes of the file span lon {:.5}–{:.5}, lat {:.5}–{:.5})", e[0], e[2], e[1], e[3]))
+                .unwrap_or_default()
+        ),
+        None => "its drivable ways have no two consecutive nodes in the file".into(),
+    }
+}
+
+/// The depot's vertex index (`depot_id`, or by default the vertex nearest the centre) and the
+/// OSM id of the vertex nearest the centre.
+fn depot_of(
+    path: &Path,
+    vertex_ids: &[i64],
+    xy: &[[f64; 2]],
+    depot_id: Option<i64>,
+) -> Result<(usize, i64)> {
+    let centre_vertex = (0..xy.len())
+        .min_by(|&i, &j| {
+            let n = |k: usize| xy[k][0].hypot(xy[k][1]);
+            n(i).total_cmp(&n(j))
+        })
+        .map_or(0, |i| vertex_ids[i]);
+    let wanted = depot_id.unwrap_or(centre_vertex);
+    let depot = vertex_ids.iter().position(|&v| v == wanted).ok_or_else(|| {
+        osm_err(
+            path,
+            format!(
+                "road.depot_id = {wanted} is not a vertex of its road network ({} vertices: the ends and intersections of its largest drivable component); the vertex nearest the centre is {centre_vertex} (`dol import-osm` writes them all)",
+                vertex_ids.len()
+            ),
+        )
+    })?;
+    Ok((depot, centre_vertex))
+}
+
+/// The graph of the kept ways' nodes (inside the crop) and the deduplicated segments between
+/// consecutive ones, before any merging.
+struct RawGraph {
+    /// OSM ids, by first appearance in the ways (files list ways in id order, so this is
+    /// deterministic).
+    ids: Vec<i64>,
+    /// `(lon, lat)` of each node.
+    lonlat: Vec<(f64, f64)>,
+    /// Each node's neighbours, in the order their segments were read.
+    neighbours: Vec<Vec<usize>>,
+    /// Node references of the kept ways that the file lacks or the crop leaves out.
+    missing: usize,
+    /// Kept ways tagged one-way (driven both ways, as the UGVs' tours are).
+    oneway_ways: usize,
+    /// Distinct segments.
+    segments: usize,
+}
+
+impl RawGraph {
+    fn of(
+        ways: &[read::RawWay],
+        coords: &HashMap<i64, (f64, f64)>,
+        inside: &dyn Fn((f64, f64)) -> bool,
+    ) -> Self {
+        let mut index: HashMap<i64, usize> = HashMap::new();
+        let mut g = Self {
+            ids: Vec::new(),
+            lonlat: Vec::new(),
+            neighbours: Vec::new(),
+            missing: 0,
+            oneway_ways: 0,
+            segments: 0,
+        };
+        for way in ways {
+            g.oneway_ways += usize::from(way.oneway);
+            let mut previous: Option<usize> = None;
+            for &r in &way.refs {
+                let here = match coords.get(&r) {
+                    Some(&c) if inside(c) => Some(*index.entry(r).or_insert_with(|| {
+                        g.ids.push(r);
+                        g.lonlat.push(c);
+                        g.neighbours.push(Vec::new());
+                        g.ids.len() - 1
+                    })),
+                    _ => {
+                        g.missing += 1;
+                        None
+                    }
+                };
+                if let (Some(a), Some(b)) = (previous, here)
+                    && a != b
+                    && !g.neighbours[a].contains(&b)
+                {
+                    g.neighbours[a].push(b);
+                    g.neighbours[b].push(a);
+                    g.segments += 1;
+                }
+                previous = here;
+            }
+        }
+        g
+    }
+}
+
+/// Each node's connected component (`usize::MAX` for a node without segments) and each
+/// component's size, components numbered in the order their first node appears.
+fn components(neighbours: &[Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
+    let mut component = vec![usize::MAX; neighbours.len()];
+    let mut sizes = Vec::new();
+    for start in 0..neighbours.len() {
+        if component[start] != usize::MAX || neighbours[start].is_empty() {
+            continue;
+        }
+        let c = sizes.len();
+        let mut stack = vec![start];
+        component[start] = c;
+        let mut size = 0;
+        while let Some(v) = stack.pop() {
+            size += 1;
+            for &w in &neighbours[v] {
+                if component[w] == usize::MAX {
+                    component[w] = c;
+                    stack.push(w);
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    (component, sizes)
+}
+
+/// The vertices of the `kept` nodes (where the graph branches or ends; a component that is one
+/// loop gets its first node) and the chains of degree-2 nodes between them, with loops and
+/// parallel chains cut at interior nodes made vertices, so that no two edges join the same
+/// pair of vertices and none joins a vertex to itself.
+fn merged_chains(raw: &RawGraph, kept: &[bool]) -> (Vec<bool>, Vec<Chain>) {
+    let n = raw.ids.len();
+    let mut is_vertex: Vec<bool> = (0..n)
+        .map(|v| kept[v] && raw.neighbours[v].len() != 2)
+        .collect();
+    if !is_vertex.iter().any(|&b| b)
+        && let Some(first) = (0..n).find(|&v| kept[v])
+    {
+        is_vertex[first] = true;
+    }
+    let length = |a: usize, b: usize| great_circle_m(raw.lonlat[a], raw.lonlat[b]).max(1e-3);
+    let chains = walk_chains(&raw.neighbours, &is_vertex, &length);
+    let cut = cuts_of(&chains);
+    if cut.is_empty() {
+        return (is_vertex, chains);
+    }
+    let mut next = Vec::with_capacity(chains.len() + cut.len());
+    for (i, c) in chains.into_iter().enumerate() {
+        match cut.get(&i) {
+            Some(at) => {
+                for &k in at {
+                    is_vertex[c.nodes[k]] = true;
+                }
+                next.extend(c.split(at));
+            }
+            None => next.push(c),
+        }
+    }
+    (is_vertex, next)
+}
+
+/// Where to cut the chains that would make a loop or a parallel edge: a loop at a third and two
+/// thirds of its interior nodes, each parallel chain at its middle (the direct segment, else the
+/// shortest chain, stays whole).
+fn cuts_of(chains: &[Chain]) -> BTreeMap<usize, Vec<usize>> {
+    let mut by_ends: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
+    for (i, c) in chains.iter().enumerate() {
+        let (a, b) = c.ends();
+        by_ends.entry((a.min(b), a.max(b))).or_default().push(i);
+    }
+    let mut cut: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for ((a, b), list) in &by_ends {
+        if a == b {
+            for &i in list {
+                let k = chains[i].nodes.len() - 2;
+                cut.insert(i, vec![1 + k / 3, 1 + (2 * k) / 3]);
+            }
+            continue;
+        }
+        let stays = list
+            .iter()
+            .copied()
+            .min_by(|&i, &j| {
+                let key = |i: usize| (chains[i].nodes.len() > 2, chains[i].length());
+                key(i)
+                    .partial_cmp(&key(j))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .unwrap_or(list[0]);
+        for &i in list {
+            if i != stays {
+                cut.insert(i, vec![(chains[i].nodes.len() - 1) / 2]);
+            }
+        }
+    }
+    cut
+}
+
+/// The edges `(a, b, length)` with `a < b` indices into `vertices`, sorted by their ends, and
+/// each edge's shape (its interior nodes projected by `xy`, from `a` to `b`).
+fn edges_of(
+    chains: &[Chain],
+    vertices: &[usize],
+    xy: &dyn Fn(usize) -> [f64; 2],
+) -> (Vec<(usize, usize, f64)>, Vec<Vec<[f64; 2]>>) {
+    let position: HashMap<usize, usize> =
+        vertices.iter().enumerate().map(|(i, &v)| (v, i)).collect();
+    let mut edges: Vec<(usize, usize, f64, Vec<[f64; 2]>)> = chains
+        .iter()
+        .map(|c| {
+            let (a, b) = c.ends();
+            let (pa, pb) = (position[&a], position[&b]);
+            let mut shape: Vec<[f64; 2]> =
+                c.nodes[1..c.nodes.len() - 1].iter().map(|&v| xy(v)).collect();
+            if pa > pb {
+                shape.reverse();
+            }
+            (pa.min(pb), pa.max(pb), c.length(), shape)
+        })
+        .collect();
+    edges.sort_by_key(|e| (e.0, e.1));
+    let list = edges.iter().map(|e| (e.0, e.1, e.2)).collect();
+    let shapes = edges.into_iter().map(|e| e.3).collect();
+    (list, shapes)
+}
+
+/// How far the plane is from the sphere over the extract: the largest error of a vertex's
+/// distance from the centre (metres, with that distance), and the largest relative error of a
+/// kept segment's length (segments over 1 m).
+fn projection_errors(
+    projection: &Projection,
+    centre: (f64, f64),
+    raw: &RawGraph,
+    kept: &[bool],
+    vertices: &[usize],
+) -> ([f64; 2], f64) {
+    let mut max_error = [0.0f64, 0.0];
+    for &v in vertices {
+        let p = projection.xy(raw.lonlat[v]);
+        let d = great_circle_m(centre, raw.lonlat[v]);
+        let e = (p[0].hypot(p[1]) - d).abs();
+        if e > max_error[0] {
+            max_error = [e, d];
+        }
+    }
+    let mut max_segment_error = 0.0f64;
+    for v in (0..raw.ids.len()).filter(|&v| kept[v]) {
+        for &w in raw.neighbours[v].iter().filter(|&&w| w > v) {
+            let d = great_circle_m(raw.lonlat[v], raw.lonlat[w]);
+            if d > 1.0 {
+                let (p, q) = (projection.xy(raw.lonlat[v]), projection.xy(raw.lonlat[w]));
+                let e = ((p[0] - q[0]).hypot(p[1] - q[1]) - d).abs() / d;
+                max_segment_error = max_segment_error.max(e);
+            }
+        }
+    }
+    (max_error, max_segment_error)
 }
 
 /// `[lon_min, lat_min, lon_max, lat_max]` of some points, if any.
