@@ -6,14 +6,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use clap::Args;
-use dol_experiment::pipeline::{self, Prepared, Row, Split, family_of};
+use dol_experiment::pipeline::{self, Model, Prepared, Row, Split, family_of};
 use dol_experiment::stats::mean_sd;
+use dol_submod::DecayFamily;
 use ndarray::Array2;
 use serde::Serialize;
 
 use crate::runtime::{report_swap, stage};
 use dol_experiment::store::data::{
-    Shapes, read_data_config, read_landings, read_models, read_prepared, tables,
+    DataConfig, Shapes, read_data_config, read_landings, read_models, read_prepared, tables,
 };
 use dol_experiment::store::folder::DataFolder;
 use dol_experiment::store::output::{write_atomic, write_csv, write_json};
@@ -145,20 +146,7 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
             args.data.display()
         );
     }
-    let dz = test.first().map_or(0, |p| p.z.len());
-    for m in &models {
-        if m.network.inputs().is_some_and(|i| i != dz) {
-            bail!(
-                "{} takes {} inputs, but the contexts of {} have {dz}; retrain it (`dol train --method {}`)",
-                args.data
-                    .join(format!("model_{}.json", m.method.key()))
-                    .display(),
-                m.network.inputs().unwrap_or(dz),
-                args.data.join("test_z.npy").display(),
-                m.method.key()
-            );
-        }
-    }
+    check_inputs(&args.data, &models, test.first().map_or(0, |p| p.z.len()))?;
     let train = read_prepared(&args.data, &world, &shapes, Split::Train)?;
     let plan = pipeline::CellPlan::new(&cfg.config, &world, cfg.n_g, &train)?;
     let landing = read_landings(&args.data, world.road().n_vertices(), plan.events())?;
@@ -179,35 +167,8 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
             }
         })
         .collect();
-    for (path, weights) in [(&args.weights, true), (&args.selections, false)] {
-        if let Some(p) = path {
-            let values = user_row(p, &family, cfg.n_g, &test, weights)?;
-            let (mean, sd) = mean_sd(&values);
-            out_rows.push(EvalRow {
-                row: format!(
-                    "{}: {}",
-                    if weights {
-                        "your weights"
-                    } else {
-                        "your selections"
-                    },
-                    p.file_name()
-                        .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-                ),
-                mean,
-                sd,
-            });
-        }
-    }
-    let mut md = format!(
-        "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}: mean ± standard deviation over the test contexts.\n\n| method | recharged (mean ± sd) |\n|---|---|\n",
-        test.len(),
-        cfg.setting(),
-        cfg.seed
-    );
-    for r in &out_rows {
-        let _ = writeln!(md, "| {} | {:.3} ± {:.3} |", r.row, r.mean, r.sd);
-    }
+    out_rows.extend(user_rows(args, &family, cfg.n_g, &test)?);
+    let md = markdown(&out_rows, test.len(), &cfg);
     write_atomic(&folder.out().join("evaluation.md"), md.as_bytes())?;
     write_csv(&folder.out().join("evaluation.csv"), &out_rows)?;
     write_json(&folder.out().join("evaluation.json"), &out_rows)?;
@@ -225,4 +186,65 @@ pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
         out!("{md}");
     }
     Ok(())
+}
+
+/// Refuses a saved network whose inputs are not the test contexts' `dz` numbers.
+fn check_inputs(data: &Path, models: &[Model], dz: usize) -> Result<()> {
+    for m in models {
+        if m.network.inputs().is_some_and(|i| i != dz) {
+            bail!(
+                "{} takes {} inputs, but the contexts of {} have {dz}; retrain it (`dol train --method {}`)",
+                data.join(format!("model_{}.json", m.method.key()))
+                    .display(),
+                m.network.inputs().unwrap_or(dz),
+                data.join("test_z.npy").display(),
+                m.method.key()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The rows of `--weights` and `--selections`, if given.
+fn user_rows(
+    args: &EvaluateArgs,
+    family: &DecayFamily,
+    n_g: usize,
+    test: &[Prepared],
+) -> Result<Vec<EvalRow>> {
+    let mut rows = Vec::new();
+    for (path, weights) in [(&args.weights, true), (&args.selections, false)] {
+        if let Some(p) = path {
+            let values = user_row(p, family, n_g, test, weights)?;
+            let (mean, sd) = mean_sd(&values);
+            let what = if weights {
+                "your weights"
+            } else {
+                "your selections"
+            };
+            let name = p
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            rows.push(EvalRow {
+                row: format!("{what}: {name}"),
+                mean,
+                sd,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// `evaluation.md`: the rows' means and standard deviations over the test contexts.
+fn markdown(rows: &[EvalRow], n_test: usize, cfg: &DataConfig) -> String {
+    let mut md = format!(
+        "Expected UAVs recharged on {} test contexts (fresh rollouts), {}, seed {}: mean ± standard deviation over the test contexts.\n\n| method | recharged (mean ± sd) |\n|---|---|\n",
+        n_test,
+        cfg.setting(),
+        cfg.seed
+    );
+    for r in rows {
+        let _ = writeln!(md, "| {} | {:.3} ± {:.3} |", r.row, r.mean, r.sd);
+    }
+    md
 }

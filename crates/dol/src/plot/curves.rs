@@ -1,7 +1,9 @@
 //! The loss curves of one run (the paper's Fig. 4): training and validation regret per epoch.
 
 use anyhow::{Result, anyhow};
+use dol_experiment::pipeline::TrainingRecord;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::frame::{
@@ -37,8 +39,7 @@ where
     let (mut geometry, area, panel) = frame(root, &title, 270)?;
     // The paper's Fig. 4: the networks of its set-up (the structured rows' regret is of another
     // family, on another scale; their logs are in curves.csv).
-    let training: Vec<&dol_experiment::pipeline::TrainingRecord> =
-        run.training.iter().filter(|t| !t.landing).collect();
+    let training: Vec<&TrainingRecord> = run.training.iter().filter(|t| !t.landing).collect();
     // A warm-started run begins where two-stage's kept network is: its epoch e is drawn at
     // `starts_at + e`, joined to two-stage's validation point at `starts_at`.
     let epochs = training
@@ -57,19 +58,7 @@ where
             .find(|l| l.epoch == at)
             .map(|l| (at as f64, l.val_regret))
     };
-    let values: Vec<f64> = training
-        .iter()
-        .flat_map(|t| &t.log)
-        .flat_map(|l| [l.train_regret, l.val_regret])
-        .filter(|v| v.is_finite())
-        .collect();
-    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let ys = if lo.is_finite() {
-        padded(lo, hi, 1e-3)
-    } else {
-        0.0..1.0
-    };
+    let ys = regret_range(&training);
     let y_step = (ys.end - ys.start) / 8.0;
     let (ys_lo, ys_hi) = (ys.start, ys.end);
     let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
@@ -116,39 +105,9 @@ where
     let mut legend = Legend::default();
     let m = training.len() as f64;
     for (k, t) in training.iter().enumerate() {
-        let (colour, log, name) = (PALETTE[k % PALETTE.len()], &t.log, t.method.label());
-        // Methods that coincide (a warm start begins where two-stage is) stay apart: each is
-        // offset a little along the epoch axis and has its own marker.
-        let dx = (k as f64 - (m - 1.0) / 2.0) * 0.06;
-        let at = t.starts_at as f64;
-        let val: Vec<(f64, f64)> = log
-            .iter()
-            .map(|l| (at + l.epoch as f64 + dx, l.val_regret))
-            .collect();
         let start = start_of(&t.method, t.starts_at);
-        chart
-            .draw_series(LineSeries::new(
-                start.into_iter().chain(val.iter().copied()),
-                colour.stroke_width(2),
-            ))
-            .map_err(err)?;
-        chart
-            .draw_series(val.iter().map(|&p| marker_of::<DB>(k, p, colour)))
-            .map_err(err)?;
-        let dashed = colour.mix(0.85);
-        chart
-            .draw_series(DashedLineSeries::new(
-                log.iter()
-                    .map(|l| (at + l.epoch as f64 + dx, l.train_regret)),
-                8,
-                4,
-                dashed.stroke_width(2),
-            ))
-            .map_err(err)?;
-        for (label, swatch) in [
-            (format!("{name} (validation)"), swatch_of(k, colour)),
-            (format!("{name} (training)"), Swatch::Dashed(dashed, 2)),
-        ] {
+        let label = draw_method(&mut chart, (k, m), t, start).map_err(err)?;
+        for (label, swatch) in label {
             legend.add_series(&mut geometry, label, swatch);
         }
     }
@@ -156,4 +115,57 @@ where
     geometry.x_counts = true;
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)
+}
+
+/// The range of the regret axis: every finite training and validation regret, padded.
+fn regret_range(training: &[&TrainingRecord]) -> std::ops::Range<f64> {
+    let values: Vec<f64> = training
+        .iter()
+        .flat_map(|t| &t.log)
+        .flat_map(|l| [l.train_regret, l.val_regret])
+        .filter(|v| v.is_finite())
+        .collect();
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if lo.is_finite() {
+        padded(lo, hi, 1e-3)
+    } else {
+        0.0..1.0
+    }
+}
+
+/// Draws method `k` of `m`: its validation regret (solid, marked, from `start` where it is
+/// warm-started) and its training regret (dashed); returns its two legend entries.
+fn draw_method<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    (k, m): (usize, f64),
+    t: &TrainingRecord,
+    start: Option<(f64, f64)>,
+) -> Result<[(String, Swatch); 2], DrawingAreaErrorKind<DB::ErrorType>> {
+    let (colour, log, name) = (PALETTE[k % PALETTE.len()], &t.log, t.method.label());
+    // Methods that coincide (a warm start begins where two-stage is) stay apart: each is
+    // offset a little along the epoch axis and has its own marker.
+    let dx = (k as f64 - (m - 1.0) / 2.0) * 0.06;
+    let at = t.starts_at as f64;
+    let val: Vec<(f64, f64)> = log
+        .iter()
+        .map(|l| (at + l.epoch as f64 + dx, l.val_regret))
+        .collect();
+    chart.draw_series(LineSeries::new(
+        start.into_iter().chain(val.iter().copied()),
+        colour.stroke_width(2),
+    ))?;
+    chart.draw_series(val.iter().map(|&p| marker_of::<DB>(k, p, colour)))?;
+    let dashed = colour.mix(0.85);
+    chart.draw_series(DashedLineSeries::new(
+        log.iter()
+            .map(|l| (at + l.epoch as f64 + dx, l.train_regret)),
+        8,
+        4,
+        dashed.stroke_width(2),
+    ))?;
+    Ok([
+        (format!("{name} (validation)"), swatch_of(k, colour)),
+        (format!("{name} (training)"), Swatch::Dashed(dashed, 2)),
+    ])
 }

@@ -4,6 +4,7 @@
 use anyhow::{Result, anyhow};
 use dol_experiment::pipeline::{Row, serialize_label};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde::Serialize;
 
@@ -54,23 +55,7 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e}");
     let sizes = fig.sizes;
     let (mut geometry, area, panel) = frame(root, &fig.title, 250)?;
-    let (lo, hi) = fig
-        .points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
-            // One seed has no interval (NaN): the range is the means'.
-            let half = if p.ci95_over_seeds.is_finite() {
-                p.ci95_over_seeds
-            } else {
-                0.0
-            };
-            (l.min(p.mean - half), h.max(p.mean + half))
-        });
-    let ys = if lo.is_finite() {
-        padded(lo, hi, 0.2)
-    } else {
-        0.0..1.0
-    };
+    let ys = value_range(fig.points);
     let y_step = (ys.end - ys.start) / 8.0;
     let slots = sizes.len();
     let (x_ticks, y_ticks) = (Ticks::new(), Ticks::new());
@@ -114,34 +99,7 @@ where
             })
             .collect();
         let learned = row.is_learned();
-        if learned {
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-        } else {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    6,
-                    4,
-                    colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(pts.iter().filter(|p| p.2.is_finite()).map(|p| {
-                PathElement::new(
-                    vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)],
-                    colour.stroke_width(1),
-                )
-            }))
-            .map_err(err)?;
-        chart
-            .draw_series(pts.iter().map(|p| marker_of::<DB>(k, (p.0, p.1), colour)))
-            .map_err(err)?;
+        draw_row(&mut chart, k, colour, learned, &pts).map_err(err)?;
         let swatch = swatch_of(k, colour);
         let label = format!("{}{}", row.label(), if learned { "" } else { " (dashed)" });
         legend.add_series(&mut geometry, label, swatch);
@@ -150,4 +108,49 @@ where
     geometry.x_counts = true;
     draw_legend(&panel, &legend, &mut geometry)?;
     Ok(geometry)
+}
+
+/// The range of the value axis: every mean ± its interval (a mean alone where one seed gives
+/// no interval), padded.
+fn value_range(points: &[Point]) -> std::ops::Range<f64> {
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            let half = if p.ci95_over_seeds.is_finite() {
+                p.ci95_over_seeds
+            } else {
+                0.0
+            };
+            (l.min(p.mean - half), h.max(p.mean + half))
+        });
+    if lo.is_finite() {
+        padded(lo, hi, 0.2)
+    } else {
+        0.0..1.0
+    }
+}
+
+/// One row's points `(x, mean, ci)`: a solid line for a learned row, dashed for a baseline,
+/// its intervals as whiskers, and its marker.
+fn draw_row<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    k: usize,
+    colour: RGBColor,
+    learned: bool,
+    pts: &[(f64, f64, f64)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let line = pts.iter().map(|p| (p.0, p.1));
+    if learned {
+        chart.draw_series(LineSeries::new(line, colour.stroke_width(2)))?;
+    } else {
+        chart.draw_series(DashedLineSeries::new(line, 6, 4, colour.stroke_width(2)))?;
+    }
+    chart.draw_series(pts.iter().filter(|p| p.2.is_finite()).map(|p| {
+        PathElement::new(
+            vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)],
+            colour.stroke_width(1),
+        )
+    }))?;
+    chart.draw_series(pts.iter().map(|p| marker_of::<DB>(k, (p.0, p.1), colour)))?;
+    Ok(())
 }

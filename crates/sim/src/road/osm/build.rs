@@ -369,7 +369,10 @@ fn no_segment_why(options: &OsmOptions, coords: &HashMap<i64, (f64, f64)>) -> St
             b[2],
             b[3],
             extent_of(coords.values().copied())
-                .map(|e| format!(" (the drivable nodes of the file span lon {:.5}–{:.5}, lat {:.5}–{:.5})", e[0], e[2], e[1], e[3]))
+                .map(|e| format!(
+                    " (the drivable nodes of the file span lon {:.5}–{:.5}, lat {:.5}–{:.5})",
+                    e[0], e[2], e[1], e[3]
+                ))
                 .unwrap_or_default()
         ),
         None => "its drivable ways have no two consecutive nodes in the file".into(),
@@ -580,8 +583,10 @@ fn edges_of(
         .map(|c| {
             let (a, b) = c.ends();
             let (pa, pb) = (position[&a], position[&b]);
-            let mut shape: Vec<[f64; 2]> =
-                c.nodes[1..c.nodes.len() - 1].iter().map(|&v| xy(v)).collect();
+            let mut shape: Vec<[f64; 2]> = c.nodes[1..c.nodes.len() - 1]
+                .iter()
+                .map(|&v| xy(v))
+                .collect();
             if pa > pb {
                 shape.reverse();
             }

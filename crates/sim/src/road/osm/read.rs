@@ -225,56 +225,12 @@ fn each_pbf(path: &Path, node: &mut NodeFn<'_>, way: &mut WayFn<'_>) -> Result<(
 }
 
 fn each_xml(path: &Path, node: &mut NodeFn<'_>, way: &mut WayFn<'_>) -> Result<()> {
-    use quick_xml::events::{BytesStart, Event};
+    use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_reader(BufReader::new(open(path)?));
     let mut buf = Vec::new();
     let mut root_seen = false;
     // The way being read: its references and tags, until its end tag.
     let mut current: Option<(Vec<i64>, WayTags)> = None;
-    let attr = |e: &BytesStart<'_>, name: &str, at: u64| -> Result<Option<String>> {
-        for a in e.attributes() {
-            let a = a.map_err(|err| {
-                osm_err(path, format!("not well-formed XML near byte {at}: {err}"))
-            })?;
-            if a.key.as_ref() == name {
-                let v = a
-                    .normalized_value(quick_xml::XmlVersion::Implicit1_0)
-                    .map_err(|err| {
-                        osm_err(path, format!("not well-formed XML near byte {at}: {err}"))
-                    })?;
-                return Ok(Some(v.into_owned()));
-            }
-        }
-        Ok(None)
-    };
-    let number = |e: &BytesStart<'_>, name: &'static str, at: u64| -> Result<Option<f64>> {
-        attr(e, name, at)?
-            .map(|v| {
-                v.trim().parse::<f64>().map_err(|_| {
-                    osm_err(
-                        path,
-                        format!(
-                            "the `{name}` = {v:?} of an element near byte {at} is not a number"
-                        ),
-                    )
-                })
-            })
-            .transpose()
-    };
-    let id = |e: &BytesStart<'_>, name: &'static str, at: u64| -> Result<i64> {
-        let v = attr(e, name, at)?
-            .ok_or_else(|| osm_err(path, format!("an element near byte {at} has no `{name}`")))?;
-        v.trim().parse::<i64>().map_err(|_| {
-            osm_err(
-                path,
-                format!(
-                    "the `{name}` = {v:?} near byte {at} is not a whole number in [{}, {}]",
-                    i64::MIN,
-                    i64::MAX
-                ),
-            )
-        })
-    };
     loop {
         let at = reader.buffer_position();
         let event = reader.read_event_into(&mut buf).map_err(|e| {
@@ -301,56 +257,19 @@ fn each_xml(path: &Path, node: &mut NodeFn<'_>, way: &mut WayFn<'_>) -> Result<(
             _ => (None, false),
         };
         if let Some(e) = start {
-            let name = e.name();
-            if !root_seen {
-                if name.as_ref() != "osm" {
-                    return Err(osm_err(
-                        path,
-                        format!(
-                            "an XML file whose root element is <{}>, not <osm>: not OpenStreetMap data",
-                            name.as_ref()
-                        ),
-                    ));
-                }
+            let tag = Tag { e: &e, at, path };
+            if root_seen {
+                tag.read(empty, &mut current, node, way)?;
+            } else if e.name().as_ref() == "osm" {
                 root_seen = true;
             } else {
-                match name.as_ref() {
-                    "node" => {
-                        let id = id(&e, "id", at)?;
-                        let (lon, lat) = (number(&e, "lon", at)?, number(&e, "lat", at)?);
-                        match (lon, lat) {
-                            // OSM's precision, 1e-7 degrees, as PBF stores it.
-                            (Some(lon), Some(lat)) => node(id, on_grid(lon), on_grid(lat))?,
-                            _ => {
-                                return Err(osm_err(
-                                    path,
-                                    format!("node {id} (near byte {at}) has no lat or no lon"),
-                                ));
-                            }
-                        }
-                    }
-                    "way" => {
-                        id(&e, "id", at)?;
-                        if empty {
-                            way(&[], &WayTags::default())?;
-                        } else {
-                            current = Some((Vec::new(), WayTags::default()));
-                        }
-                    }
-                    "nd" => {
-                        if let Some((refs, _)) = current.as_mut() {
-                            refs.push(id(&e, "ref", at)?);
-                        }
-                    }
-                    "tag" => {
-                        if let Some((_, tags)) = current.as_mut()
-                            && let (Some(k), Some(v)) = (attr(&e, "k", at)?, attr(&e, "v", at)?)
-                        {
-                            tags.set(&k, &v);
-                        }
-                    }
-                    _ => {}
-                }
+                return Err(osm_err(
+                    path,
+                    format!(
+                        "an XML file whose root element is <{}>, not <osm>: not OpenStreetMap data",
+                        e.name().as_ref()
+                    ),
+                ));
             }
         }
         buf.clear();
@@ -362,6 +281,119 @@ fn each_xml(path: &Path, node: &mut NodeFn<'_>, way: &mut WayFn<'_>) -> Result<(
         return Err(osm_err(path, "the file ends inside a <way> (truncated?)"));
     }
     Ok(())
+}
+
+/// A start tag of an XML extract, with where it begins and the file, for messages.
+struct Tag<'a, 'e> {
+    e: &'a quick_xml::events::BytesStart<'e>,
+    at: u64,
+    path: &'a Path,
+}
+
+impl Tag<'_, '_> {
+    /// A node is passed to `node`; a way's start begins `current` (an empty way is passed to
+    /// `way` at once); `nd` and `tag` inside a way add to `current`; other tags are skipped.
+    fn read(
+        &self,
+        empty: bool,
+        current: &mut Option<(Vec<i64>, WayTags)>,
+        node: &mut NodeFn<'_>,
+        way: &mut WayFn<'_>,
+    ) -> Result<()> {
+        match self.e.name().as_ref() {
+            "node" => {
+                let id = self.id("id")?;
+                match (self.number("lon")?, self.number("lat")?) {
+                    // OSM's precision, 1e-7 degrees, as PBF stores it.
+                    (Some(lon), Some(lat)) => node(id, on_grid(lon), on_grid(lat))?,
+                    _ => {
+                        return Err(osm_err(
+                            self.path,
+                            format!("node {id} (near byte {}) has no lat or no lon", self.at),
+                        ));
+                    }
+                }
+            }
+            "way" => {
+                self.id("id")?;
+                if empty {
+                    way(&[], &WayTags::default())?;
+                } else {
+                    *current = Some((Vec::new(), WayTags::default()));
+                }
+            }
+            "nd" => {
+                if let Some((refs, _)) = current.as_mut() {
+                    refs.push(self.id("ref")?);
+                }
+            }
+            "tag" => {
+                if let Some((_, tags)) = current.as_mut()
+                    && let (Some(k), Some(v)) = (self.attr("k")?, self.attr("v")?)
+                {
+                    tags.set(&k, &v);
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn malformed(&self, err: impl std::fmt::Display) -> SimError {
+        osm_err(
+            self.path,
+            format!("not well-formed XML near byte {}: {err}", self.at),
+        )
+    }
+
+    fn attr(&self, name: &str) -> Result<Option<String>> {
+        for a in self.e.attributes() {
+            let a = a.map_err(|err| self.malformed(err))?;
+            if a.key.as_ref() == name {
+                let v = a
+                    .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                    .map_err(|err| self.malformed(err))?;
+                return Ok(Some(v.into_owned()));
+            }
+        }
+        Ok(None)
+    }
+
+    fn number(&self, name: &'static str) -> Result<Option<f64>> {
+        self.attr(name)?
+            .map(|v| {
+                v.trim().parse::<f64>().map_err(|_| {
+                    osm_err(
+                        self.path,
+                        format!(
+                            "the `{name}` = {v:?} of an element near byte {} is not a number",
+                            self.at
+                        ),
+                    )
+                })
+            })
+            .transpose()
+    }
+
+    fn id(&self, name: &'static str) -> Result<i64> {
+        let v = self.attr(name)?.ok_or_else(|| {
+            osm_err(
+                self.path,
+                format!("an element near byte {} has no `{name}`", self.at),
+            )
+        })?;
+        v.trim().parse::<i64>().map_err(|_| {
+            osm_err(
+                self.path,
+                format!(
+                    "the `{name}` = {v:?} near byte {} is not a whole number in [{}, {}]",
+                    self.at,
+                    i64::MIN,
+                    i64::MAX
+                ),
+            )
+        })
+    }
 }
 
 fn each(path: &Path, format: Format, node: &mut NodeFn<'_>, way: &mut WayFn<'_>) -> Result<()> {
