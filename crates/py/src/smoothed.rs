@@ -171,6 +171,49 @@ struct StepOptions<'py> {
     seed: u64,
 }
 
+impl StepOptions<'_> {
+    /// `w_true` as a `(b, p)` matrix of valid weights, if given.
+    fn w_true_of(&self, b: usize, p: usize) -> PyResult<Option<Array2<f64>>> {
+        let Some(t) = &self.w_true else {
+            return Ok(None);
+        };
+        let t = matrix(t, "w_true")?;
+        if t.dim() != (b, p) {
+            return Err(bad(
+                "w_true",
+                format!("has shape {:?}, w_hat has ({b}, {p})", t.dim()),
+            ));
+        }
+        check_weights(t.iter(), "w_true")?;
+        Ok(Some(t))
+    }
+}
+
+/// Each row's values of its drawn selections, from the Python callback `value(b, selections)`
+/// (`selections` a `samples × k` integer array), checked to be one per selection.
+fn values_from(
+    py: Python<'_>,
+    value: &Bound<'_, PyAny>,
+    drawn: &[Vec<GradSample>],
+    samples: usize,
+    k: usize,
+) -> PyResult<Vec<Vec<f64>>> {
+    let mut q = Vec::with_capacity(drawn.len());
+    for (i, s) in drawn.iter().enumerate() {
+        let sel = Array2::from_shape_fn((samples, k), |(r, j)| s[r].items[j] as i64);
+        let got = value.call1((i, sel.into_pyarray(py)))?;
+        let v = vector(&got, "value(b, selections)")?;
+        if v.len() != samples {
+            return Err(bad(
+                "value(b, selections)",
+                format!("returned {} values for {samples} selections", v.len()),
+            ));
+        }
+        q.push(v);
+    }
+    Ok(q)
+}
+
 impl<'py> StepOptions<'py> {
     /// The keywords given, each checked; a `TypeError` for a keyword `dol_step` does not take,
     /// as Python gives for any function.
@@ -201,6 +244,26 @@ pub(crate) struct Rows<'f, F> {
     pub(crate) p: usize,
     pub(crate) k: usize,
     cardinalities: Vec<Cardinality>,
+}
+
+impl<F: LinearFamily> Rows<'_, F> {
+    /// Refuses a step whose samples' gradients would hold more than [`MAX_STEP_ENTRIES`]
+    /// numbers: `b` rows of `samples` samples, each its family's parameters and `k` items.
+    fn check_step_size(&self, b: usize, samples: usize) -> PyResult<()> {
+        let entries: u128 = (0..b)
+            .map(|i| samples as u128 * (self.of(i).0.n_params() + self.k) as u128)
+            .sum();
+        if entries > MAX_STEP_ENTRIES {
+            return Err(bad(
+                "samples",
+                format!(
+                    "{b} rows × {samples} samples × {} parameters is {entries} numbers in memory, more than {MAX_STEP_ENTRIES}; split the batch",
+                    self.p
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl<'f, F: LinearFamily> Rows<'f, F> {
@@ -354,32 +417,8 @@ impl PySmoothed {
     ) -> PyResult<Vec<(f64, Vec<f64>)>> {
         let b = wh.nrows();
         let samples = options.samples;
-        let entries: u128 = (0..b)
-            .map(|i| samples as u128 * (rows.of(i).0.n_params() + rows.k) as u128)
-            .sum();
-        if entries > MAX_STEP_ENTRIES {
-            return Err(bad(
-                "samples",
-                format!(
-                    "{b} rows × {samples} samples × {} parameters is {entries} numbers in memory, more than {MAX_STEP_ENTRIES}; split the batch",
-                    rows.p
-                ),
-            ));
-        }
-        let wt = match &options.w_true {
-            Some(t) => {
-                let t = matrix(t, "w_true")?;
-                if t.dim() != (b, rows.p) {
-                    return Err(bad(
-                        "w_true",
-                        format!("has shape {:?}, w_hat has ({b}, {})", t.dim(), rows.p),
-                    ));
-                }
-                check_weights(t.iter(), "w_true")?;
-                Some(t)
-            }
-            None => None,
-        };
+        rows.check_step_size(b, samples)?;
+        let wt = options.w_true_of(b, rows.p)?;
         let sg = &self.inner;
         let seed = options.seed;
         // Row i's samples, from ChaCha8 stream i of the seed, into `out`.
@@ -432,19 +471,7 @@ impl PySmoothed {
                 Scratch::new,
             )
             .map_err(|e| e.into_py("w_hat"))?;
-            let mut q = Vec::with_capacity(b);
-            for (i, s) in drawn.iter().enumerate() {
-                let sel = Array2::from_shape_fn((samples, rows.k), |(r, j)| s[r].items[j] as i64);
-                let got = cb.call1((i, sel.into_pyarray(py)))?;
-                let v = vector(&got, "value(b, selections)")?;
-                if v.len() != samples {
-                    return Err(bad(
-                        "value(b, selections)",
-                        format!("returned {} values for {samples} selections", v.len()),
-                    ));
-                }
-                q.push(v);
-            }
+            let q = values_from(py, cb, &drawn, samples, rows.k)?;
             py.detach(|| {
                 drawn
                     .par_iter()

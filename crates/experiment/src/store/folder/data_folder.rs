@@ -269,83 +269,13 @@ impl DataFolder {
         let shown = dir.to_path_buf();
         let dir = resolve(dir, "--data")?;
         parent_and_name(&dir, "--data")?;
-        let check = |full: bool| -> Result<Option<Manifest>> {
-            if !dir.exists() {
-                return Ok(None);
-            }
-            if !dir.is_dir() {
-                bail!("--data {} is a file, not a folder", shown.display());
-            }
-            let files = files_under(&dir, "--data")?;
-            let Some(m) = Manifest::read(&dir)? else {
-                if files.is_empty() {
-                    return Ok(None);
-                }
-                if !files.iter().all(|f| is_data_file_name(f)) {
-                    let foreign: Vec<String> = files
-                        .into_iter()
-                        .filter(|f| !is_data_file_name(f))
-                        .collect();
-                    bail!(
-                        "{} is not empty and has no {MANIFEST}, and it holds files dol does not write into a data folder ({}); choose another --data or remove it",
-                        shown.display(),
-                        listing(&foreign)
-                    );
-                }
-                if !overwrite {
-                    bail!(
-                        "{} holds the files of a data folder ({}) but no {MANIFEST} (an interrupted `dol generate` of an older version?); pass --overwrite to replace them",
-                        shown.display(),
-                        listing(&files)
-                    );
-                }
-                return Ok(None);
-            };
-            if m.command != "generate" {
-                bail!(
-                    "{} holds the results of `dol {}`, not a data folder; choose another --data",
-                    shown.display(),
-                    m.command
-                );
-            }
-            let unlisted: Vec<String> = files
-                .into_iter()
-                .filter(|r| !m.files.contains_key(r))
-                .collect();
-            if !unlisted.is_empty() {
-                bail!(
-                    "{} holds {}, which its {MANIFEST} does not list: dol replaces the folder whole and would delete what it did not write; move them out or choose another --data",
-                    shown.display(),
-                    listing(&unlisted)
-                );
-            }
-            if m.config_sha256 != config_sha256 && !overwrite {
-                bail!(
-                    "{} holds data of another config or setting (see its config.toml); pass --overwrite to replace it (its fitted weights, models and evaluations go too) or choose another --data",
-                    shown.display()
-                );
-            }
-            if !full {
-                return Ok(None);
-            }
-            // Only a folder whose files are all intact can lend its later steps' files. Without
-            // --overwrite, a file edited by hand (or a manifest dol did not write) is the
-            // user's: refused, not replaced.
-            let labelled = check_labels(&m, &dir, &shown);
-            if labelled.is_ok() && m.verify(&dir, "").is_ok() {
-                return Ok(Some(m));
-            }
-            if !overwrite {
-                labelled?;
-                m.verify_with(&dir, &|_| Check::IfPresent, &|_| {
-                    format!(
-                        "`dol generate` would replace it: move it out of {} (or restore it), or pass --overwrite",
-                        shown.display()
-                    )
-                })?;
-            }
-            Ok(None)
+        let existing = Existing {
+            dir: &dir,
+            shown: &shown,
+            config_sha256: &config_sha256,
+            overwrite,
         };
+        let check = |full: bool| existing.check(full);
         check(false)?;
         let mut lock = lock(&dir, false, "--data")?;
         let old = check(true)?;
@@ -424,6 +354,107 @@ impl DataFolder {
         let kept = swap_in(&mut self.staging, &self.dir, &self.before)?;
         self.lock.keep();
         Ok(Swapped { dropped, kept })
+    }
+}
+
+/// What `dol generate` finds where it is to write: a folder it may replace, with the manifest
+/// of intact data whose later steps' files it may keep.
+struct Existing<'a> {
+    dir: &'a Path,
+    shown: &'a Path,
+    config_sha256: &'a str,
+    overwrite: bool,
+}
+
+impl Existing<'_> {
+    /// `Ok(None)`: nothing there, or a folder the run may replace whole; `Ok(Some(m))` (only
+    /// with `full`): an intact data folder of this config, whose later files may be kept.
+    ///
+    /// # Errors
+    /// A file in the folder's place; another command's folder; files dol did not write;
+    /// another config's folder without `overwrite`; with `full`, a file edited by hand.
+    fn check(&self, full: bool) -> Result<Option<Manifest>> {
+        if !self.dir.exists() {
+            return Ok(None);
+        }
+        if !self.dir.is_dir() {
+            bail!("--data {} is a file, not a folder", self.shown.display());
+        }
+        let files = files_under(self.dir, "--data")?;
+        let Some(m) = Manifest::read(self.dir)? else {
+            return self.without_manifest(files);
+        };
+        if m.command != "generate" {
+            bail!(
+                "{} holds the results of `dol {}`, not a data folder; choose another --data",
+                self.shown.display(),
+                m.command
+            );
+        }
+        let unlisted: Vec<String> = files
+            .into_iter()
+            .filter(|r| !m.files.contains_key(r))
+            .collect();
+        if !unlisted.is_empty() {
+            bail!(
+                "{} holds {}, which its {MANIFEST} does not list: dol replaces the folder whole and would delete what it did not write; move them out or choose another --data",
+                self.shown.display(),
+                listing(&unlisted)
+            );
+        }
+        if m.config_sha256 != self.config_sha256 && !self.overwrite {
+            bail!(
+                "{} holds data of another config or setting (see its config.toml); pass --overwrite to replace it (its fitted weights, models and evaluations go too) or choose another --data",
+                self.shown.display()
+            );
+        }
+        if !full {
+            return Ok(None);
+        }
+        // Only a folder whose files are all intact can lend its later steps' files. Without
+        // --overwrite, a file edited by hand (or a manifest dol did not write) is the
+        // user's: refused, not replaced.
+        let labelled = check_labels(&m, self.dir, self.shown);
+        if labelled.is_ok() && m.verify(self.dir, "").is_ok() {
+            return Ok(Some(m));
+        }
+        if !self.overwrite {
+            labelled?;
+            m.verify_with(self.dir, &|_| Check::IfPresent, &|_| {
+                format!(
+                    "`dol generate` would replace it: move it out of {} (or restore it), or pass --overwrite",
+                    self.shown.display()
+                )
+            })?;
+        }
+        Ok(None)
+    }
+
+    /// A folder with files but no manifest: replaced only if every file is one dol writes into
+    /// a data folder and `overwrite` is given.
+    fn without_manifest(&self, files: Vec<String>) -> Result<Option<Manifest>> {
+        if files.is_empty() {
+            return Ok(None);
+        }
+        if !files.iter().all(|f| is_data_file_name(f)) {
+            let foreign: Vec<String> = files
+                .into_iter()
+                .filter(|f| !is_data_file_name(f))
+                .collect();
+            bail!(
+                "{} is not empty and has no {MANIFEST}, and it holds files dol does not write into a data folder ({}); choose another --data or remove it",
+                self.shown.display(),
+                listing(&foreign)
+            );
+        }
+        if !self.overwrite {
+            bail!(
+                "{} holds the files of a data folder ({}) but no {MANIFEST} (an interrupted `dol generate` of an older version?); pass --overwrite to replace them",
+                self.shown.display(),
+                listing(&files)
+            );
+        }
+        Ok(None)
     }
 }
 

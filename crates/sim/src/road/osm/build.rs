@@ -569,16 +569,22 @@ fn cuts_of(chains: &[Chain]) -> BTreeMap<usize, Vec<usize>> {
     cut
 }
 
+/// An edge `(a, b, length in metres)`.
+type Edge = (usize, usize, f64);
+
+/// An edge's interior points (metres), from its first end to its second.
+type Shape = Vec<[f64; 2]>;
+
 /// The edges `(a, b, length)` with `a < b` indices into `vertices`, sorted by their ends, and
 /// each edge's shape (its interior nodes projected by `xy`, from `a` to `b`).
 fn edges_of(
     chains: &[Chain],
     vertices: &[usize],
     xy: &dyn Fn(usize) -> [f64; 2],
-) -> (Vec<(usize, usize, f64)>, Vec<Vec<[f64; 2]>>) {
+) -> (Vec<Edge>, Vec<Shape>) {
     let position: HashMap<usize, usize> =
         vertices.iter().enumerate().map(|(i, &v)| (v, i)).collect();
-    let mut edges: Vec<(usize, usize, f64, Vec<[f64; 2]>)> = chains
+    let mut edges: Vec<(usize, usize, f64, Shape)> = chains
         .iter()
         .map(|c| {
             let (a, b) = c.ends();

@@ -151,6 +151,18 @@ impl DecayFamily {
                 return Err(Error::Gamma { index, value });
             }
         }
+        let mut family = Self::sparse(counts, gammas, n_parts)?;
+        family.storage = match family.resolve(layout)? {
+            Layout::Dense => family.dense_table(),
+            Layout::Lookup => family.lookup_tables(),
+            Layout::Sparse | Layout::Auto => Storage::Sparse,
+        };
+        Ok(family)
+    }
+
+    /// The family in its sparse layout: every item's nonzero counts (CSR), with each one's
+    /// basis values and decays.
+    fn sparse(counts: &[Vec<u32>], gammas: &[f64], n_parts: usize) -> Result<Self> {
         let n_gammas = gammas.len();
         let mut row_start = Vec::with_capacity(counts.len() + 1);
         let (mut parts, mut nonzero, mut basis, mut decay) = (vec![], vec![], vec![], vec![]);
@@ -171,15 +183,36 @@ impl DecayFamily {
             row_start.push(parts.len());
         }
         debug_assert_eq!(basis.len(), parts.len() * n_gammas);
-        let n_items = counts.len();
+        Ok(Self {
+            n_items: counts.len(),
+            n_parts,
+            gammas: gammas.to_vec(),
+            row_start,
+            parts,
+            counts: nonzero,
+            basis,
+            decay,
+            storage: Storage::Sparse,
+        })
+    }
+
+    /// The largest nonzero count (0 for none).
+    fn max_count(&self) -> usize {
+        self.counts.iter().copied().max().unwrap_or(0) as usize
+    }
+
+    /// The layout `layout` asks for, [`Layout::Auto`] resolved by the operation-count model;
+    /// a forced layout the family cannot take is an error.
+    fn resolve(&self, layout: Layout) -> Result<Layout> {
+        let (n_items, n_parts, n_gammas) = (self.n_items, self.n_parts, self.gammas.len());
         let stride = n_parts * n_gammas;
-        let max_count = nonzero.iter().copied().max().unwrap_or(0) as usize;
+        let max_count = self.max_count();
         // Operation counts per step of a greedy over all items: CSR multiply-adds, dense
         // multiply-adds (vectorised: counted at half), look-ups plus the table refresh.
-        let sparse_ops = (parts.len() * n_gammas) as f64;
+        let sparse_ops = (self.parts.len() * n_gammas) as f64;
         let dense_ops = 0.5 * (n_items * stride) as f64;
         let lookup_ops = (n_items * n_parts + n_parts * (max_count + 1) * n_gammas) as f64;
-        let layout = match layout {
+        Ok(match layout {
             Layout::Auto
                 if max_count <= LOOKUP_MAX_COUNT && lookup_ops <= sparse_ops.min(dense_ops) =>
             {
@@ -204,56 +237,52 @@ impl DecayFamily {
                 });
             }
             other => other,
-        };
-        let storage = match layout {
-            Layout::Dense => {
-                let mut table = vec![0.0; n_items * stride];
-                for item in 0..n_items {
-                    for nz in row_start[item]..row_start[item + 1] {
-                        let at = item * stride + parts[nz] as usize * n_gammas;
-                        table[at..at + n_gammas]
-                            .copy_from_slice(&basis[nz * n_gammas..(nz + 1) * n_gammas]);
-                    }
-                }
-                Storage::Dense(table)
-            }
-            Layout::Lookup => {
-                let width = max_count + 1;
-                let mut offsets: Vec<u32> = (0..n_items * n_parts)
-                    .map(|k| ((k % n_parts) * width) as u32)
-                    .collect();
-                for item in 0..n_items {
-                    for nz in row_start[item]..row_start[item + 1] {
-                        offsets[item * n_parts + parts[nz] as usize] += nonzero[nz];
-                    }
-                }
-                let basis_by_count = gammas
-                    .iter()
-                    .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
-                    .collect();
-                let groups = Groups::pack(&offsets, n_items, n_parts, width);
-                let lanes = Lanes::new(&offsets, n_items, n_parts, width);
-                Storage::Lookup {
-                    offsets,
-                    max_count,
-                    basis_by_count,
-                    groups,
-                    lanes,
-                }
-            }
-            Layout::Sparse | Layout::Auto => Storage::Sparse,
-        };
-        Ok(Self {
-            n_items,
-            n_parts,
-            gammas: gammas.to_vec(),
-            row_start,
-            parts,
-            counts: nonzero,
-            basis,
-            decay,
-            storage,
         })
+    }
+
+    /// The dense layout: every item's basis values for every (part, γ), zeros included.
+    fn dense_table(&self) -> Storage {
+        let n_gammas = self.gammas.len();
+        let stride = self.n_parts * n_gammas;
+        let mut table = vec![0.0; self.n_items * stride];
+        for item in 0..self.n_items {
+            for nz in self.row_start[item]..self.row_start[item + 1] {
+                let at = item * stride + self.parts[nz] as usize * n_gammas;
+                table[at..at + n_gammas]
+                    .copy_from_slice(&self.basis[nz * n_gammas..(nz + 1) * n_gammas]);
+            }
+        }
+        Storage::Dense(table)
+    }
+
+    /// The lookup layout: each (item, part)'s position in the per-part tables of basis values
+    /// by count, and the tables.
+    fn lookup_tables(&self) -> Storage {
+        let (n_items, n_parts) = (self.n_items, self.n_parts);
+        let max_count = self.max_count();
+        let width = max_count + 1;
+        let mut offsets: Vec<u32> = (0..n_items * n_parts)
+            .map(|k| ((k % n_parts) * width) as u32)
+            .collect();
+        for item in 0..n_items {
+            for nz in self.row_start[item]..self.row_start[item + 1] {
+                offsets[item * n_parts + self.parts[nz] as usize] += self.counts[nz];
+            }
+        }
+        let basis_by_count = self
+            .gammas
+            .iter()
+            .flat_map(|&g| (0..=max_count).map(move |c| geometric_basis(g, c as f64)))
+            .collect();
+        let groups = Groups::pack(&offsets, n_items, n_parts, width);
+        let lanes = Lanes::new(&offsets, n_items, n_parts, width);
+        Storage::Lookup {
+            offsets,
+            max_count,
+            basis_by_count,
+            groups,
+            lanes,
+        }
     }
 
     /// Number of items (the ground set is `0..n_items`).
