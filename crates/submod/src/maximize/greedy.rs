@@ -121,6 +121,28 @@ struct Buckets {
     base: u64,
 }
 impl Buckets {
+    /// The buckets of the initial bounds (their edges from the largest), and the best
+    /// `(key, bucket)` among them: step 0's, whose bounds are all fresh.
+    fn fill(initial: Vec<(u32, f64)>) -> (Self, Option<(u128, usize)>) {
+        let largest = initial
+            .iter()
+            .map(|&(_, b)| b)
+            .fold(f64::NEG_INFINITY, |m, b| {
+                if b.total_cmp(&m).is_gt() { b } else { m }
+            });
+        let mut buckets = Self::new(largest);
+        let mut first_best: Option<(u128, usize)> = None;
+        for (item, bound) in initial {
+            let b = buckets.of(bound);
+            let k = key(bound, item as usize);
+            if first_best.is_none_or(|(bk, _)| k > bk) {
+                first_best = Some((k, b));
+            }
+            buckets.lists[b].push(Entry { item, step: 0 });
+        }
+        (buckets, first_best)
+    }
+
     fn new(largest: f64) -> Self {
         Self {
             lists: vec![Vec::new(); N_BUCKETS],
@@ -184,46 +206,10 @@ where
         value: 0.0,
         gain_evaluations: 0,
     };
-    // The initial bounds, in batches of a few thousand items.
-    const BATCH: usize = 4096;
-    let mut initial: Vec<(u32, f64)> = Vec::with_capacity(n);
-    let (mut batch, mut bounds) = (Vec::with_capacity(BATCH), vec![0.0; BATCH]);
-    for start in (0..n).step_by(BATCH) {
-        batch.clear();
-        batch.extend(
-            (start..(start + BATCH).min(n)).filter(|&item| constraint.can_insert(&cstate, item)),
-        );
-        let bounds = &mut bounds[..batch.len()];
-        objective.gains(&state, &batch, bounds);
-        selection.gain_evaluations += batch.len() as u64;
-        // `n < 2³²` was checked above.
-        initial.extend(
-            batch
-                .iter()
-                .zip(bounds.iter())
-                .map(|(&i, &b)| (i as u32, b)),
-        );
-    }
-    let largest = initial
-        .iter()
-        .map(|&(_, b)| b)
-        .fold(f64::NEG_INFINITY, |m, b| {
-            if b.total_cmp(&m).is_gt() { b } else { m }
-        });
-    let mut buckets = Buckets::new(largest);
-    // The best (key, bucket) of step 0, whose bounds are all fresh.
-    let mut first_best: Option<(u128, usize)> = None;
-    for (item, bound) in initial {
-        let b = buckets.of(bound);
-        let k = key(bound, item as usize);
-        if first_best.is_none_or(|(bk, _)| k > bk) {
-            first_best = Some((k, b));
-        }
-        buckets.lists[b].push(Entry { item, step: 0 });
-    }
+    let initial = initial_bounds(objective, constraint, &state, &cstate, &mut selection);
+    let (mut buckets, first_best) = Buckets::fill(initial);
     let mut top = N_BUCKETS - 1;
-    let mut spare = Vec::new();
-    let (mut stale, mut fresh_gains) = (Vec::new(), Vec::new());
+    let mut scratch = Refresh::default();
     for step in 0u32.. {
         if selection.items.len() >= constraint.max_size() {
             break;
@@ -242,46 +228,14 @@ where
             {
                 break;
             }
-            let visiting = std::mem::take(&mut buckets.lists[b]);
-            let mut keep = std::mem::take(&mut spare);
-            // Fresh entries stay (they met `best` when computed); the stale ones are
-            // recomputed in one batch.
-            stale.clear();
-            for &entry in &visiting {
-                let item = entry.item as usize;
-                if !constraint.can_insert(&cstate, item) {
-                    continue;
-                }
-                if entry.step == step {
-                    keep.push(entry);
-                } else {
-                    stale.push(item);
-                }
-            }
-            fresh_gains.clear();
-            fresh_gains.resize(stale.len(), 0.0);
-            objective.gains(&state, &stale, &mut fresh_gains);
-            selection.gain_evaluations += stale.len() as u64;
-            for (&item, &bound) in stale.iter().zip(&fresh_gains) {
-                let bucket = buckets.of(bound).min(b);
-                let k = key(bound, item);
-                if best.is_none_or(|(bk, _)| k > bk) {
-                    best = Some((k, bucket));
-                }
-                // `n < 2³²` was checked above.
-                let entry = Entry {
-                    item: item as u32,
-                    step,
-                };
-                if bucket == b {
-                    keep.push(entry);
-                } else {
-                    buckets.lists[bucket].push(entry);
-                }
-            }
-            buckets.lists[b] = keep;
-            spare = visiting;
-            spare.clear();
+            selection.gain_evaluations += scratch.bucket(
+                &mut buckets,
+                b,
+                step,
+                (objective, &state),
+                (constraint, &cstate),
+                &mut best,
+            );
             if b == 0 {
                 break;
             }
@@ -300,4 +254,108 @@ where
         selection.value += unordered((k >> 64) as u64);
     }
     Ok(selection)
+}
+
+/// Every feasible item's gain on the empty selection, in batches of a few thousand items, as
+/// `(item, bound)`; the evaluations are counted in `selection`.
+fn initial_bounds<O, C>(
+    objective: &O,
+    constraint: &C,
+    state: &O::State,
+    cstate: &C::State,
+    selection: &mut Selection,
+) -> Vec<(u32, f64)>
+where
+    O: Objective + ?Sized,
+    C: Constraint + ?Sized,
+{
+    const BATCH: usize = 4096;
+    let n = objective.n_items();
+    let mut initial: Vec<(u32, f64)> = Vec::with_capacity(n);
+    let (mut batch, mut bounds) = (Vec::with_capacity(BATCH), vec![0.0; BATCH]);
+    for start in (0..n).step_by(BATCH) {
+        batch.clear();
+        batch.extend(
+            (start..(start + BATCH).min(n)).filter(|&item| constraint.can_insert(cstate, item)),
+        );
+        let bounds = &mut bounds[..batch.len()];
+        objective.gains(state, &batch, bounds);
+        selection.gain_evaluations += batch.len() as u64;
+        // `n < 2³²` was checked by the caller.
+        initial.extend(
+            batch
+                .iter()
+                .zip(bounds.iter())
+                .map(|(&i, &b)| (i as u32, b)),
+        );
+    }
+    initial
+}
+
+/// The buffers of one bucket's refresh, kept across steps.
+#[derive(Default)]
+struct Refresh {
+    spare: Vec<Entry>,
+    stale: Vec<usize>,
+    fresh_gains: Vec<f64>,
+}
+
+impl Refresh {
+    /// Visits bucket `b` at `step`: drops the items that can no longer be inserted, keeps the
+    /// fresh entries (they met `best` when computed), recomputes the stale ones in one batch and
+    /// moves each to the bucket of its new bound (never above `b`), updating `best`. Returns the
+    /// gain evaluations.
+    #[inline(always)]
+    fn bucket<O, C>(
+        &mut self,
+        buckets: &mut Buckets,
+        b: usize,
+        step: u32,
+        (objective, state): (&O, &O::State),
+        (constraint, cstate): (&C, &C::State),
+        best: &mut Option<(u128, usize)>,
+    ) -> u64
+    where
+        O: Objective + ?Sized,
+        C: Constraint + ?Sized,
+    {
+        let visiting = std::mem::take(&mut buckets.lists[b]);
+        let mut keep = std::mem::take(&mut self.spare);
+        self.stale.clear();
+        for &entry in &visiting {
+            let item = entry.item as usize;
+            if !constraint.can_insert(cstate, item) {
+                continue;
+            }
+            if entry.step == step {
+                keep.push(entry);
+            } else {
+                self.stale.push(item);
+            }
+        }
+        self.fresh_gains.clear();
+        self.fresh_gains.resize(self.stale.len(), 0.0);
+        objective.gains(state, &self.stale, &mut self.fresh_gains);
+        for (&item, &bound) in self.stale.iter().zip(&self.fresh_gains) {
+            let bucket = buckets.of(bound).min(b);
+            let k = key(bound, item);
+            if best.is_none_or(|(bk, _)| k > bk) {
+                *best = Some((k, bucket));
+            }
+            // `n < 2³²` was checked by the caller.
+            let entry = Entry {
+                item: item as u32,
+                step,
+            };
+            if bucket == b {
+                keep.push(entry);
+            } else {
+                buckets.lists[bucket].push(entry);
+            }
+        }
+        buckets.lists[b] = keep;
+        self.spare = visiting;
+        self.spare.clear();
+        self.stale.len() as u64
+    }
 }
