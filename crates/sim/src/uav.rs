@@ -281,6 +281,103 @@ struct Sortie<'a> {
     wind_unit: [f64; 2],
 }
 
+/// A lap's task points, each computed when the flight first reaches it (a flight often ends
+/// within its first lap); on the stack up to 32 points.
+struct TaskPoints<'a> {
+    circle: &'a Circle,
+    angles: &'a [f64],
+    stack: [Option<[f64; 2]>; TaskPoints::ON_STACK],
+    heap: Vec<Option<[f64; 2]>>,
+}
+
+impl<'a> TaskPoints<'a> {
+    const ON_STACK: usize = 32;
+
+    fn new(circle: &'a Circle, angles: &'a [f64]) -> Self {
+        let heap = if angles.len() > Self::ON_STACK {
+            vec![None; angles.len()]
+        } else {
+            Vec::new()
+        };
+        Self {
+            circle,
+            angles,
+            stack: [None; Self::ON_STACK],
+            heap,
+        }
+    }
+
+    /// Task point `i`'s position.
+    #[inline]
+    fn get(&mut self, i: usize) -> [f64; 2] {
+        let (circle, a) = (self.circle, self.angles[i]);
+        let slot = if self.heap.is_empty() {
+            &mut self.stack[i]
+        } else {
+            &mut self.heap[i]
+        };
+        *slot.get_or_insert_with(|| {
+            [
+                circle.centre_m[0] + circle.radius_m * a.cos(),
+                circle.centre_m[1] + circle.radius_m * a.sin(),
+            ]
+        })
+    }
+}
+
+/// A flight at the moment its charge reaches the trigger.
+struct Triggered {
+    at: [f64; 2],
+    time_s: f64,
+    left: f64,
+    battery: f64,
+    legs: usize,
+}
+
+impl Triggered {
+    /// The flight from the trigger point to the nearest road vertex at `v` m/s, `per_m(d, l)`
+    /// the energy per metre along direction `d` of length `l` (in the trigger leg's wind):
+    /// landed there if the charge left covers it, stranded at the trigger point otherwise.
+    #[inline]
+    fn glide(self, road: &RoadNetwork, per_m: impl Fn([f64; 2], f64) -> f64, v: f64) -> Landing {
+        let Self {
+            at,
+            time_s,
+            left,
+            battery,
+            legs,
+        } = self;
+        let (vertex, to_vertex) = road.nearest(at);
+        let target = road.xy()[vertex];
+        let cost = if to_vertex > 0.0 {
+            per_m([target[0] - at[0], target[1] - at[1]], to_vertex).max(0.0) * to_vertex
+        } else {
+            0.0
+        };
+        if cost > left {
+            return Landing {
+                fate: Fate::Stranded,
+                time_s,
+                trigger_m: at,
+                vertex: None,
+                soc: left / battery,
+                energy_used_j: battery - left,
+                legs,
+            };
+        }
+        let left = left - cost;
+        Landing {
+            fate: Fate::Landed,
+            time_s: time_s + to_vertex / v,
+            trigger_m: at,
+            vertex: Some(vertex),
+            soc: left / battery,
+            energy_used_j: battery - left,
+            legs,
+        }
+    }
+}
+
 /// The flight of [`fly`] once its sorted task angles are drawn, for one energy model (a type
 /// parameter, so that the model's power is inlined into the leg loop).
 #[inline]
@@ -297,25 +394,8 @@ fn flight<E: EnergyModel, R: Rng + ?Sized>(
         wind,
         wind_unit,
     } = sortie;
-    const ON_STACK: usize = 32;
-    let n_points = angles.len();
-    let mut points_stack = [None; ON_STACK];
-    let mut points_heap = Vec::new();
-    let points: &mut [Option<[f64; 2]>] = if n_points <= ON_STACK {
-        &mut points_stack[..n_points]
-    } else {
-        points_heap.resize(n_points, None);
-        &mut points_heap
-    };
-    // A task point's position, computed when the flight first reaches it (a flight often ends
-    // within its first lap).
-    let position = |a: f64| {
-        [
-            circle.centre_m[0] + circle.radius_m * a.cos(),
-            circle.centre_m[1] + circle.radius_m * a.sin(),
-        ]
-    };
-    let mut point = |i: usize| *points[i].get_or_insert_with(|| position(angles[i]));
+    let mut points = TaskPoints::new(circle, angles);
+    let mut point = |i: usize| points.get(i);
     let speeds = LegWinds::new(wind);
     let battery = energy.battery_j();
     let trigger = uav.soc_trigger * battery;
@@ -369,38 +449,21 @@ fn flight<E: EnergyModel, R: Rng + ?Sized>(
         let d = ((left - trigger) / per_m).clamp(0.0, length);
         let f = if length > 0.0 { d / length } else { 0.0 };
         let at = [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])];
-        time += d / v;
-        left = trigger;
-        let (vertex, to_vertex) = road.nearest(at);
-        let target = road.xy()[vertex];
-        let cost = if to_vertex > 0.0 {
-            let (c, s) = relative([target[0] - at[0], target[1] - at[1]], to_vertex);
-            energy.energy_per_m_j_cs(v, w, c, s).max(0.0) * to_vertex
-        } else {
-            0.0
-        };
-        if cost > left {
-            return Ok(Landing {
-                fate: Fate::Stranded,
-                time_s: time,
-                trigger_m: at,
-                vertex: None,
-                soc: left / battery,
-                energy_used_j: battery - left,
-                legs: leg + 1,
-            });
-        }
-        left -= cost;
-        time += to_vertex / v;
-        return Ok(Landing {
-            fate: Fate::Landed,
-            time_s: time,
-            trigger_m: at,
-            vertex: Some(vertex),
-            soc: left / battery,
-            energy_used_j: battery - left,
+        let end = Triggered {
+            at,
+            time_s: time + d / v,
+            left: trigger,
+            battery,
             legs: leg + 1,
-        });
+        };
+        return Ok(end.glide(
+            road,
+            |d, l| {
+                let (c, s) = relative(d, l);
+                energy.energy_per_m_j_cs(v, w, c, s)
+            },
+            v,
+        ));
     }
     Ok(Landing {
         fate: Fate::NeverTriggered,

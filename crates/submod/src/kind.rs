@@ -53,19 +53,19 @@ macro_rules! named_kind {
     };
 }
 
-named_kind!(crate::Regularizer, "regularizer", {
+named_kind!(crate::maximize::Regularizer, "regularizer", {
     Entropy => "entropy",
     Quadratic => "quadratic",
 });
 
-named_kind!(crate::Layout, "layout", {
+named_kind!(crate::objective::Layout, "layout", {
     Auto => "auto",
     Sparse => "sparse",
     Dense => "dense",
     Lookup => "lookup",
 });
 
-named_kind!(crate::Maximizer, "maximizer", {
+named_kind!(crate::maximize::Maximizer, "maximizer", {
     Greedy => "greedy",
     LocalSearch => "local-search",
     Exact => "exact",
@@ -73,7 +73,8 @@ named_kind!(crate::Maximizer, "maximizer", {
 
 #[cfg(test)]
 mod tests {
-    use crate::{Layout, Maximizer, Regularizer};
+    use crate::maximize::{Maximizer, Regularizer};
+    use crate::objective::Layout;
 
     /// Every name parses back to its variant, and an unknown one names the kind and the choices.
     #[test]
