@@ -46,35 +46,41 @@ fn columns(features: &[Vec<f64>], d: usize) -> Vec<Vec<(usize, f64)>> {
     cols
 }
 
-/// Semismooth Newton on the dual of [`fit_weights_dual`]; `None` if it does not settle within its
-/// iteration budget or a system is not positive definite.
-fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Option<Vec<f64>> {
-    let m = values.len();
-    let cols = columns(features, d);
-    let inv_xi = 1.0 / xi;
-    // u = Φᵀα.
-    let project = |alpha: &[f64]| -> Vec<f64> {
-        cols.iter()
+/// The dual problem of one fit: the columns of `Φ` (sparse), the values `f` and `1/ξ`.
+struct Dual<'a> {
+    cols: Vec<Vec<(usize, f64)>>,
+    values: &'a [f64],
+    inv_xi: f64,
+}
+
+impl Dual<'_> {
+    /// `u = Φᵀα`.
+    fn project(&self, alpha: &[f64]) -> Vec<f64> {
+        self.cols
+            .iter()
             .map(|c| c.iter().map(|&(i, v)| v * alpha[i]).sum())
             .collect()
-    };
-    // θ(α) and F(α) = ∇θ(α), from u = Φᵀα.
-    let theta = |alpha: &[f64], u: &[f64]| -> f64 {
+    }
+
+    /// `θ(α)`, from `u = Φᵀα`.
+    fn theta(&self, alpha: &[f64], u: &[f64]) -> f64 {
         let quad: f64 = u.iter().map(|&x| x.max(0.0).powi(2)).sum();
         alpha
             .iter()
-            .zip(values)
+            .zip(self.values)
             .map(|(a, f)| 0.5 * a * a - f * a)
             .sum::<f64>()
-            + 0.5 * inv_xi * quad
-    };
-    // F(α) and the size of its terms (‖α − f‖ + ‖Φw‖), against which it is small.
-    let residual = |alpha: &[f64], u: &[f64]| -> (Vec<f64>, f64) {
-        let mut g: Vec<f64> = alpha.iter().zip(values).map(|(a, f)| a - f).collect();
+            + 0.5 * self.inv_xi * quad
+    }
+
+    /// `F(α) = ∇θ(α)` and the size of its terms (`‖α − f‖ + ‖Φw‖`), against which it is small.
+    fn residual(&self, alpha: &[f64], u: &[f64]) -> (Vec<f64>, f64) {
+        let m = self.values.len();
+        let mut g: Vec<f64> = alpha.iter().zip(self.values).map(|(a, f)| a - f).collect();
         let mut fitted = vec![0.0; m];
-        for (c, &uj) in cols.iter().zip(u) {
+        for (c, &uj) in self.cols.iter().zip(u) {
             if uj > 0.0 {
-                let wj = uj * inv_xi;
+                let wj = uj * self.inv_xi;
                 for &(i, v) in c {
                     fitted[i] += v * wj;
                 }
@@ -85,37 +91,26 @@ fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Opti
             *gi += fi;
         }
         (g, size.max(f64::MIN_POSITIVE))
-    };
-    // Adds `sign · φ_j φ_jᵀ / ξ` to the upper triangle of `j` (rows of a column are increasing).
-    let add_column = |jac: &mut [f64], c: &[(usize, f64)], sign: f64| {
-        for (k, &(i, vi)) in c.iter().enumerate() {
-            let line = &mut jac[i * m..(i + 1) * m];
-            let scale = sign * inv_xi * vi;
-            for &(l, vl) in &c[k..] {
-                line[l] += scale * vl;
-            }
-        }
-    };
-    let mut alpha = values.to_vec();
-    let mut u = project(&alpha);
-    let mut active = vec![false; d];
-    // Σ_{j∈A} φ_j φ_jᵀ / ξ (upper triangle), kept up to date as columns enter and leave A.
-    let mut gram_a = vec![0.0; m * m];
-    let mut jac = vec![0.0; m * m];
-    let mut settled = false;
-    for _ in 0..200 {
-        let (g, size) = residual(&alpha, &u);
-        let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if settled || norm <= 1e-15 * size {
-            break;
-        }
-        // J = I + Φ_A Φ_Aᵀ / ξ: the columns that entered or left A since the last step update
-        // the kept sum (the rounding this accumulates can only slow the iteration, not move its
-        // answer: F is computed afresh from Φ), then it is copied, mirrored.
-        for ((c, was), &uj) in cols.iter().zip(active.iter_mut()).zip(&u) {
+    }
+
+    /// `J = I + Φ_A Φ_Aᵀ / ξ` into `jac` (full, `m × m`), `A` the columns with `u_j > 0`: the
+    /// columns that entered or left `A` since the last call (`active`) update the kept upper
+    /// triangle `gram_a` (the rounding this accumulates can only slow the iteration, not move
+    /// its answer: `F` is computed afresh from `Φ`), which is then copied, mirrored.
+    fn jacobian(&self, u: &[f64], active: &mut [bool], gram_a: &mut [f64], jac: &mut [f64]) {
+        let m = self.values.len();
+        for ((c, was), &uj) in self.cols.iter().zip(active.iter_mut()).zip(u) {
             let now = uj > 0.0;
             if now != *was {
-                add_column(&mut gram_a, c, if now { 1.0 } else { -1.0 });
+                // `± φ_j φ_jᵀ / ξ` on the upper triangle (rows of a column are increasing).
+                let sign = if now { 1.0 } else { -1.0 };
+                for (k, &(i, vi)) in c.iter().enumerate() {
+                    let line = &mut gram_a[i * m..(i + 1) * m];
+                    let scale = sign * self.inv_xi * vi;
+                    for &(l, vl) in &c[k..] {
+                        line[l] += scale * vl;
+                    }
+                }
                 *was = now;
             }
         }
@@ -127,27 +122,64 @@ fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Opti
                 jac[l * m + i] = v;
             }
         }
-        let step = cholesky_solve(&mut jac, m, &g)?;
-        // Backtracking on θ along −step (a descent direction: J is positive definite).
-        let slope: f64 = -g.iter().zip(&step).map(|(a, b)| a * b).sum::<f64>();
-        let here = theta(&alpha, &u);
+    }
+
+    /// Backtracking on `θ` from `alpha` along `−step` (a descent direction: `J` is positive
+    /// definite): the point reached, its `u`, and the step length taken.
+    fn line_search(
+        &self,
+        alpha: &[f64],
+        u: &[f64],
+        g: &[f64],
+        step: &[f64],
+    ) -> (Vec<f64>, Vec<f64>, f64) {
+        let slope: f64 = -g.iter().zip(step).map(|(a, b)| a * b).sum::<f64>();
+        let here = self.theta(alpha, u);
         let mut t = 1.0;
-        let (next, next_u) = loop {
-            let trial: Vec<f64> = alpha.iter().zip(&step).map(|(a, s)| a - t * s).collect();
-            let trial_u = project(&trial);
-            if theta(&trial, &trial_u) <= here + 1e-4 * t * slope || t < 1e-12 {
-                break (trial, trial_u);
+        loop {
+            let trial: Vec<f64> = alpha.iter().zip(step).map(|(a, s)| a - t * s).collect();
+            let trial_u = self.project(&trial);
+            if self.theta(&trial, &trial_u) <= here + 1e-4 * t * slope || t < 1e-12 {
+                return (trial, trial_u, t);
             }
             t *= 0.5;
-        };
+        }
+    }
+}
+
+/// Semismooth Newton on the dual of [`fit_weights_dual`]; `None` if it does not settle within its
+/// iteration budget or a system is not positive definite.
+fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Option<Vec<f64>> {
+    let m = values.len();
+    let dual = Dual {
+        cols: columns(features, d),
+        values,
+        inv_xi: 1.0 / xi,
+    };
+    let mut alpha = values.to_vec();
+    let mut u = dual.project(&alpha);
+    let mut active = vec![false; d];
+    // Σ_{j∈A} φ_j φ_jᵀ / ξ (upper triangle), kept up to date as columns enter and leave A.
+    let mut gram_a = vec![0.0; m * m];
+    let mut jac = vec![0.0; m * m];
+    let mut settled = false;
+    for _ in 0..200 {
+        let (g, size) = dual.residual(&alpha, &u);
+        let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if settled || norm <= 1e-15 * size {
+            break;
+        }
+        dual.jacobian(&u, &mut active, &mut gram_a, &mut jac);
+        let step = cholesky_solve(&mut jac, m, &g)?;
+        let (next, next_u, t) = dual.line_search(&alpha, &u, &g, &step);
         alpha = next;
         u = next_u;
         // A full step that leaves the active set as it was solved the problem on it exactly.
         settled = t == 1.0 && u.iter().zip(&active).all(|(&x, &a)| (x > 0.0) == a);
     }
-    let (g, size) = residual(&alpha, &u);
+    let (g, size) = dual.residual(&alpha, &u);
     let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-    (norm <= 1e-9 * size).then(|| u.iter().map(|&x| x.max(0.0) * inv_xi).collect())
+    (norm <= 1e-9 * size).then(|| u.iter().map(|&x| x.max(0.0) * dual.inv_xi).collect())
 }
 
 /// Solves `A x = b` for a symmetric positive definite `A` (`n × n`, row-major, overwritten by its

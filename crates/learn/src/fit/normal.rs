@@ -121,10 +121,6 @@ fn active_set(gram: &[f64], rhs: &[f64], d: usize) -> Option<Vec<f64>> {
     let tol = 1e-12 * scale * d as f64;
     let mut w = vec![0.0; d];
     let mut passive = vec![false; d];
-    let mut factor = Factor {
-        idx: Vec::new(),
-        rows: Vec::new(),
-    };
     // g = b − G w over the passive columns (w is zero elsewhere); G is symmetric, so column k
     // is row k, read contiguously.
     let gradient = |w: &[f64], idx: &[usize]| -> Vec<f64> {
@@ -137,32 +133,7 @@ fn active_set(gram: &[f64], rhs: &[f64], d: usize) -> Option<Vec<f64>> {
         }
         g
     };
-    // Warm start: the support of the unconstrained ridge solution, shrunk until the solution on
-    // it is positive (one factorisation, then the dropped weights taken out of the factor by
-    // Givens rotations); the active-set steps below then reach the optimum from this feasible
-    // point in a few iterations instead of one per weight.
-    let mut start = Factor {
-        idx: Vec::new(),
-        rows: Vec::new(),
-    };
-    if (0..d).all(|j| start.push(gram, d, j)) {
-        for _ in 0..20 {
-            let sol = start.solve(rhs);
-            if sol.iter().all(|&v| v > 0.0) {
-                for (&j, &v) in start.idx.iter().zip(&sol) {
-                    w[j] = v;
-                    passive[j] = true;
-                }
-                factor = start;
-                break;
-            }
-            // From the back, so that the positions still to remove do not shift.
-            let dropped: Vec<usize> = (0..sol.len()).filter(|&i| sol[i] <= 0.0).collect();
-            if !dropped.into_iter().rev().all(|pos| start.remove(pos)) || start.idx.is_empty() {
-                break;
-            }
-        }
-    }
+    let mut factor = warm_start(gram, rhs, d, &mut w, &mut passive);
     let mut g = gradient(&w, &factor.idx);
     for _ in 0..3 * d + 10 {
         let Some((j, &gj)) = g
@@ -188,28 +159,7 @@ fn active_set(gram: &[f64], rhs: &[f64], d: usize) -> Option<Vec<f64>> {
                 }
                 break;
             }
-            // Step from w towards s as far as feasibility allows; free what reaches zero.
-            let mut alpha = f64::INFINITY;
-            for (&k, &v) in factor.idx.iter().zip(&s) {
-                if v <= 0.0 {
-                    alpha = alpha.min(w[k] / (w[k] - v));
-                }
-            }
-            let mut leaving = Vec::new();
-            for (&k, &v) in factor.idx.iter().zip(&s) {
-                w[k] += alpha * (v - w[k]);
-                if w[k] <= 1e-15 * scale || (v <= 0.0 && w[k] <= 0.0) {
-                    leaving.push(k);
-                }
-            }
-            for k in leaving {
-                w[k] = 0.0;
-                passive[k] = false;
-                let pos = factor.idx.iter().position(|&x| x == k)?;
-                if !factor.remove(pos) {
-                    return None;
-                }
-            }
+            step_towards(&mut factor, &s, &mut w, &mut passive, scale)?;
             if factor.idx.is_empty() {
                 break;
             }
@@ -217,4 +167,71 @@ fn active_set(gram: &[f64], rhs: &[f64], d: usize) -> Option<Vec<f64>> {
         g = gradient(&w, &factor.idx);
     }
     Some(w)
+}
+
+/// The warm start of [`active_set`]: the support of the unconstrained ridge solution, shrunk
+/// until the solution on it is positive (one factorisation, then the dropped weights taken out
+/// of the factor by Givens rotations), so that the active-set steps reach the optimum from this
+/// feasible point in a few iterations instead of one per weight. Sets `w` and `passive` on the
+/// support and returns its factor; an empty factor (and `w` untouched) if none is found in 20
+/// rounds.
+fn warm_start(gram: &[f64], rhs: &[f64], d: usize, w: &mut [f64], passive: &mut [bool]) -> Factor {
+    let empty = || Factor {
+        idx: Vec::new(),
+        rows: Vec::new(),
+    };
+    let mut start = empty();
+    if !(0..d).all(|j| start.push(gram, d, j)) {
+        return empty();
+    }
+    for _ in 0..20 {
+        let sol = start.solve(rhs);
+        if sol.iter().all(|&v| v > 0.0) {
+            for (&j, &v) in start.idx.iter().zip(&sol) {
+                w[j] = v;
+                passive[j] = true;
+            }
+            return start;
+        }
+        // From the back, so that the positions still to remove do not shift.
+        let dropped: Vec<usize> = (0..sol.len()).filter(|&i| sol[i] <= 0.0).collect();
+        if !dropped.into_iter().rev().all(|pos| start.remove(pos)) || start.idx.is_empty() {
+            break;
+        }
+    }
+    empty()
+}
+
+/// One inner step of [`active_set`]: from `w` towards `s` (the solution on the passive set,
+/// not all positive) as far as feasibility allows; the weights that reach zero leave the passive
+/// set and the factor. `None` if the factor cannot be updated.
+fn step_towards(
+    factor: &mut Factor,
+    s: &[f64],
+    w: &mut [f64],
+    passive: &mut [bool],
+    scale: f64,
+) -> Option<()> {
+    let mut alpha = f64::INFINITY;
+    for (&k, &v) in factor.idx.iter().zip(s) {
+        if v <= 0.0 {
+            alpha = alpha.min(w[k] / (w[k] - v));
+        }
+    }
+    let mut leaving = Vec::new();
+    for (&k, &v) in factor.idx.iter().zip(s) {
+        w[k] += alpha * (v - w[k]);
+        if w[k] <= 1e-15 * scale || (v <= 0.0 && w[k] <= 0.0) {
+            leaving.push(k);
+        }
+    }
+    for k in leaving {
+        w[k] = 0.0;
+        passive[k] = false;
+        let pos = factor.idx.iter().position(|&x| x == k)?;
+        if !factor.remove(pos) {
+            return None;
+        }
+    }
+    Some(())
 }
