@@ -158,17 +158,20 @@ impl Reach {
         Ok(())
     }
 
-    /// The same reach with `margin_m` added to every UAV's (a finite `margin_m ≥ 0`; others
-    /// are taken as 0).
-    #[must_use]
-    pub fn with_margin(mut self, margin_m: f64) -> Self {
-        self.margin_m = if margin_m.is_finite() {
-            margin_m.max(0.0)
-        } else {
-            0.0
-        };
+    /// The same reach with `margin_m` added to every UAV's.
+    ///
+    /// # Errors
+    /// [`LearnError::Data`] for a margin that is not a finite length `≥ 0`.
+    pub fn with_margin(mut self, margin_m: f64) -> crate::Result<Self> {
+        if !(margin_m.is_finite() && margin_m >= 0.0) {
+            return Err(crate::LearnError::Data(format!(
+                "a reach margin of {} m: it must be a finite length ≥ 0",
+                dol_text::number(margin_m)
+            )));
+        }
+        self.margin_m = margin_m;
         self.lists = ListCache::default();
-        self
+        Ok(self)
     }
 
     /// Vertices it lists.
@@ -367,11 +370,14 @@ mod tests {
             reach
                 .clone()
                 .with_margin(250.0)
+                .expect("a finite margin")
                 .vertices_into(c, r, &mut more);
             assert_eq!(more, scan(r + b + SLACK_M + 250.0));
             assert!(more.len() > got.len() || got.len() == xy.len());
         }
-        assert!(reach.clone().with_margin(f64::NAN).check().is_ok());
+        for refused in [f64::NAN, f64::INFINITY, -1.0] {
+            assert!(reach.clone().with_margin(refused).is_err(), "{refused}");
+        }
         let mut bad = reach;
         bad.margin_m = -1.0;
         assert!(bad.check().expect_err("refused").contains("margin"));

@@ -274,7 +274,7 @@ impl TrainConfig {
         if !(margin.is_finite() && (0.0..=1e7).contains(&margin)) {
             return bad(
                 "landing_reach_margin_m",
-                &format!("{margin:?} must lie in [0, 1e7] (m)"),
+                &format!("{} must lie in [0, 1e7] (m)", dol_text::number(margin)),
             );
         }
         Ok(())

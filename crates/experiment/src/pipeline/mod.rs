@@ -594,7 +594,7 @@ mod tests {
                 "{per_uav} of {} vertices listed per UAV",
                 world.road().n_vertices()
             );
-            let wide = reach.clone().with_margin(5000.0);
+            let wide = reach.clone().with_margin(5000.0).expect("a finite margin");
             let mut out = Vec::new();
             for k in train.iter().take(60).flat_map(|c| &c.circles) {
                 wide.vertices_into(k.centre_m, k.radius_m, &mut out);

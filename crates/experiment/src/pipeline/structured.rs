@@ -284,7 +284,7 @@ pub fn train_landing(
         }
         let reach = Reach::new(setup.world.road().xy().to_vec(), discs)
             .map_err(|e| ExperimentError::Data(format!("the landing model's reach: {e}")))?
-            .with_margin(setup.config.train.landing_reach_margin_m);
+            .with_margin(setup.config.train.landing_reach_margin_m)?;
         init = init.with_reach(reach)?;
     }
     let tc = setup.train_config();
