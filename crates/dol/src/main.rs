@@ -131,9 +131,9 @@ fn main() -> std::process::ExitCode {
     runtime::set_verbosity(cli.quiet, cli.verbose);
     let result = match cli.command {
         Command::Bench(cmd) => bench::run(cmd),
-        Command::Simulate(args) => simulate::run_simulate(&args),
-        Command::Energy(args) => energy::run_energy(&args),
-        Command::ImportOsm(args) => import_osm::run_import_osm(&args),
+        Command::Simulate(args) => simulate::run(&args),
+        Command::Energy(args) => energy::run(&args),
+        Command::ImportOsm(args) => import_osm::run(&args),
         Command::Config { experiment } => runtime::write_stdout(format_args!(
             "{}",
             if experiment {
@@ -145,10 +145,10 @@ fn main() -> std::process::ExitCode {
         Command::Reproduce(args) => reproduce::run(&args),
         Command::Ablation(args) => ablation::run(&args),
         Command::Sweep(args) => sweep::run(&args),
-        Command::Generate(args) => generate::generate(&args),
-        Command::Fit(args) => fit::fit(&args),
-        Command::Train(args) => train::train_cmd(&args),
-        Command::Evaluate(args) => evaluate::evaluate(&args),
+        Command::Generate(args) => generate::run(&args),
+        Command::Fit(args) => fit::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Evaluate(args) => evaluate::run(&args),
         Command::Example(ExampleCommand::Misalignment(args)) => example::run(&args),
     };
     match result {

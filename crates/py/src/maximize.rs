@@ -19,9 +19,9 @@ pub(crate) fn maximizer(
 }
 
 /// A cardinality or partition-matroid constraint.
-pub(crate) enum Cons {
-    Card(Cardinality),
-    Part(PartitionMatroid),
+pub(crate) enum AnyConstraint {
+    Cardinality(Cardinality),
+    Partition(PartitionMatroid),
 }
 
 pub(crate) fn constraint(
@@ -29,7 +29,7 @@ pub(crate) fn constraint(
     k: Option<&Bound<'_, PyAny>>,
     blocks: Option<&Bound<'_, PyAny>>,
     capacities: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Cons> {
+) -> PyResult<AnyConstraint> {
     let k = k
         .map(|k| whole(k, "k", 0, n as u64))
         .transpose()?
@@ -51,9 +51,11 @@ pub(crate) fn constraint(
             if k > n {
                 return Err(bad("k", format!("{k} exceeds the {n} items")));
             }
-            Ok(Cons::Card(Cardinality::new(n, k).map_err(lib("k"))?))
+            Ok(AnyConstraint::Cardinality(
+                Cardinality::new(n, k).map_err(lib("k"))?,
+            ))
         }
-        (None, Some(b), Some(c)) => Ok(Cons::Part(
+        (None, Some(b), Some(c)) => Ok(AnyConstraint::Partition(
             PartitionMatroid::new(&b, &c).map_err(lib("blocks/capacities"))?,
         )),
         _ => Err(bad(
@@ -77,20 +79,20 @@ macro_rules! dispatch {
             let decay = f.inner.with_weights(&w).map_err(lib("w"))?;
             let $o = &decay;
             match &cons {
-                Cons::Card($c) => $body,
-                Cons::Part($c) => $body,
+                AnyConstraint::Cardinality($c) => $body,
+                AnyConstraint::Partition($c) => $body,
             }
         } else if let Ok(f) = $obj.cast::<PyFeatureBased>() {
             let $o = &f.get().inner;
             match &cons {
-                Cons::Card($c) => $body,
-                Cons::Part($c) => $body,
+                AnyConstraint::Cardinality($c) => $body,
+                AnyConstraint::Partition($c) => $body,
             }
         } else if let Ok(f) = $obj.cast::<PyCoverage>() {
             let $o = &f.get().inner;
             match &cons {
-                Cons::Card($c) => $body,
-                Cons::Part($c) => $body,
+                AnyConstraint::Cardinality($c) => $body,
+                AnyConstraint::Partition($c) => $body,
             }
         } else {
             return Err(bad(

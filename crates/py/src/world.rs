@@ -330,21 +330,11 @@ impl PyWorld {
     /// `n_a`, `n_g`), with the road CSVs it names.
     #[staticmethod]
     fn from_data_folder(path: &Bound<'_, PyAny>) -> PyResult<Self> {
-        /// What `dol generate` writes as a data folder's `config.toml`.
-        #[derive(serde::Deserialize)]
-        #[serde(deny_unknown_fields)]
-        struct Made {
-            n_a: usize,
-            n_g: usize,
-            #[expect(dead_code, reason = "read to check the file; the world needs no seed")]
-            seed: u64,
-            config: dol_experiment::config::ReproConfig,
-        }
         let dir = check_data_folder(path)?;
         let file = std::path::Path::new(&dir).join("config.toml");
         let t = dol_sim::config::read_config_text(&file)
             .map_err(|e| bad("path", format!("cannot read {}: {e}", file.display())))?;
-        let made: Made = toml::from_str(&t).map_err(|e| {
+        let made: dol_experiment::store::data::DataConfig = toml::from_str(&t).map_err(|e| {
             bad(
                 "path",
                 format!("{}: {}", file.display(), dol_sim::config::toml_reason(&e)),

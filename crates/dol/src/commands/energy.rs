@@ -47,7 +47,7 @@ struct EnergyReport {
 }
 
 /// Runs `dol energy`.
-pub fn run_energy(args: &EnergyArgs) -> Result<()> {
+pub fn run(args: &EnergyArgs) -> Result<()> {
     use dol_sim::config::limits::{PAYLOAD_KG, SPEED_MPS};
     let check = |name: &str, v: f64, (lo, hi): (f64, f64)| {
         if !(v.is_finite() && (lo..=hi).contains(&v)) {

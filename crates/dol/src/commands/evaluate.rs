@@ -118,7 +118,7 @@ fn user_row(
 }
 
 /// Runs `dol evaluate`: [`pipeline::evaluate`] on the saved test contexts and trained models.
-pub fn evaluate(args: &EvaluateArgs) -> Result<()> {
+pub fn run(args: &EvaluateArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "evaluate")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;

@@ -51,12 +51,12 @@ fn beta_true(z: f64) -> f64 {
 }
 
 /// `w₁ f₁ + w₂ f₂` as a linear objective in `w = (w₁, w₂)`.
-struct Mix {
+struct WeightedPair {
     f: [WeightedCoverage; 2],
     w: [f64; 2],
 }
 
-impl Objective for Mix {
+impl Objective for WeightedPair {
     type State = dol_submod::objective::CoverageState;
     fn n_items(&self) -> usize {
         3
@@ -72,7 +72,7 @@ impl Objective for Mix {
     }
 }
 
-impl LinearObjective for Mix {
+impl LinearObjective for WeightedPair {
     fn weights(&self) -> &[f64] {
         &self.w
     }
@@ -82,8 +82,8 @@ impl LinearObjective for Mix {
     }
 }
 
-fn mix(w: [f64; 2]) -> Result<Mix> {
-    Ok(Mix {
+fn mix(w: [f64; 2]) -> Result<WeightedPair> {
+    Ok(WeightedPair {
         f: [
             WeightedCoverage::new(covers(), AREAS_1.to_vec())?,
             WeightedCoverage::new(covers(), AREAS_2.to_vec())?,
@@ -94,14 +94,14 @@ fn mix(w: [f64; 2]) -> Result<Mix> {
 
 /// Two lines `w₁(z) = a₁ z + b₁`, `w₂(z) = a₂ z + b₂` (the paper's "two lines").
 #[derive(Debug, Clone, Copy, Serialize)]
-struct Lines {
+struct TwoLines {
     a1: f64,
     b1: f64,
     a2: f64,
     b2: f64,
 }
 
-impl Lines {
+impl TwoLines {
     fn at(&self, z: f64) -> [f64; 2] {
         [self.a1 * z + self.b1, self.a2 * z + self.b2]
     }
@@ -131,7 +131,7 @@ fn least_squares(zs: &[f64], ys: &[f64]) -> (f64, f64) {
 
 /// Fraction of `z ∈ [0, Z_MAX]` (a fine grid) where the model's greedy decision differs from the
 /// optimal one.
-fn suboptimal_fraction(lines: &Lines, matroid: &PartitionMatroid) -> Result<f64> {
+fn suboptimal_fraction(lines: &TwoLines, matroid: &PartitionMatroid) -> Result<f64> {
     let grid = 3000;
     let mut wrong = 0;
     for i in 0..grid {
@@ -160,7 +160,7 @@ struct Report {
 
 #[derive(Serialize)]
 struct ModelReport {
-    lines: Lines,
+    lines: TwoLines,
     boundary_z: f64,
     suboptimal_fraction: f64,
     mse: f64,
@@ -170,13 +170,13 @@ struct ModelReport {
 /// `∂/∂θ E_{S∼p(w(z))}[f_β(z)(S)]`, summed over the training points (plain gradient ascent with a
 /// fixed step 0.05; the gradient with respect to `w` is exact, by enumeration).
 fn train_dol(
-    start: Lines,
+    start: TwoLines,
     zs: &[f64],
     betas: &[f64],
     sg: &SmoothedGreedy,
     matroid: &PartitionMatroid,
     steps: usize,
-) -> Result<Lines> {
+) -> Result<TwoLines> {
     let mut dol = start;
     let lr = 0.05;
     for _ in 0..steps {
@@ -227,10 +227,10 @@ fn compute(epsilon: f64, steps: usize) -> Result<(Vec<f64>, Vec<f64>, Report)> {
     let betas: Vec<f64> = zs.iter().map(|&z| beta_true(z)).collect();
     let (a1, b1) = least_squares(&zs, &betas);
     let (a2, b2) = least_squares(&zs, &betas.iter().map(|b| 1.0 - b).collect::<Vec<_>>());
-    let mse_lines = Lines { a1, b1, a2, b2 };
+    let mse_lines = TwoLines { a1, b1, a2, b2 };
 
     let dol = train_dol(mse_lines, &zs, &betas, &sg, &matroid, steps)?;
-    let mse_of = |l: &Lines| {
+    let mse_of = |l: &TwoLines| {
         zs.iter()
             .zip(&betas)
             .map(|(&z, &b)| {
@@ -240,7 +240,7 @@ fn compute(epsilon: f64, steps: usize) -> Result<(Vec<f64>, Vec<f64>, Report)> {
             .sum::<f64>()
             / n as f64
     };
-    let report_of = |l: Lines| -> Result<ModelReport> {
+    let report_of = |l: TwoLines| -> Result<ModelReport> {
         Ok(ModelReport {
             boundary_z: l.boundary(),
             suboptimal_fraction: suboptimal_fraction(&l, &matroid)?,

@@ -13,7 +13,7 @@ use dol_experiment::store::data::{Shapes, read_data_config, read_evaluated, save
 use dol_experiment::store::folder::DataFolder;
 
 /// Runs `dol fit`: [`fit_all`] on every split's saved selections and values.
-pub fn fit(args: &DataArgs) -> Result<()> {
+pub fn run(args: &DataArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "fit")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let shapes = Shapes::of(&cfg, &world);

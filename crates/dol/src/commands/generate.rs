@@ -99,7 +99,7 @@ fn save_split(
 }
 
 /// Runs `dol generate`: [`pipeline::generate`], then its arrays.
-pub fn generate(args: &GenerateArgs) -> Result<()> {
+pub fn run(args: &GenerateArgs) -> Result<()> {
     let mut config = config::load(args.config.as_deref(), false)?;
     args.road.apply(&mut config.world.road)?;
     config.validate()?;

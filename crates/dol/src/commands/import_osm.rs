@@ -140,7 +140,7 @@ fn text(file: &str, r: &OsmReport, depot: i64, options: &OsmOptions) -> String {
 }
 
 /// Runs `dol import-osm`.
-pub fn run_import_osm(args: &ImportOsmArgs) -> Result<()> {
+pub fn run(args: &ImportOsmArgs) -> Result<()> {
     let mut options = OsmOptions::default();
     if let Some(h) = &args.highways {
         options.highways = h.iter().map(|s| s.trim().to_string()).collect();

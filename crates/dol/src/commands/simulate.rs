@@ -174,7 +174,7 @@ fn recharge_summary(
 }
 
 /// Runs `dol simulate`.
-pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
+pub fn run(args: &SimulateArgs) -> Result<()> {
     let mut cfg = load_config(args.config.as_ref(), &args.road)?;
     if let Some(r) = args.rollouts {
         let (lo, hi) = dol_sim::config::limits::ROLLOUTS;

@@ -63,7 +63,7 @@ pub struct TrainArgs {
 }
 
 /// Runs `dol train`: [`pipeline::train_model`] on the saved training and validation contexts.
-pub fn train_cmd(args: &TrainArgs) -> Result<()> {
+pub fn run(args: &TrainArgs) -> Result<()> {
     let folder = DataFolder::open(&args.data, "train")?;
     let (cfg, world) = read_data_config(&args.data)?;
     let family = family_of(&world)?;
@@ -147,7 +147,7 @@ fn train_landing_cmd(
         "train {key}: {} training and {} validation contexts, up to {epochs} epochs, validation decisions by {}",
         train.len(),
         val.len(),
-        plan.how().label()
+        plan.maximizer().label()
     ));
     let mut observe = |l: &dol_learn::EpochLog| {
         detail(format!(

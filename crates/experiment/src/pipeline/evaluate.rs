@@ -158,9 +158,9 @@ fn full_strength_rows(
         let values = per_context(&|c| Ok(decide_with(family, n_g, &m.predict(&c.z), how)?))?;
         rows.push((Row::Full(m.method), values));
     }
-    if let Some(cover) = setup.landing {
+    if let Some(landing_family) = setup.landing {
         for l in landing {
-            let values = per_context(&|c| l.decide(cover, n_g, &c.z, how))?;
+            let values = per_context(&|c| l.decide(landing_family, n_g, &c.z, how))?;
             rows.push((Row::Landing(l.method), values));
         }
     }

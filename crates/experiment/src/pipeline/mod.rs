@@ -25,7 +25,7 @@ pub use evaluate::{
     EvalSetup, Evaluation, coverage_of, evaluate, evaluate_model, merged_coverage_of,
     simulator_best,
 };
-use model::TableValue;
+use model::RolloutValue;
 pub use model::{Model, Splits, TrainingRecord};
 pub use plan::CellPlan;
 pub use row::{Row, serialize_label};
@@ -66,7 +66,7 @@ pub fn family_of(world: &World) -> Result<DecayFamily> {
 fn examples<'a>(
     standardizer: Option<&Standardizer>,
     data: &[Prepared],
-    oracles: &'a [TableValue<'a>],
+    oracles: &'a [RolloutValue<'a>],
 ) -> Vec<Example<'a>> {
     data.iter()
         .zip(oracles)
@@ -140,10 +140,10 @@ impl ModelTrainer<'_> {
         let Splits { train, val } = data;
         let standardizer =
             Standardizer::fit(&train.iter().map(|c| c.z.clone()).collect::<Vec<_>>());
-        let oracles_train: Vec<TableValue<'_>> =
-            train.iter().map(|c| TableValue(&c.fit_table)).collect();
-        let oracles_val: Vec<TableValue<'_>> =
-            val.iter().map(|c| TableValue(&c.fit_table)).collect();
+        let oracles_train: Vec<RolloutValue<'_>> =
+            train.iter().map(|c| RolloutValue(&c.fit_table)).collect();
+        let oracles_val: Vec<RolloutValue<'_>> =
+            val.iter().map(|c| RolloutValue(&c.fit_table)).collect();
         let set = config.train.predictor == PredictorKind::Set;
         let scale = (!set).then_some(&standardizer);
         let (train_ex, val_ex) = (
@@ -181,9 +181,9 @@ impl ModelTrainer<'_> {
                 Purpose::Network.seed(seed),
             )),
         };
-        let mut tc = config.train.clone();
-        tc.seed = seed;
-        let trained = Trainer::new(family, n_g, &tc)
+        let mut train_config = config.train.clone();
+        train_config.seed = seed;
+        let trained = Trainer::new(family, n_g, &train_config)
             .observe(observe)
             .run(method, init, &train_ex, &val_ex)?;
         Ok((
@@ -517,7 +517,7 @@ mod tests {
             n_g: setting.n_g,
             config: &config,
             seed: 5,
-            how,
+            maximizer: how,
         };
         let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
         let mut tiny = config.clone();
@@ -626,7 +626,7 @@ mod tests {
             n_g: setting.n_g,
             config: &config,
             seed: 6,
-            how: Maximizer::Greedy,
+            maximizer: Maximizer::Greedy,
         };
         let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
         let landings = |c: &Prepared| {

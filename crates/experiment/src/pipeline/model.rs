@@ -1,5 +1,5 @@
 //! What the trainers learn from and what they produce: the contexts of a cell ([`Splits`]), the
-//! simulator as the training oracle ([`TableValue`]), a trained predictor ([`Model`]) and its
+//! simulator as the training oracle ([`RolloutValue`]), a trained predictor ([`Model`]) and its
 //! history ([`TrainingRecord`]).
 
 use super::data::Prepared;
@@ -37,9 +37,9 @@ impl Model {
 }
 
 /// The simulator's value of a selection from a recharge table (the training oracle).
-pub(crate) struct TableValue<'a>(pub(crate) &'a RechargeTable);
+pub(crate) struct RolloutValue<'a>(pub(crate) &'a RechargeTable);
 
-impl SelectionValue for TableValue<'_> {
+impl SelectionValue for RolloutValue<'_> {
     fn value(&self, selection: &[usize]) -> f64 {
         self.0.expected(selection)
     }

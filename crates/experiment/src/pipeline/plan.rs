@@ -18,7 +18,7 @@ use crate::error::Result;
 #[derive(Debug)]
 pub struct CellPlan {
     n_g: usize,
-    how: Maximizer,
+    maximizer: Maximizer,
     full: Option<Maximizer>,
     events: Option<TimeEvents>,
     landing: CoverageFamily,
@@ -44,16 +44,17 @@ impl CellPlan {
         n_g: usize,
         train: &[Prepared],
     ) -> Result<Self> {
-        let how = config
+        let maximizer = config
             .experiment
             .decide
             .maximizer(world.tours().len(), n_g)?;
-        let full = (how != Maximizer::Greedy || config.experiment.structured).then_some(how);
+        let full =
+            (maximizer != Maximizer::Greedy || config.experiment.structured).then_some(maximizer);
         let events = structured_events(world, train)?;
         let landing = structured_family(world, events.as_ref())?;
         Ok(Self {
             n_g,
-            how,
+            maximizer,
             full,
             events,
             landing,
@@ -62,8 +63,8 @@ impl CellPlan {
 
     /// How the full-strength and structured rows decide.
     #[must_use]
-    pub fn how(&self) -> Maximizer {
-        self.how
+    pub fn maximizer(&self) -> Maximizer {
+        self.maximizer
     }
 
     /// The full-strength rows' maximiser, or `None` when the table has only the paper's rows.
@@ -99,7 +100,7 @@ impl CellPlan {
             n_g: self.n_g,
             config,
             seed,
-            how: self.how,
+            maximizer: self.maximizer,
         }
     }
 

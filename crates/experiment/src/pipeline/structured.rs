@@ -16,7 +16,7 @@ use dol_submod::{CoverageFamily, Maximizer};
 use serde::{Deserialize, Serialize};
 
 use super::data::Prepared;
-use super::model::{Splits, TableValue, TrainingRecord};
+use super::model::{RolloutValue, Splits, TrainingRecord};
 use super::timed::{landing_times_of, timed_landing_weights};
 use crate::config::ReproConfig;
 
@@ -141,7 +141,7 @@ type TrueWeights<'a> = &'a dyn Fn(&Prepared) -> Result<Vec<f64>>;
 
 fn example<'o>(
     c: &Prepared,
-    o: &'o TableValue<'o>,
+    o: &'o RolloutValue<'o>,
     w_true: TrueWeights<'_>,
 ) -> Result<Example<'o>> {
     Ok(Example {
@@ -154,8 +154,8 @@ fn example<'o>(
 impl<'a> StructuredData<'a> {
     fn new(
         data: Splits<'_>,
-        oracles_train: &'a [TableValue<'a>],
-        oracles_val: &'a [TableValue<'a>],
+        oracles_train: &'a [RolloutValue<'a>],
+        oracles_val: &'a [RolloutValue<'a>],
         n_vertices: usize,
         w_true: TrueWeights<'_>,
     ) -> Result<Self> {
@@ -201,7 +201,7 @@ pub struct StructuredSetup<'a> {
     /// The cell's seed.
     pub seed: u64,
     /// How validation decisions are made.
-    pub how: Maximizer,
+    pub maximizer: Maximizer,
 }
 
 impl StructuredSetup<'_> {
@@ -240,10 +240,10 @@ impl StructuredSetup<'_> {
     }
 
     fn train_config(&self) -> dol_learn::TrainConfig {
-        let mut tc = self.config.train.clone();
-        tc.seed = self.seed;
-        tc.maximizer = self.how;
-        tc
+        let mut train_config = self.config.train.clone();
+        train_config.seed = self.seed;
+        train_config.maximizer = self.maximizer;
+        train_config
     }
 }
 
@@ -261,13 +261,16 @@ pub fn train_landing(
 ) -> Result<(LandingTrained, TrainingRecord)> {
     setup.check()?;
     let n_vertices = setup.world.road().n_vertices();
-    let oracles_train: Vec<TableValue<'_>> = data
+    let oracles_train: Vec<RolloutValue<'_>> = data
         .train
         .iter()
-        .map(|c| TableValue(&c.fit_table))
+        .map(|c| RolloutValue(&c.fit_table))
         .collect();
-    let oracles_val: Vec<TableValue<'_>> =
-        data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
+    let oracles_val: Vec<RolloutValue<'_>> = data
+        .val
+        .iter()
+        .map(|c| RolloutValue(&c.fit_table))
+        .collect();
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let zs: Vec<&[f64]> = data.train.iter().map(|c| c.z.as_slice()).collect();
@@ -287,7 +290,7 @@ pub fn train_landing(
             .with_margin(setup.config.train.landing_reach_margin_m)?;
         init = init.with_reach(reach)?;
     }
-    let tc = setup.train_config();
+    let train_config = setup.train_config();
     let Some(events) = setup.events else {
         let ce = train_landing_model(
             setup.family,
@@ -295,7 +298,7 @@ pub fn train_landing(
             init,
             &d.train_ce,
             &d.val,
-            &tc,
+            &train_config,
             observe,
         )?;
         return Ok(finish(Method::TwoStage, ce));
@@ -324,7 +327,7 @@ pub fn train_landing(
     .fit(
         &pairs(data.train, &train_times),
         &pairs(data.val, &val_times),
-        &tc,
+        &train_config,
     )?
     .0;
     let init = TimedLanding::new(init, time, events.clone())?;
@@ -334,7 +337,7 @@ pub fn train_landing(
         init,
         &d.train_ce,
         &d.val,
-        &tc,
+        &train_config,
         observe,
     )?;
     Ok(finish(Method::TwoStage, ce))
@@ -359,17 +362,20 @@ pub fn train_landing_dol(
             start.model.n_vertices()
         )));
     }
-    let oracles_train: Vec<TableValue<'_>> = data
+    let oracles_train: Vec<RolloutValue<'_>> = data
         .train
         .iter()
-        .map(|c| TableValue(&c.fit_table))
+        .map(|c| RolloutValue(&c.fit_table))
         .collect();
-    let oracles_val: Vec<TableValue<'_>> =
-        data.val.iter().map(|c| TableValue(&c.fit_table)).collect();
+    let oracles_val: Vec<RolloutValue<'_>> = data
+        .val
+        .iter()
+        .map(|c| RolloutValue(&c.fit_table))
+        .collect();
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
-    let tc = setup.train_config();
-    let trainer = Trainer::new(setup.family, setup.n_g, &tc).observe(observe);
+    let train_config = setup.train_config();
+    let trainer = Trainer::new(setup.family, setup.n_g, &train_config).observe(observe);
     match (&start.timed, setup.events) {
         (None, None) => {
             let dol = trainer.run(Method::Dol, start.model.clone(), &d.train, &d.val)?;

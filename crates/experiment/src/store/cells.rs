@@ -10,7 +10,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 use crate::{ExperimentError, Result};
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;

@@ -18,7 +18,7 @@ use std::path::Path;
 use crate::Result;
 use crate::config::{ReproConfig, Setting};
 use crate::pipeline::{self, Evaluated, Model, Prepared, Split, family_of};
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 use dol_learn::Method;
 use dol_sim::{Landing, RechargeTable, Rollouts, World};
 use ndarray::{Array1, Array2, Array3};

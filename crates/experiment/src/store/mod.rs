@@ -19,17 +19,17 @@ pub(crate) use bail;
 
 /// Says what was being done when a file operation, a decoder or a nested step failed; the
 /// message comes first and the cause follows it as the error's source.
-pub(crate) trait Context<T> {
+pub(crate) trait ErrorContext<T> {
     /// The error with `what` (e.g. `reading data/counts.npy`).
     fn context(self, what: impl Into<String>) -> Result<T>;
 
-    /// As [`Context::context`], with the message built only on failure.
+    /// As [`ErrorContext::context`], with the message built only on failure.
     fn with_context<S: Into<String>>(self, what: impl FnOnce() -> S) -> Result<T>
     where
         Self: Sized;
 }
 
-impl<T> Context<T> for std::io::Result<T> {
+impl<T> ErrorContext<T> for std::io::Result<T> {
     fn context(self, what: impl Into<String>) -> Result<T> {
         self.map_err(|source| ExperimentError::File {
             what: what.into(),
@@ -45,7 +45,7 @@ impl<T> Context<T> for std::io::Result<T> {
     }
 }
 
-impl<T> Context<T> for Result<T> {
+impl<T> ErrorContext<T> for Result<T> {
     fn context(self, what: impl Into<String>) -> Result<T> {
         self.map_err(|e| ExperimentError::Within {
             context: what.into(),
@@ -64,7 +64,7 @@ impl<T> Context<T> for Result<T> {
 /// The decoders' errors, each kept as the source of an [`ExperimentError::Decode`].
 macro_rules! decode_context {
     ($($error:ty),*) => {$(
-        impl<T> Context<T> for std::result::Result<T, $error> {
+        impl<T> ErrorContext<T> for std::result::Result<T, $error> {
             fn context(self, what: impl Into<String>) -> Result<T> {
                 self.map_err(|e| ExperimentError::Decode {
                     what: what.into(),

@@ -9,7 +9,7 @@
 use std::io::Read as _;
 use std::path::Path;
 
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 use crate::{ExperimentError, Result};
 use ndarray::{Array, Dimension, IxDyn, ShapeBuilder as _};
 

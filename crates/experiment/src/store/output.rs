@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::store::Context as _;
+use crate::store::ErrorContext as _;
 use crate::{ExperimentError, Result};
 use serde::Serialize;
 

@@ -9,7 +9,7 @@ use super::names::MANIFEST;
 use super::staging::{StagingDir, Swapped, staging_beside, swap_in};
 use super::tree::{Snapshot, files_under, listing, parent_and_name, resolve};
 use crate::Result;
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 
 /// The steps of a data folder, in order: a step's files are stale once an earlier step reruns.
 pub const STEPS: [&str; 4] = ["generate", "fit", "train", "evaluate"];

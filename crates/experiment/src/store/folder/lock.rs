@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::names::LOCK;
 use crate::Result;
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 
 /// A held lock on a folder; released when dropped (or when the process dies). A folder the lock
 /// created is removed again on drop unless [`FolderLock::keep`] was called, so that a run that

@@ -11,7 +11,7 @@ use sha2::{Digest as _, Sha256};
 use super::names::{LOCK, MANIFEST, MARKER};
 use crate::Result;
 use crate::store::output::write_json;
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 
 /// What wrote a folder, and every file it wrote.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -12,7 +12,7 @@ use super::tree::{
     resolve,
 };
 use crate::Result;
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 
 /// Whether `dir` may receive the results of `command` with config hash `config_sha256`. Reads
 /// only: a refused folder is left as it was.

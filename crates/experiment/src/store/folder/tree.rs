@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use super::names::{LOCK, MANIFEST, MARKER};
-use crate::store::{Context as _, bail};
+use crate::store::{ErrorContext as _, bail};
 use crate::{ExperimentError, Result};
 
 /// `path` made absolute with `.`, `..` and symbolic links resolved, so that an `--out` that is a
