@@ -15,6 +15,86 @@ use crate::args::{
     whole_matrix,
 };
 
+/// The `#[pymethods]` of a family class (weights given per call): its own methods, then
+/// `n_items`, `n_params` (the inner family's `$n_params`), `features` and `value`.
+macro_rules! family_class {
+    ($ty:ty, $n_params:ident, $params_doc:literal, $features_doc:literal, { $($own:tt)* }) => {
+        #[pymethods]
+        impl $ty {
+            $($own)*
+
+            /// Number of items.
+            #[getter]
+            fn n_items(&self) -> usize {
+                self.inner.n_items()
+            }
+
+            #[doc = $params_doc]
+            #[getter]
+            fn n_params(&self) -> usize {
+                self.inner.$n_params()
+            }
+
+            #[doc = $features_doc]
+            fn features<'py>(
+                &self,
+                py: Python<'py>,
+                selection: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                Ok(family_features(&self.inner, selection)?.into_pyarray(py))
+            }
+
+            /// `f(S, w)`.
+            fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
+                family_value(&self.inner, selection, w)
+            }
+        }
+    };
+}
+
+/// The `#[pymethods]` of an objective class (weights its own): its own methods, then
+/// `n_items`, `n_params` (the inner objective's `$n_params`), `value` and `features`.
+macro_rules! objective_class {
+    ($ty:ty, $n_params:ident, $params_doc:literal, $features_doc:literal, { $($own:tt)* }) => {
+        #[pymethods]
+        impl $ty {
+            $($own)*
+
+            /// Number of items.
+            #[getter]
+            fn n_items(&self) -> usize {
+                Objective::n_items(&self.inner)
+            }
+
+            #[doc = $params_doc]
+            #[getter]
+            fn n_params(&self) -> usize {
+                self.inner.$n_params()
+            }
+
+            /// `f(S)`.
+            fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
+                let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
+                self.inner.value(&s).map_err(lib("selection"))
+            }
+
+            #[doc = $features_doc]
+            fn features<'py>(
+                &self,
+                py: Python<'py>,
+                selection: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
+                Ok(self
+                    .inner
+                    .features(&s)
+                    .map_err(lib("selection"))?
+                    .into_pyarray(py))
+            }
+        }
+    };
+}
+
 /// What the four family classes are called in messages.
 const FAMILIES: &str = "a dol.DecayFamily, FeatureBased, WeightedCoverage or CoverageFamily";
 
@@ -137,72 +217,51 @@ pub(crate) struct PyDecayFamily {
     pub(crate) inner: DecayFamily,
 }
 
-#[pymethods]
-impl PyDecayFamily {
-    #[new]
-    #[pyo3(signature = (counts, gammas = None))]
-    fn new(counts: &Bound<'_, PyAny>, gammas: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        let c = whole_matrix(counts, "counts")?;
-        let rows: Vec<Vec<u32>> = c
-            .outer_iter()
-            .map(|r| r.iter().map(|&v| v as u32).collect())
-            .collect();
-        let g = match gammas {
-            Some(g) => vector(g, "gammas")?,
-            None => dol_experiment::pipeline::GAMMAS.to_vec(),
-        };
-        Ok(Self {
-            inner: DecayFamily::new(&rows, &g).map_err(lib("counts/gammas"))?,
-        })
-    }
+family_class!(
+    PyDecayFamily,
+    n_params,
+    "Number of parameters, `n_parts · len(gammas)`.",
+    "`φ(S)`, so that `f(S, w) = w · φ(S)`.",
+    {
+        #[new]
+        #[pyo3(signature = (counts, gammas = None))]
+        fn new(counts: &Bound<'_, PyAny>, gammas: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+            let c = whole_matrix(counts, "counts")?;
+            let rows: Vec<Vec<u32>> = c
+                .outer_iter()
+                .map(|r| r.iter().map(|&v| v as u32).collect())
+                .collect();
+            let g = match gammas {
+                Some(g) => vector(g, "gammas")?,
+                None => dol_experiment::pipeline::GAMMAS.to_vec(),
+            };
+            Ok(Self {
+                inner: DecayFamily::new(&rows, &g).map_err(lib("counts/gammas"))?,
+            })
+        }
 
-    /// Number of items (tours).
-    #[getter]
-    fn n_items(&self) -> usize {
-        self.inner.n_items()
-    }
+        /// Number of parts.
+        #[getter]
+        fn n_parts(&self) -> usize {
+            self.inner.n_parts()
+        }
 
-    /// Number of parts.
-    #[getter]
-    fn n_parts(&self) -> usize {
-        self.inner.n_parts()
-    }
+        /// The decays Γ.
+        #[getter]
+        fn gammas(&self) -> Vec<f64> {
+            self.inner.gammas().to_vec()
+        }
 
-    /// Number of parameters, `n_parts · len(gammas)`.
-    #[getter]
-    fn n_params(&self) -> usize {
-        self.inner.n_params()
+        fn __repr__(&self) -> String {
+            format!(
+                "DecayFamily(n_items={}, n_parts={}, gammas={:?})",
+                self.inner.n_items(),
+                self.inner.n_parts(),
+                self.inner.gammas()
+            )
+        }
     }
-
-    /// The decays Γ.
-    #[getter]
-    fn gammas(&self) -> Vec<f64> {
-        self.inner.gammas().to_vec()
-    }
-
-    /// `φ(S)`, so that `f(S, w) = w · φ(S)`.
-    fn features<'py>(
-        &self,
-        py: Python<'py>,
-        selection: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(family_features(&self.inner, selection)?.into_pyarray(py))
-    }
-
-    /// `f(S, w)`.
-    fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
-        family_value(&self.inner, selection, w)
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "DecayFamily(n_items={}, n_parts={}, gammas={:?})",
-            self.inner.n_items(),
-            self.inner.n_parts(),
-            self.inner.gammas()
-        )
-    }
-}
+);
 
 pub(crate) fn concave_of(name: &str) -> PyResult<Concave> {
     Ok(match name {
@@ -246,62 +305,36 @@ pub(crate) struct PyFeatureBased {
     pub(crate) inner: FeatureBased,
 }
 
-#[pymethods]
-impl PyFeatureBased {
-    #[new]
-    #[pyo3(signature = (x, concave = None, weights = None))]
-    fn new(
-        x: &Bound<'_, PyAny>,
-        concave: Option<&Bound<'_, PyAny>>,
-        weights: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let concave = match concave {
-            Some(c) => concave_of(&text(c, "concave")?)?,
-            None => Concave::Sqrt,
-        };
-        let x = matrix(x, "x")?;
-        let d = x.ncols();
-        let mut f = FeatureBased::new(x.iter().copied().collect(), d, concave).map_err(lib("x"))?;
-        if let Some(w) = weights {
-            f = f
-                .with_weights(vector(w, "weights")?)
-                .map_err(lib("weights"))?;
+objective_class!(
+    PyFeatureBased,
+    n_dims,
+    "Number of dimensions: the length of a weight vector.",
+    "`φ(S)`, so that `f(S) = weights · φ(S)`.",
+    {
+        #[new]
+        #[pyo3(signature = (x, concave = None, weights = None))]
+        fn new(
+            x: &Bound<'_, PyAny>,
+            concave: Option<&Bound<'_, PyAny>>,
+            weights: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Self> {
+            let concave = match concave {
+                Some(c) => concave_of(&text(c, "concave")?)?,
+                None => Concave::Sqrt,
+            };
+            let x = matrix(x, "x")?;
+            let d = x.ncols();
+            let mut f =
+                FeatureBased::new(x.iter().copied().collect(), d, concave).map_err(lib("x"))?;
+            if let Some(w) = weights {
+                f = f
+                    .with_weights(vector(w, "weights")?)
+                    .map_err(lib("weights"))?;
+            }
+            Ok(Self { inner: f })
         }
-        Ok(Self { inner: f })
     }
-
-    /// Number of items.
-    #[getter]
-    fn n_items(&self) -> usize {
-        self.inner.n_items()
-    }
-
-    /// Number of dimensions: the length of a weight vector.
-    #[getter]
-    fn n_params(&self) -> usize {
-        self.inner.n_dims()
-    }
-
-    /// `f(S)`.
-    fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        self.inner.value(&s).map_err(lib("selection"))
-    }
-
-    /// `φ(S)`, so that `f(S) = weights · φ(S)`.
-    fn features<'py>(
-        &self,
-        py: Python<'py>,
-        selection: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let s = self::selection(selection, "selection", self.inner.n_items())?;
-        Ok(self
-            .inner
-            .features(&s)
-            .map_err(lib("selection"))?
-            .into_pyarray(py))
-    }
-}
+);
 
 /// Weighted coverage `f(S) = Σ_{e ∈ ∪_{t∈S} covers[t]} weights[e]`.
 #[pyclass(name = "WeightedCoverage", module = "dol", frozen)]
@@ -309,53 +342,26 @@ pub(crate) struct PyCoverage {
     pub(crate) inner: WeightedCoverage,
 }
 
-#[pymethods]
-impl PyCoverage {
-    #[new]
-    fn new(covers: &Bound<'_, PyAny>, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", u64::from(u32::MAX))?
-            .into_iter()
-            .map(|c| c.into_iter().map(|e| e as u32).collect())
-            .collect();
-        let w = vector(weights, "weights")?;
-        check_weights(w.iter(), "weights")?;
-        Ok(Self {
-            inner: WeightedCoverage::new(covers, w).map_err(lib("covers/weights"))?,
-        })
+objective_class!(
+    PyCoverage,
+    n_elements,
+    "Number of elements: the length of a weight vector.",
+    "`φ(S)`: 1 for each element `S` covers, so that `f(S) = weights · φ(S)`.",
+    {
+        #[new]
+        fn new(covers: &Bound<'_, PyAny>, weights: &Bound<'_, PyAny>) -> PyResult<Self> {
+            let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", u64::from(u32::MAX))?
+                .into_iter()
+                .map(|c| c.into_iter().map(|e| e as u32).collect())
+                .collect();
+            let w = vector(weights, "weights")?;
+            check_weights(w.iter(), "weights")?;
+            Ok(Self {
+                inner: WeightedCoverage::new(covers, w).map_err(lib("covers/weights"))?,
+            })
+        }
     }
-
-    /// Number of items.
-    #[getter]
-    fn n_items(&self) -> usize {
-        Objective::n_items(&self.inner)
-    }
-
-    /// Number of elements: the length of a weight vector.
-    #[getter]
-    fn n_params(&self) -> usize {
-        self.inner.n_elements()
-    }
-
-    /// `f(S)`.
-    fn value(&self, selection: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
-        self.inner.value(&s).map_err(lib("selection"))
-    }
-
-    /// `φ(S)`: 1 for each element `S` covers, so that `f(S) = weights · φ(S)`.
-    fn features<'py>(
-        &self,
-        py: Python<'py>,
-        selection: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let s = self::selection(selection, "selection", Objective::n_items(&self.inner))?;
-        Ok(self
-            .inner
-            .features(&s)
-            .map_err(lib("selection"))?
-            .into_pyarray(py))
-    }
-}
+);
 
 /// A family of weighted coverages over `n_elements` elements, with no weights of its own: item
 /// `t` covers `covers[t]`, and `f(S, w) = Σ_{e covered by S} w[e]`. The landing family
@@ -366,51 +372,30 @@ pub(crate) struct PyCoverageFamily {
     pub(crate) inner: CoverageFamily,
 }
 
-#[pymethods]
-impl PyCoverageFamily {
-    #[new]
-    fn new(covers: &Bound<'_, PyAny>, n_elements: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let n = crate::args::whole(n_elements, "n_elements", 1, u64::from(u32::MAX))? as usize;
-        let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", n as u64 - 1)?
-            .into_iter()
-            .map(|c| c.into_iter().map(|e| e as u32).collect())
-            .collect();
-        Ok(Self {
-            inner: CoverageFamily::new(covers, n).map_err(lib("covers"))?,
-        })
-    }
+family_class!(
+    PyCoverageFamily,
+    n_elements,
+    "Number of elements: the length of a weight vector.",
+    "`φ(S)`: 1 for each element `S` covers, so that `f(S, w) = w · φ(S)`.",
+    {
+        #[new]
+        fn new(covers: &Bound<'_, PyAny>, n_elements: &Bound<'_, PyAny>) -> PyResult<Self> {
+            let n = crate::args::whole(n_elements, "n_elements", 1, u64::from(u32::MAX))? as usize;
+            let covers: Vec<Vec<u32>> = whole_lists(covers, "covers", n as u64 - 1)?
+                .into_iter()
+                .map(|c| c.into_iter().map(|e| e as u32).collect())
+                .collect();
+            Ok(Self {
+                inner: CoverageFamily::new(covers, n).map_err(lib("covers"))?,
+            })
+        }
 
-    /// Number of items.
-    #[getter]
-    fn n_items(&self) -> usize {
-        self.inner.n_items()
+        fn __repr__(&self) -> String {
+            format!(
+                "CoverageFamily(n_items={}, n_elements={})",
+                self.inner.n_items(),
+                self.inner.n_elements()
+            )
+        }
     }
-
-    /// Number of elements: the length of a weight vector.
-    #[getter]
-    fn n_params(&self) -> usize {
-        self.inner.n_elements()
-    }
-
-    /// `φ(S)`: 1 for each element `S` covers, so that `f(S, w) = w · φ(S)`.
-    fn features<'py>(
-        &self,
-        py: Python<'py>,
-        selection: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(family_features(&self.inner, selection)?.into_pyarray(py))
-    }
-
-    /// `f(S, w)`.
-    fn value(&self, selection: &Bound<'_, PyAny>, w: &Bound<'_, PyAny>) -> PyResult<f64> {
-        family_value(&self.inner, selection, w)
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "CoverageFamily(n_items={}, n_elements={})",
-            self.inner.n_items(),
-            self.inner.n_elements()
-        )
-    }
-}
+);
