@@ -254,8 +254,7 @@ impl Predictor for Mlp {
 /// Adam (Kingma & Ba 2015) on a flat parameter vector.
 #[derive(Debug, Clone)]
 pub struct Adam {
-    /// Step size.
-    pub lr: f64,
+    lr: f64,
     beta1: f64,
     beta2: f64,
     eps: f64,
@@ -279,6 +278,12 @@ impl Adam {
         }
     }
 
+    /// Its step size.
+    #[must_use]
+    pub fn lr(&self) -> f64 {
+        self.lr
+    }
+
     /// One descent step on `params` along `grad`.
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         self.t += 1;
@@ -300,10 +305,8 @@ impl Adam {
 /// Per-feature standardisation `(z − mean) / sd`, fitted on training contexts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Standardizer {
-    /// Means.
-    pub mean: Vec<f64>,
-    /// Standard deviations (1 where a feature is constant).
-    pub sd: Vec<f64>,
+    mean: Vec<f64>,
+    sd: Vec<f64>,
 }
 
 impl Standardizer {
@@ -322,6 +325,18 @@ impl Standardizer {
             })
             .collect();
         Self { mean, sd }
+    }
+
+    /// Means, one per feature.
+    #[must_use]
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+
+    /// Standard deviations, one per feature (1 where a feature is constant).
+    #[must_use]
+    pub fn sd(&self) -> &[f64] {
+        &self.sd
     }
 
     /// Standardises one row.

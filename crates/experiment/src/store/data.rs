@@ -582,16 +582,16 @@ pub fn read_model(data: &Path, method: Method, shapes: &Shapes, n_params: usize)
         );
     }
     let st = &model.standardizer;
-    if st.mean.len() != dz || st.sd.len() != dz {
+    if st.mean().len() != dz || st.sd().len() != dz {
         bail!(
             "{}: the standardizer has {} means and {} standard deviations for {dz} inputs; {}",
             path.display(),
-            st.mean.len(),
-            st.sd.len(),
+            st.mean().len(),
+            st.sd().len(),
             retrain()
         );
     }
-    if let Some((j, v)) = st.mean.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+    if let Some((j, v)) = st.mean().iter().enumerate().find(|(_, v)| !v.is_finite()) {
         bail!(
             "{}: standardizer.mean[{j}] = {num} is not finite; {}",
             path.display(),
@@ -600,7 +600,7 @@ pub fn read_model(data: &Path, method: Method, shapes: &Shapes, n_params: usize)
         );
     }
     if let Some((j, v)) = st
-        .sd
+        .sd()
         .iter()
         .enumerate()
         .find(|(_, v)| !(v.is_finite() && **v >= 1e-12))

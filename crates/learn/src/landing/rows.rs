@@ -56,10 +56,10 @@ pub(crate) fn all_uav_rows(contexts: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
 /// A description of the fault.
 pub(crate) fn check_uav_standardizer(st: &Standardizer) -> std::result::Result<(), String> {
     let d = UAV_FEATURES;
-    if st.mean.len() != d
-        || st.sd.len() != d
-        || st.mean.iter().any(|v| !v.is_finite())
-        || st.sd.iter().any(|v| !(v.is_finite() && *v >= 1e-12))
+    if st.mean().len() != d
+        || st.sd().len() != d
+        || st.mean().iter().any(|v| !v.is_finite())
+        || st.sd().iter().any(|v| !(v.is_finite() && *v >= 1e-12))
     {
         return Err(format!(
             "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
