@@ -8,6 +8,10 @@ pub enum LearnError {
     /// Bad input data (shapes, non-finite values).
     #[error("invalid data: {0}")]
     Data(String),
+    /// A saved model or structure whose contents are not what this crate writes (the message
+    /// says which part and why).
+    #[error("{0}")]
+    Invalid(String),
     /// A training option out of range.
     #[error("config field `train.{field}`: {reason}")]
     Option {

@@ -1,5 +1,6 @@
 //! The predictor `g_θ(z) → ŵ`: a one-hidden-layer MLP with a softplus output, and Adam.
 
+use crate::error::{LearnError, Result};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -59,8 +60,8 @@ struct MlpFile {
 }
 
 impl TryFrom<MlpFile> for Mlp {
-    type Error = String;
-    fn try_from(f: MlpFile) -> Result<Self, String> {
+    type Error = LearnError;
+    fn try_from(f: MlpFile) -> Result<Self> {
         let expected = f
             .hidden
             .checked_mul(f.inputs)
@@ -72,19 +73,24 @@ impl TryFrom<MlpFile> for Mlp {
             })
             .and_then(|a| a.checked_add(f.outputs));
         if f.inputs == 0 || f.hidden == 0 || f.outputs == 0 {
-            return Err("inputs, hidden and outputs must be at least 1".into());
+            return Err(LearnError::Invalid(
+                "inputs, hidden and outputs must be at least 1".into(),
+            ));
         }
         if expected != Some(f.theta.len()) {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "theta has {} entries; {} inputs, {} hidden and {} outputs need h·d + h + o·h + o",
                 f.theta.len(),
                 f.inputs,
                 f.hidden,
                 f.outputs
-            ));
+            )));
         }
         if let Some(i) = f.theta.iter().position(|v| !v.is_finite()) {
-            return Err(format!("theta[{i}] = {} is not finite", f.theta[i]));
+            return Err(LearnError::Invalid(format!(
+                "theta[{i}] = {} is not finite",
+                f.theta[i]
+            )));
         }
         Ok(Self {
             inputs: f.inputs,

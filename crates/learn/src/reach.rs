@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
+use crate::error::{LearnError, Result};
 use serde::{Deserialize, Serialize};
 
 /// Raster cells along the longer side of the region [`Reach`] bounds.
@@ -88,9 +89,9 @@ impl Reach {
     pub fn new(
         xy: Vec<[f64; 2]>,
         discs: impl IntoIterator<Item = ([f64; 2], f64)>,
-    ) -> std::result::Result<Self, String> {
+    ) -> Result<Self> {
         if xy.is_empty() || xy.len() > u32::MAX as usize {
-            return Err(format!("{} vertices", xy.len()));
+            return Err(LearnError::Invalid(format!("{} vertices", xy.len())));
         }
         let mut b = [
             f64::INFINITY,
@@ -109,7 +110,10 @@ impl Reach {
         let mut grow: f64 = 0.0;
         for (c, r) in discs {
             if !(c[0].is_finite() && c[1].is_finite() && r.is_finite() && r >= 0.0) {
-                return Err(format!("a circle at ({}, {}) of radius {r}", c[0], c[1]));
+                return Err(LearnError::Invalid(format!(
+                    "a circle at ({}, {}) of radius {r}",
+                    c[0], c[1]
+                )));
             }
             b = [
                 b[0].min(c[0] - r),
@@ -134,26 +138,28 @@ impl Reach {
     ///
     /// # Errors
     /// A description of the first fault.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<()> {
         if let Some(i) = self
             .xy
             .iter()
             .position(|p| !(p[0].is_finite() && p[1].is_finite()))
         {
-            return Err(format!("vertex {i}'s position is not finite"));
+            return Err(LearnError::Invalid(format!(
+                "vertex {i}'s position is not finite"
+            )));
         }
         let [x0, y0, x1, y1] = self.bounds;
         let finite = [x0, y0, x1, y1].iter().all(|v| v.is_finite());
         if !(self.margin_m.is_finite() && self.margin_m >= 0.0) {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "the margin {} m is not a finite length",
                 self.margin_m
-            ));
+            )));
         }
         if !(finite && x0 <= x1 && y0 <= y1 && (x1 - x0).max(y1 - y0) < 1e12) {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "the rastered rectangle [{x0}, {y0}, {x1}, {y1}] is not an ordered, finite one"
-            ));
+            )));
         }
         Ok(())
     }
@@ -162,9 +168,9 @@ impl Reach {
     ///
     /// # Errors
     /// [`LearnError::Data`](crate::LearnError::Data) for a margin that is not a finite length `≥ 0`.
-    pub fn with_margin(mut self, margin_m: f64) -> crate::Result<Self> {
+    pub fn with_margin(mut self, margin_m: f64) -> Result<Self> {
         if !(margin_m.is_finite() && margin_m >= 0.0) {
-            return Err(crate::LearnError::Data(format!(
+            return Err(LearnError::Data(format!(
                 "a reach margin of {} m: it must be a finite length ≥ 0",
                 dol_text::number(margin_m)
             )));
@@ -380,6 +386,6 @@ mod tests {
         }
         let mut bad = reach;
         bad.margin_m = -1.0;
-        assert!(bad.check().expect_err("refused").contains("margin"));
+        assert!(bad.check().expect_err("refused").to_string().contains("margin"));
     }
 }

@@ -55,19 +55,19 @@ impl SetEncoder {
     ///
     /// # Errors
     /// A description of the first fault.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<()> {
         let (d, h, o) = (UAV_FEATURES, self.hidden, self.outputs);
         let expected = h
             .checked_mul(d + 1)
             .and_then(|a| o.checked_mul(h + 1).and_then(|b| a.checked_add(b)));
         if h == 0 || o == 0 || expected != Some(self.theta.len()) {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "theta has {} entries; {h} hidden units and {o} outputs need h·8 + o·(h+1)",
                 self.theta.len()
-            ));
+            )));
         }
         if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
-            return Err(format!("theta[{i}] is not finite"));
+            return Err(LearnError::Invalid(format!("theta[{i}] is not finite")));
         }
         check_uav_standardizer(&self.standardizer)
     }
@@ -217,7 +217,7 @@ impl Network {
     ///
     /// # Errors
     /// A description of the first fault.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<()> {
         match self {
             Self::Mlp(_) => Ok(()),
             Self::Set(s) => s.check(),

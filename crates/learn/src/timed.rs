@@ -30,9 +30,9 @@ pub struct TimeEvents {
 }
 
 impl TryFrom<Vec<Vec<f64>>> for TimeEvents {
-    type Error = String;
-    fn try_from(cuts: Vec<Vec<f64>>) -> std::result::Result<Self, String> {
-        Self::new(cuts).map_err(|e| e.to_string())
+    type Error = LearnError;
+    fn try_from(cuts: Vec<Vec<f64>>) -> Result<Self> {
+        Self::new(cuts)
     }
 }
 
@@ -208,21 +208,23 @@ impl LandingTimeModel {
     ///
     /// # Errors
     /// A description of the first fault.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<()> {
         if self.net.inputs() != crate::landing::UAV_FEATURES || self.net.outputs() != 2 {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "its network maps {} inputs to {} outputs, not a UAV's {} features to (μ, σ)",
                 self.net.inputs(),
                 self.net.outputs(),
                 crate::landing::UAV_FEATURES
-            ));
+            )));
         }
         if !(self.mean_s.is_finite()
             && self.mean_s > 0.0
             && self.scale_s.is_finite()
             && self.scale_s > 0.0)
         {
-            return Err("its time scales must be positive and finite".into());
+            return Err(LearnError::Invalid(
+                "its time scales must be positive and finite".into(),
+            ));
         }
         crate::landing::check_uav_standardizer(&self.standardizer)
     }

@@ -393,7 +393,7 @@ fn a_model_with_a_reach_reads_back_from_json_and_predicts_the_same_bits() {
     let (m, contexts) = reach_model(8, grid(15));
     let text = serde_json::to_string(&m).unwrap();
     let back: LandingModel = serde_json::from_str(&text).unwrap();
-    assert_eq!(back.check(), Ok(()));
+    assert!(back.check().is_ok());
     assert!(back.has_reach());
     assert_eq!(back, m);
     for z in &contexts {
@@ -404,11 +404,11 @@ fn a_model_with_a_reach_reads_back_from_json_and_predicts_the_same_bits() {
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["reach"]["xy"].as_array_mut().unwrap().pop();
     let short: LandingModel = serde_json::from_value(v).unwrap();
-    assert!(short.check().unwrap_err().contains("reach lists"));
+    assert!(short.check().unwrap_err().to_string().contains("reach lists"));
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["reach"]["margin_m"] = serde_json::json!(-5.0);
     let negative: LandingModel = serde_json::from_value(v).unwrap();
-    assert!(negative.check().unwrap_err().contains("margin"));
+    assert!(negative.check().unwrap_err().to_string().contains("margin"));
     // And a reach over another number of vertices is refused when it is given.
     let reach = dol_learn::Reach::new(grid(4), [([0.0, 0.0], 10.0)]).unwrap();
     assert!(model(8, 5).0.with_reach(reach).is_err());

@@ -100,30 +100,32 @@ impl LandingModel {
     ///
     /// # Errors
     /// A description of the first fault.
-    pub fn check(&self) -> std::result::Result<(), String> {
+    pub fn check(&self) -> Result<()> {
         let (d, h, o) = (UAV_FEATURES, self.hidden, self.n_vertices + 1);
         let expected = h
             .checked_mul(d + 1)
             .and_then(|a| o.checked_mul(h + 1).and_then(|b| a.checked_add(b)));
         if h == 0 || self.n_vertices == 0 || expected != Some(self.theta.len()) {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "theta has {} entries; {h} hidden units over {} vertices need h·8 + (v+1)·(h+1)",
                 self.theta.len(),
                 self.n_vertices
-            ));
+            )));
         }
         if let Some(i) = self.theta.iter().position(|v| !v.is_finite()) {
-            return Err(format!("theta[{i}] is not finite"));
+            return Err(LearnError::Invalid(format!("theta[{i}] is not finite")));
         }
         if let Some(reach) = &self.reach {
             if reach.n_vertices() != self.n_vertices {
-                return Err(format!(
+                return Err(LearnError::Invalid(format!(
                     "its reach lists {} vertices, the model predicts over {}",
                     reach.n_vertices(),
                     self.n_vertices
-                ));
+                )));
             }
-            reach.check().map_err(|e| format!("reach: {e}"))?;
+            reach
+                .check()
+                .map_err(|e| LearnError::Invalid(format!("reach: {e}")))?;
         }
         check_uav_standardizer(&self.standardizer)
     }

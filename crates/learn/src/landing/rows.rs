@@ -54,16 +54,16 @@ pub(crate) fn all_uav_rows(contexts: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
 ///
 /// # Errors
 /// A description of the fault.
-pub(crate) fn check_uav_standardizer(st: &Standardizer) -> std::result::Result<(), String> {
+pub(crate) fn check_uav_standardizer(st: &Standardizer) -> Result<()> {
     let d = UAV_FEATURES;
     if st.mean().len() != d
         || st.sd().len() != d
         || st.mean().iter().any(|v| !v.is_finite())
         || st.sd().iter().any(|v| !(v.is_finite() && *v >= 1e-12))
     {
-        return Err(format!(
+        return Err(LearnError::Invalid(format!(
             "the standardizer must have {d} finite means and {d} standard deviations of at least 1e-12"
-        ));
+        )));
     }
     Ok(())
 }
