@@ -386,6 +386,11 @@ mod tests {
         }
         let mut bad = reach;
         bad.margin_m = -1.0;
-        assert!(bad.check().expect_err("refused").to_string().contains("margin"));
+        assert!(
+            bad.check()
+                .expect_err("refused")
+                .to_string()
+                .contains("margin")
+        );
     }
 }

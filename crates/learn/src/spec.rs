@@ -169,11 +169,6 @@ pub struct TrainConfig {
     pub landing_reach: bool,
     /// Added to every UAV's reach under `landing_reach` (m).
     pub landing_reach_margin_m: f64,
-    /// How the validation decisions of early stopping (and the regret's reference) are made: the
-    /// paper's greedy unless the experiment decides otherwise. Not a config field: the experiment
-    /// sets it from its own `decide`.
-    #[serde(skip)]
-    pub maximizer: Maximizer,
 }
 
 impl Default for TrainConfig {
@@ -198,7 +193,6 @@ impl Default for TrainConfig {
             landing_reach: false,
             landing_reach_margin_m: 0.0,
             predictor: PredictorKind::Mlp,
-            maximizer: Maximizer::Greedy,
         }
     }
 }

@@ -23,8 +23,8 @@ pub struct EpochLog {
     /// Mean regret `f(S*(w), w) − f(greedy(ŵ), w)` over the first
     /// [`TRAIN_DIAGNOSTIC_CONTEXTS`] training contexts (a diagnostic: nothing is chosen by it).
     pub train_regret: f64,
-    /// The same over validation contexts, with the trainer's maximiser (`TrainConfig::maximizer`)
-    /// in place of greedy.
+    /// The same over validation contexts, with the trainer's maximiser
+    /// ([`Trainer::deciding_by`]) in place of greedy.
     pub val_regret: f64,
     /// Mean squared error of `ŵ` against `w_true`, the same training contexts.
     pub train_mse: f64,
@@ -274,19 +274,29 @@ pub struct Trainer<'a, F> {
     family: &'a F,
     k: usize,
     config: &'a TrainConfig,
+    maximizer: Maximizer,
     observe: Option<&'a mut dyn FnMut(&EpochLog)>,
 }
 
 impl<'a, F: LinearFamily> Trainer<'a, F> {
-    /// A run over `family`, choosing `k` items, with `config`.
+    /// A run over `family`, choosing `k` items, with `config`; its validation decisions by
+    /// greedy (the paper's) unless [`deciding_by`](Self::deciding_by) says otherwise.
     #[must_use]
     pub fn new(family: &'a F, k: usize, config: &'a TrainConfig) -> Self {
         Self {
             family,
             k,
             config,
+            maximizer: Maximizer::Greedy,
             observe: None,
         }
+    }
+
+    /// Makes the validation decisions of early stopping (and the validation regret's
+    /// reference) by `maximizer`.
+    #[must_use]
+    pub fn deciding_by(self, maximizer: Maximizer) -> Self {
+        Self { maximizer, ..self }
     }
 
     /// Calls `observe` with each epoch's log as it ends (for progress lines).
@@ -313,6 +323,7 @@ impl<'a, F: LinearFamily> Trainer<'a, F> {
             family,
             k,
             config,
+            maximizer,
             observe,
         } = self;
         let mut ignore = |_: &EpochLog| {};
@@ -320,7 +331,14 @@ impl<'a, F: LinearFamily> Trainer<'a, F> {
             Some(o) => o,
             None => &mut ignore,
         };
-        run_training(family, k, method, init, (train, val), config, observe)
+        run_training(
+            (family, k, maximizer),
+            method,
+            init,
+            (train, val),
+            config,
+            observe,
+        )
     }
 }
 
@@ -342,8 +360,7 @@ pub fn train<F: LinearFamily, P: Predictor>(
 
 /// The body of [`Trainer::run`].
 fn run_training<F: LinearFamily, P: Predictor>(
-    family: &F,
-    k: usize,
+    (family, k, how): (&F, usize, Maximizer),
     method: Method,
     init: P,
     (train, val): (&[Example<'_>], &[Example<'_>]),
@@ -371,7 +388,7 @@ fn run_training<F: LinearFamily, P: Predictor>(
     let (train_refs, val_refs): (Vec<&Example<'_>>, Vec<&Example<'_>>) =
         (train.iter().collect(), val.iter().collect());
     fit_epochs(
-        (family, k),
+        (family, k, how),
         init,
         (&train_refs, &val_refs),
         config,
@@ -401,20 +418,19 @@ pub const TRAIN_DIAGNOSTIC_CONTEXTS: usize = 50;
 /// The epoch loop every trainer shares: up to `config.epochs` calls of `step` (one epoch's
 /// updates of the model, given the epoch's 1-based number), each followed by the metrics of the
 /// model's decisions on the first [`TRAIN_DIAGNOSTIC_CONTEXTS`] training contexts (by greedy:
-/// a diagnostic of the log) and on the validation ones (by `config.maximizer`), the log's entry,
+/// a diagnostic of the log) and on the validation ones (by `how`), the log's entry,
 /// `observe`, and the early-stopping rule.
 ///
 /// # Errors
 /// As `step`, or weights the family rejects.
 pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
-    (family, k): (&F, usize),
+    (family, k, how): (&F, usize, Maximizer),
     init: P,
     (train, val): (&[&Example<'_>], &[&Example<'_>]),
     config: &TrainConfig,
     observe: &mut dyn FnMut(&EpochLog),
     step: &mut dyn FnMut(&mut P, usize) -> Result<()>,
 ) -> Result<Trained<P>> {
-    let how = config.maximizer;
     // The log's training columns are a diagnostic: its first contexts suffice, and every epoch
     // would otherwise predict the whole training set once more than it trains on it.
     let train = &train[..train.len().min(TRAIN_DIAGNOSTIC_CONTEXTS)];

@@ -194,9 +194,14 @@ fn cross_entropy_training_recovers_the_distribution_it_is_trained_on() {
         ..TrainConfig::default()
     };
     let mut epochs = 0;
-    let trained = train_landing_model(&family, 1, init, &train, &val, &config, &mut |_| {
-        epochs += 1
-    })
+    let trained = train_landing_model(
+        (&family, 1, dol_submod::Maximizer::Greedy),
+        init,
+        &train,
+        &val,
+        &config,
+        &mut |_| epochs += 1,
+    )
     .unwrap();
     assert_eq!(epochs, 100);
     assert_eq!(trained.log.len(), 100);
@@ -404,7 +409,13 @@ fn a_model_with_a_reach_reads_back_from_json_and_predicts_the_same_bits() {
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["reach"]["xy"].as_array_mut().unwrap().pop();
     let short: LandingModel = serde_json::from_value(v).unwrap();
-    assert!(short.check().unwrap_err().to_string().contains("reach lists"));
+    assert!(
+        short
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("reach lists")
+    );
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["reach"]["margin_m"] = serde_json::json!(-5.0);
     let negative: LandingModel = serde_json::from_value(v).unwrap();

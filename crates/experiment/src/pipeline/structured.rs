@@ -242,7 +242,6 @@ impl StructuredSetup<'_> {
     fn train_config(&self) -> dol_learn::TrainConfig {
         let mut train_config = self.config.train.clone();
         train_config.seed = self.seed;
-        train_config.maximizer = self.maximizer;
         train_config
     }
 }
@@ -293,8 +292,7 @@ pub fn train_landing(
     let train_config = setup.train_config();
     let Some(events) = setup.events else {
         let ce = train_landing_model(
-            setup.family,
-            setup.n_g,
+            (setup.family, setup.n_g, setup.maximizer),
             init,
             &d.train_ce,
             &d.val,
@@ -332,8 +330,7 @@ pub fn train_landing(
     .0;
     let init = TimedLanding::new(init, time, events.clone())?;
     let ce = train_landing_model(
-        setup.family,
-        setup.n_g,
+        (setup.family, setup.n_g, setup.maximizer),
         init,
         &d.train_ce,
         &d.val,
@@ -375,7 +372,9 @@ pub fn train_landing_dol(
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let train_config = setup.train_config();
-    let trainer = Trainer::new(setup.family, setup.n_g, &train_config).observe(observe);
+    let trainer = Trainer::new(setup.family, setup.n_g, &train_config)
+        .deciding_by(setup.maximizer)
+        .observe(observe);
     match (&start.timed, setup.events) {
         (None, None) => {
             let dol = trainer.run(Method::Dol, start.model.clone(), &d.train, &d.val)?;

@@ -8,6 +8,7 @@ use crate::error::{LearnError, Result};
 use crate::mlp::{Adam, Predictor};
 use crate::spec::{Example, LinearFamily, TrainConfig};
 use crate::train::{EpochLog, Trained};
+use dol_submod::Maximizer;
 
 /// A predictor with a landing model's place network as its parameters, trained by that
 /// network's cross-entropy ([`train_landing_model`]).
@@ -25,7 +26,7 @@ impl PlaceModel for LandingModel {
 /// Trains `init`'s place network ([`PlaceModel`]: a landing model, or one
 /// deciding through a timed family) by cross-entropy on the training contexts' raw landings (Adam, batches of
 /// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
-/// validation decisions (`config.maximizer` on `family` with the predicted weights) recharge
+/// validation decisions (`maximizer` on `family` with the predicted weights, choosing `k`) recharge
 /// most on average — the rule every method shares ([`EarlyStopping`](crate::EarlyStopping)). `observe` sees each
 /// epoch's log; its regret and MSE columns are those of the decisions and weights, as for the
 /// other trainers.
@@ -33,8 +34,7 @@ impl PlaceModel for LandingModel {
 /// # Errors
 /// Invalid options, empty data, malformed landings, or a diverging network.
 pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
-    family: &F,
-    k: usize,
+    (family, k, maximizer): (&F, usize, Maximizer),
     init: M,
     train: &[LandingExample<'_>],
     val: &[Example<'_>],
@@ -56,7 +56,7 @@ pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
     let n_params = init.params().len();
     let mut gradient = crate::train::BatchGradient::new(n_params, config.batch.min(order.len()));
     crate::train::fit_epochs(
-        (family, k),
+        (family, k, maximizer),
         init,
         (&train_ex, &val_ex),
         config,
