@@ -3,10 +3,11 @@
 
 use wide::f64x4;
 
-/// `Σ aᵢ bᵢ` in four running parts `p₀…p₃` (part `k` sums the products at `i ≡ k mod 4`),
-/// combined as `(p₀ + p₁) + (p₂ + p₃)`, then the tail: the landing model's order.
+/// The four running parts `p₀…p₃` of `Σ aᵢ bᵢ` (part `k` sums the products at `i ≡ k mod 4`,
+/// in order) and the sum of the tail past the last whole chunk of 4: what both dot products
+/// below combine, each in its own order.
 #[inline(always)]
-pub(crate) fn dot_adjacent_pairs(a: &[f64], b: &[f64]) -> f64 {
+fn dot_parts(a: &[f64], b: &[f64]) -> ([f64; 4], f64) {
     let mut parts = [0.0; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = ca
@@ -20,27 +21,23 @@ pub(crate) fn dot_adjacent_pairs(a: &[f64], b: &[f64]) -> f64 {
             parts[k] += x[k] * y[k];
         }
     }
-    (parts[0] + parts[1]) + (parts[2] + parts[3]) + tail
+    (parts, tail)
 }
 
-/// `Σ aᵢ bᵢ` in four running parts as [`dot_adjacent_pairs`], combined in the other order,
-/// `(p₀ + p₂) + (p₁ + p₃)`, then the tail: the dual QP's order (its Cholesky factor's bits
-/// depend on it, so it is kept apart from the landing model's).
+/// `Σ aᵢ bᵢ` from its four running parts ([`dot_parts`]) combined as `(p₀ + p₁) + (p₂ + p₃)`,
+/// then the tail: the landing model's order.
+#[inline(always)]
+pub(crate) fn dot_adjacent_pairs(a: &[f64], b: &[f64]) -> f64 {
+    let (p, tail) = dot_parts(a, b);
+    (p[0] + p[1]) + (p[2] + p[3]) + tail
+}
+
+/// `Σ aᵢ bᵢ` from the same four parts combined in the other order, `(p₀ + p₂) + (p₁ + p₃)`,
+/// then the tail: the dual QP's order (its Cholesky factor's bits depend on it, so it is kept
+/// apart from the landing model's).
 pub(crate) fn dot_alternate_pairs(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+    let (p, tail) = dot_parts(a, b);
+    (p[0] + p[2]) + (p[1] + p[3]) + tail
 }
 
 /// A 4-lane vector of a chunk of 4.

@@ -246,6 +246,13 @@ impl StructuredSetup<'_> {
     }
 }
 
+/// The training and validation contexts' simulator oracles: each context's selections valued by
+/// its fit rollouts.
+fn oracles_of<'a>(data: Splits<'a>) -> (Vec<RolloutValue<'a>>, Vec<RolloutValue<'a>>) {
+    let of = |split: &'a [Prepared]| split.iter().map(|c| RolloutValue(&c.fit_table)).collect();
+    (of(data.train), of(data.val))
+}
+
 /// Trains the landing model by per-UAV cross-entropy on the fit rollouts' raw landings, with
 /// `config.train`'s options (epochs, batch, patience; `landing_hidden` units, `landing_lr`,
 /// `landing_reach`) and
@@ -260,16 +267,7 @@ pub fn train_landing(
 ) -> Result<(LandingTrained, TrainingRecord)> {
     setup.check()?;
     let n_vertices = setup.world.road().n_vertices();
-    let oracles_train: Vec<RolloutValue<'_>> = data
-        .train
-        .iter()
-        .map(|c| RolloutValue(&c.fit_table))
-        .collect();
-    let oracles_val: Vec<RolloutValue<'_>> = data
-        .val
-        .iter()
-        .map(|c| RolloutValue(&c.fit_table))
-        .collect();
+    let (oracles_train, oracles_val) = oracles_of(data);
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let zs: Vec<&[f64]> = data.train.iter().map(|c| c.z.as_slice()).collect();
@@ -359,16 +357,7 @@ pub fn train_landing_dol(
             start.model.n_vertices()
         )));
     }
-    let oracles_train: Vec<RolloutValue<'_>> = data
-        .train
-        .iter()
-        .map(|c| RolloutValue(&c.fit_table))
-        .collect();
-    let oracles_val: Vec<RolloutValue<'_>> = data
-        .val
-        .iter()
-        .map(|c| RolloutValue(&c.fit_table))
-        .collect();
+    let (oracles_train, oracles_val) = oracles_of(data);
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
     let train_config = setup.train_config();

@@ -249,15 +249,7 @@ impl<'a> SmoothedBench<'a> {
 pub(super) const GAMMAS: [f64; 3] = dol_experiment::pipeline::GAMMAS;
 
 pub fn run(args: &SmoothedArgs) -> Result<()> {
-    check_product(
-        "dol bench smoothed-greedy",
-        &[
-            ("--batch", args.batch),
-            ("--items", args.items),
-            ("--parts", args.parts),
-        ],
-        200_000_000,
-    )?;
+    // The instances' size is checked in `SmoothedBench::new`; here the samples' gradients.
     check_product(
         "dol bench smoothed-greedy",
         &[
