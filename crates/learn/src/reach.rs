@@ -167,7 +167,7 @@ impl Reach {
     /// The same reach with `margin_m` added to every UAV's.
     ///
     /// # Errors
-    /// [`LearnError::Data`](crate::LearnError::Data) for a margin that is not a finite length `≥ 0`.
+    /// [`LearnError::Data`] for a margin that is not a finite length `≥ 0`.
     pub fn with_margin(mut self, margin_m: f64) -> Result<Self> {
         if !(margin_m.is_finite() && margin_m >= 0.0) {
             return Err(LearnError::Data(format!(
