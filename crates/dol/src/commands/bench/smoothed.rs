@@ -134,6 +134,16 @@ impl<'a> SmoothedBench<'a> {
                 args.k
             );
         }
+        // The instances' counts in memory first, then the work.
+        check_product(
+            "dol bench smoothed-greedy",
+            &[
+                ("--batch", args.batch),
+                ("--items", args.items),
+                ("--parts", args.parts),
+            ],
+            200_000_000,
+        )?;
         // Each sample takes k steps over the items, a gain costing about a part each.
         check_work(
             "dol bench smoothed-greedy",
@@ -145,15 +155,6 @@ impl<'a> SmoothedBench<'a> {
                 ("--items", args.items),
                 ("--parts", args.parts),
             ],
-        )?;
-        check_product(
-            "dol bench smoothed-greedy",
-            &[
-                ("--batch", args.batch),
-                ("--items", args.items),
-                ("--parts", args.parts),
-            ],
-            200_000_000,
         )?;
         let layout = args.layout;
         let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
