@@ -1,4 +1,4 @@
-//! Kinds named on command lines, in configs and from Python: each enum's names, its
+//! Kinds a user names on the command line and from Python: each enum's names, its
 //! [`Display`](std::fmt::Display) and [`FromStr`](std::str::FromStr), defined once here.
 
 /// A name that is none of a kind's: the kind, what was given, and the names it takes.
@@ -21,7 +21,7 @@ macro_rules! named_kind {
             /// Every variant's name, in declaration order.
             pub const NAMES: &'static [&'static str] = &[$($name),+];
 
-            /// Its name: what configs, the command line and Python call it.
+            /// Its name: what the command line and Python call it.
             #[must_use]
             pub fn name(self) -> &'static str {
                 match self {
