@@ -383,6 +383,16 @@ fn the_usual_mix_ups_get_a_hint() {
     let out = dol(&["simulate", "--config", experiment.to_str().unwrap()]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("looks like an experiment config"));
+    // `train.seed` never changed a run (the cell's seed replaced it); now it is an error saying so.
+    let seeded = cfg.join("seeded.toml");
+    std::fs::write(&seeded, "[train]\nseed = 3\n").unwrap();
+    let out = dol(&["reproduce", "--quick", "--config", seeded.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("train.seed is gone") && err.contains("first_seed"),
+        "{err}"
+    );
 }
 
 #[test]

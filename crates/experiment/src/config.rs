@@ -405,8 +405,8 @@ pub fn named(
     Ok((name, if quick { config.quick() } else { config }))
 }
 
-/// `reason` with a word for the usual mix-up: a world config (`dol simulate`'s, tables `[road]`,
-/// `[uav]`, …) given where an experiment config is read.
+/// `reason` with a word for the usual mix-ups: a world config (`dol simulate`'s, tables `[road]`,
+/// `[uav]`, …) given where an experiment config is read, or the removed `train.seed`.
 fn with_hint(reason: String) -> String {
     let world_table = [
         "road",
@@ -419,9 +419,15 @@ fn with_hint(reason: String) -> String {
     ]
     .iter()
     .find(|t| reason.contains(&format!("unknown field `{t}`")));
+    // `train.seed` was a field until the seed became the trainers' argument: the pipeline
+    // replaced it by the cell's seed, so it never did anything.
+    let train_seed = reason.contains("unknown field `seed`") && reason.contains("`warm_start`");
     match world_table {
         Some(t) => format!(
             "{reason}\nthis looks like a world config (`dol simulate --config` reads those): in an experiment config its tables go under [world], e.g. [world.{t}] instead of [{t}]"
+        ),
+        None if train_seed => format!(
+            "{reason}\ntrain.seed is gone: every network, shuffle and sample of a cell draws from the cell's seed (experiment.first_seed plus its index), which train.seed never changed; delete the line"
         ),
         None => reason,
     }

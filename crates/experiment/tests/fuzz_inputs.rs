@@ -300,7 +300,7 @@ fn configs() {
         let experiment = dol_experiment::config::load(Some(&path), false)
             .and_then(|c: ReproConfig| c.validate())
             .map_err(|e| format!("{e}"));
-        let data = toml::from_str::<DataConfig>(&text)
+        let data = DataConfig::from_toml(&text)
             .map(|_| ())
             .map_err(|e| e.to_string());
         if let Err(e) = &world {

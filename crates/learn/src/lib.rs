@@ -41,4 +41,4 @@ pub use spec::{
     decide, decide_with,
 };
 pub use timed::{LandingTimeModel, LandingTimes, TimeEvents, TimedLanding, timed_weights};
-pub use train::{EarlyStopping, EpochLog, Trained, Trainer, TrainingSet, run_epoch, train};
+pub use train::{EarlyStopping, EpochLog, Trained, Trainer, TrainingSet, run_epoch};

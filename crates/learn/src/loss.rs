@@ -1,6 +1,6 @@
 //! Per-example losses: the gradient `∂L/∂ŵ` that each trainer back-propagates through the network.
 //!
-//! The trainers differ only here; the loop around it ([`train`](crate::train())) is shared. Every
+//! The trainers differ only here; the loop around it ([`Trainer`](crate::Trainer)) is shared. Every
 //! decision-focused loss may add `λ · ‖ŵ − w‖² / d` (`mse_weight`), the combined loss of the
 //! decision-focused-learning literature.
 
@@ -37,8 +37,9 @@ pub struct Loss<'a, F> {
 
 impl<'a, F: LinearFamily> Loss<'a, F> {
     /// The loss of `method` for selections of at most `k` items of `family`, with the options of
-    /// `config`, smoothing `epsilon` (the epoch's, under a schedule) and, for PFYL, the absolute
-    /// perturbation scale `sigma`.
+    /// `config`, its random draws from the streams of `seed` ([`Purpose::Gradient`]), smoothing
+    /// `epsilon` (the epoch's, under a schedule) and, for PFYL, the absolute perturbation scale
+    /// `sigma`.
     ///
     /// # Errors
     /// A bad `k` or ε.
@@ -47,6 +48,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
         k: usize,
         method: Method,
         config: &TrainConfig,
+        seed: u64,
         epsilon: f64,
         sigma: f64,
     ) -> Result<Self> {
@@ -56,7 +58,7 @@ impl<'a, F: LinearFamily> Loss<'a, F> {
             constraint: Cardinality::new(family.n_items(), k)?,
             sampler: SmoothedGreedy::new(Regularizer::Entropy, epsilon)?,
             samples: config.samples,
-            seed: config.seed,
+            seed,
             gradient: config.gradient,
             exact_max_outcomes: config.exact_max_outcomes,
             mse_weight: config.mse_weight,

@@ -134,8 +134,6 @@ pub struct TrainConfig {
     pub patience: usize,
     /// Hidden units.
     pub hidden: usize,
-    /// Seed of the initialisation, the shuffles and the sampler.
-    pub seed: u64,
     /// Start every decision-focused method (DOL, model-free DOL, PFYL, SPO+) from two-stage's
     /// kept network instead of the random initialisation; with the early-stopping rule (epoch 0
     /// is the start), such a method keeps two-stage's network unless an epoch beats it on the
@@ -181,7 +179,6 @@ impl Default for TrainConfig {
             epsilon: 0.2,
             patience: 15,
             hidden: 64,
-            seed: 0,
             warm_start: true,
             mse_weight: 0.0,
             gradient: GradientKind::ScoreFunction,

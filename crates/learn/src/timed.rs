@@ -281,7 +281,7 @@ impl LandingTimeModel {
 
     /// Trains `self` by the negative log-likelihood of `train`'s landing times (Adam at
     /// `config.landing_lr`, `config.epochs` passes in batches of `config.batch` contexts in an
-    /// order shuffled by `config.seed`), keeping the epoch of lowest validation likelihood loss
+    /// order shuffled by the stream of `seed`), keeping the epoch of lowest validation likelihood loss
     /// (stopping after `config.patience` epochs without a better one). Returns the model and its
     /// validation loss.
     ///
@@ -292,6 +292,7 @@ impl LandingTimeModel {
         train: &[(&[f64], &LandingTimes)],
         val: &[(&[f64], &LandingTimes)],
         config: &TrainConfig,
+        seed: u64,
     ) -> Result<(Self, f64)> {
         if train.is_empty() || val.is_empty() {
             return Err(LearnError::Data(
@@ -306,7 +307,7 @@ impl LandingTimeModel {
             Ok(s / val.len() as f64)
         };
         let mut adam = Adam::new(self.net.params().len(), config.landing_lr);
-        let mut rng = dol_streams::Purpose::LandingTimeShuffle.rng(config.seed, 0);
+        let mut rng = dol_streams::Purpose::LandingTimeShuffle.rng(seed, 0);
         let mut order: Vec<usize> = (0..train.len()).collect();
         let (mut best, mut best_loss, mut since) = (self.clone(), val_loss(&self)?, 0);
         let mut grad = vec![0.0; self.net.params().len()];

@@ -264,9 +264,10 @@ impl BatchGradient {
 }
 
 /// A training run, built and then run (as argmin's executor is): the family and the number of
-/// items a decision chooses, the options, and an optional observer of each epoch's log.
+/// items a decision chooses, the options, the seed of its random streams, and an optional
+/// observer of each epoch's log.
 ///
-/// `Trainer::new(family, k, &config).observe(&mut log_line).run(method, init, &train, &val)`
+/// `Trainer::new(family, k, &config, seed).observe(&mut log_line).run(method, init, &train, &val)`
 /// trains `init` by `method` on `train` with [`run_epoch`], keeping the parameters of the epoch
 /// with the best mean simulator value of its decisions on `val` and stopping after `patience`
 /// epochs without improvement ([`EarlyStopping`], the same rule for every method).
@@ -274,19 +275,23 @@ pub struct Trainer<'a, F> {
     family: &'a F,
     k: usize,
     config: &'a TrainConfig,
+    seed: u64,
     maximizer: Maximizer,
     observe: Option<&'a mut dyn FnMut(&EpochLog)>,
 }
 
 impl<'a, F: LinearFamily> Trainer<'a, F> {
-    /// A run over `family`, choosing `k` items, with `config`; its validation decisions by
-    /// greedy (the paper's) unless [`deciding_by`](Self::deciding_by) says otherwise.
+    /// A run over `family`, choosing `k` items, with `config`, drawing its shuffles and its
+    /// gradient samples from the streams of `seed` ([`Purpose::Shuffle`],
+    /// [`Purpose::Gradient`]); its validation decisions by greedy (the paper's) unless
+    /// [`deciding_by`](Self::deciding_by) says otherwise.
     #[must_use]
-    pub fn new(family: &'a F, k: usize, config: &'a TrainConfig) -> Self {
+    pub fn new(family: &'a F, k: usize, config: &'a TrainConfig, seed: u64) -> Self {
         Self {
             family,
             k,
             config,
+            seed,
             maximizer: Maximizer::Greedy,
             observe: None,
         }
@@ -323,6 +328,7 @@ impl<'a, F: LinearFamily> Trainer<'a, F> {
             family,
             k,
             config,
+            seed,
             maximizer,
             observe,
         } = self;
@@ -336,26 +342,10 @@ impl<'a, F: LinearFamily> Trainer<'a, F> {
             method,
             init,
             (train, val),
-            config,
+            (config, seed),
             observe,
         )
     }
-}
-
-/// `Trainer::new(family, k, config).run(method, init, train, val)`.
-///
-/// # Errors
-/// As [`Trainer::run`].
-pub fn train<F: LinearFamily, P: Predictor>(
-    family: &F,
-    k: usize,
-    method: Method,
-    init: P,
-    train: &[Example<'_>],
-    val: &[Example<'_>],
-    config: &TrainConfig,
-) -> Result<Trained<P>> {
-    Trainer::new(family, k, config).run(method, init, train, val)
 }
 
 /// The body of [`Trainer::run`].
@@ -364,7 +354,7 @@ fn run_training<F: LinearFamily, P: Predictor>(
     method: Method,
     init: P,
     (train, val): (&[Example<'_>], &[Example<'_>]),
-    config: &TrainConfig,
+    (config, seed): (&TrainConfig, u64),
     observe: &mut dyn FnMut(&EpochLog),
 ) -> Result<Trained<P>> {
     config.validate()?;
@@ -377,14 +367,14 @@ fn run_training<F: LinearFamily, P: Predictor>(
     let mean_weight = weights.clone().sum::<f64>() / weights.count().max(1) as f64;
     let sigma = config.pfyl_sigma * mean_weight.max(f64::MIN_POSITIVE);
     // The decisions PFYL and SPO+ compare against do not change with the epoch: once per example.
-    let first = Loss::new(family, k, method, config, config.epsilon_at(1), sigma)?;
+    let first = Loss::new(family, k, method, config, seed, config.epsilon_at(1), sigma)?;
     let targets: Vec<Vec<f64>> = train
         .par_iter()
         .map(|ex| first.target(ex))
         .collect::<Result<_>>()?;
     let mut adam = Adam::new(init.params().len(), config.lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut shuffle_rng = Purpose::Shuffle.rng(config.seed, 0);
+    let mut shuffle_rng = Purpose::Shuffle.rng(seed, 0);
     let (train_refs, val_refs): (Vec<&Example<'_>>, Vec<&Example<'_>>) =
         (train.iter().collect(), val.iter().collect());
     fit_epochs(
@@ -395,7 +385,15 @@ fn run_training<F: LinearFamily, P: Predictor>(
         observe,
         &mut |model: &mut P, epoch| {
             order.shuffle(&mut shuffle_rng);
-            let loss = Loss::new(family, k, method, config, config.epsilon_at(epoch), sigma)?;
+            let loss = Loss::new(
+                family,
+                k,
+                method,
+                config,
+                seed,
+                config.epsilon_at(epoch),
+                sigma,
+            )?;
             run_epoch(
                 &loss,
                 model,

@@ -199,7 +199,7 @@ fn cross_entropy_training_recovers_the_distribution_it_is_trained_on() {
         init,
         &train,
         &val,
-        &config,
+        (&config, 0),
         &mut |_| epochs += 1,
     )
     .unwrap();

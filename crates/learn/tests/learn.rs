@@ -6,8 +6,8 @@
 )]
 
 use dol_learn::{
-    Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, fit_weights, fit_weights_augmented,
-    fit_weights_dual, fit_weights_normal, fit_weights_projected_gradient, train,
+    Example, LinearFamily, Method, Mlp, Predictor, TrainConfig, Trainer, fit_weights,
+    fit_weights_augmented, fit_weights_dual, fit_weights_normal, fit_weights_projected_gradient,
 };
 use dol_submod::{DecayFamily, LinearObjective, Objective};
 use rand::{RngExt, SeedableRng};
@@ -193,10 +193,14 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
         epsilon: 0.2,
         patience: 60,
         hidden: 16,
-        seed: 1,
         ..TrainConfig::default()
     };
-    let run = train(&fam, 1, Method::Dol, Mlp::new(1, 16, d, 7), tr, va, &config).unwrap();
+    let run = |seed| {
+        Trainer::new(&fam, 1, &config, seed)
+            .run(Method::Dol, Mlp::new(1, 16, d, 7), tr, va)
+            .unwrap()
+    };
+    let (run, again) = (run(1), run(1));
     let first = run.log[0].val_regret;
     let last = run.log.last().unwrap().val_regret;
     eprintln!("DOL validation regret: epoch 1 {first:.4}, last {last:.4}");
@@ -209,7 +213,6 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
         "decision loss did not fall: {first} → {last}"
     );
     // Same seed, same result (determinism of the trainer).
-    let again = train(&fam, 1, Method::Dol, Mlp::new(1, 16, d, 7), tr, va, &config).unwrap();
     let regrets =
         |t: &dol_learn::Trained<Mlp>| t.log.iter().map(|l| l.val_regret).collect::<Vec<_>>();
     assert_eq!(regrets(&run), regrets(&again));

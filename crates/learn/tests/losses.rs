@@ -64,7 +64,7 @@ fn spo_plus_is_the_derivative_of_its_loss() {
     let (family, w_hat, w_true) = instance(1);
     let k = 3;
     let config = TrainConfig::default();
-    let loss = Loss::new(&family, k, Method::SpoPlus, &config, 0.2, 1.0).unwrap();
+    let loss = Loss::new(&family, k, Method::SpoPlus, &config, 0, 0.2, 1.0).unwrap();
     let g = loss.gradient(&w_hat, &example(&w_true), 0).unwrap();
     // SPO+ for maximisation: max_S (2ŵ − w)·φ(S) − 2ŵ·φ(S*(w)) + w·φ(S*(w)), maxima by greedy.
     let best = {
@@ -104,16 +104,16 @@ fn pfyl_is_the_derivative_of_the_perturbed_maximum_with_the_same_draws() {
     let k = 2;
     let config = TrainConfig {
         samples: 16,
-        seed: 9,
         ..TrainConfig::default()
     };
+    let seed = 9;
     // σ large enough that decisions change and some perturbed weights are clamped.
     let sigma = 0.8;
-    let loss = Loss::new(&family, k, Method::Pfyl, &config, 0.2, sigma).unwrap();
+    let loss = Loss::new(&family, k, Method::Pfyl, &config, seed, 0.2, sigma).unwrap();
     let stream = 77;
     let g = loss.gradient(&w_hat, &example(&w_true), stream).unwrap();
     let draws: Vec<Vec<f64>> = {
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(stream);
         (0..config.samples)
             .map(|_| {
@@ -162,7 +162,7 @@ fn the_exact_dol_gradient_is_the_derivative_of_the_expectation_and_the_mean_of_t
         exact_max_outcomes: 100_000,
         ..TrainConfig::default()
     };
-    let exact = Loss::new(&family, k, Method::Dol, &exact_config, epsilon, 1.0)
+    let exact = Loss::new(&family, k, Method::Dol, &exact_config, 0, epsilon, 1.0)
         .unwrap()
         .gradient(&w_hat, &example(&w_true), 0)
         .unwrap();
@@ -185,7 +185,7 @@ fn the_exact_dol_gradient_is_the_derivative_of_the_expectation_and_the_mean_of_t
         samples: 10,
         ..TrainConfig::default()
     };
-    let sf = Loss::new(&family, k, Method::Dol, &config, epsilon, 1.0).unwrap();
+    let sf = Loss::new(&family, k, Method::Dol, &config, 0, epsilon, 1.0).unwrap();
     let runs: Vec<Vec<f64>> = (0..4000)
         .map(|s| sf.gradient(&w_hat, &example(&w_true), s).unwrap())
         .collect();
@@ -206,7 +206,7 @@ fn the_exact_dol_gradient_is_the_derivative_of_the_expectation_and_the_mean_of_t
         exact_max_outcomes: 3,
         ..TrainConfig::default()
     };
-    let fallback = Loss::new(&family, k, Method::Dol, &capped, epsilon, 1.0)
+    let fallback = Loss::new(&family, k, Method::Dol, &capped, 0, epsilon, 1.0)
         .unwrap()
         .gradient(&w_hat, &example(&w_true), 5)
         .unwrap();
@@ -221,6 +221,7 @@ fn the_combined_loss_adds_the_scaled_mse_gradient() {
         2,
         Method::SpoPlus,
         &TrainConfig::default(),
+        0,
         0.2,
         1.0,
     )
@@ -231,7 +232,7 @@ fn the_combined_loss_adds_the_scaled_mse_gradient() {
         mse_weight: 3.0,
         ..TrainConfig::default()
     };
-    let combined = Loss::new(&family, 2, Method::SpoPlus, &config, 0.2, 1.0)
+    let combined = Loss::new(&family, 2, Method::SpoPlus, &config, 0, 0.2, 1.0)
         .unwrap()
         .gradient(&w_hat, &example(&w_true), 0)
         .unwrap();

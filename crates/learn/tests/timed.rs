@@ -254,7 +254,7 @@ fn the_landing_time_likelihood_gradient_matches_finite_differences_and_training_
     let before = held_out(&m);
     let (trained, val) = m
         .clone()
-        .fit(&pairs(0..40), &pairs(40..50), &config)
+        .fit(&pairs(0..40), &pairs(40..50), &config, 0)
         .unwrap();
     let after = held_out(&trained);
     assert!(

@@ -159,9 +159,9 @@ pub(crate) fn trainer_gradient<'py>(
     };
     let config = TrainConfig {
         samples: whole_or(samples, "samples", 10, (2, 100_000))? as usize,
-        seed: whole_or(seed, "seed", 0, (0, u64::MAX))?,
         ..TrainConfig::default()
     };
+    let seed = whole_or(seed, "seed", 0, (0, u64::MAX))?;
     let sigma = sigma.map_or(Ok(0.5), |s| real(s, "sigma"))?;
     if !(sigma > 0.0 && sigma <= 1e6) {
         return Err(bad(
@@ -193,7 +193,7 @@ pub(crate) fn trainer_gradient<'py>(
         let wh = weights_of(w_hat, "w_hat", fam.n_params())?;
         let wt = weights_of(w_true, "w_true", fam.n_params())?;
         let k = whole(k, "k", 1, fam.n_items() as u64)? as usize;
-        let loss = Loss::new(fam, k, method, &config, epsilon, sigma).map_err(lib("k"))?;
+        let loss = Loss::new(fam, k, method, &config, seed, epsilon, sigma).map_err(lib("k"))?;
         let example = Example {
             z: Vec::new(),
             w_true: wt,

@@ -334,7 +334,7 @@ impl PyWorld {
         let file = std::path::Path::new(&dir).join("config.toml");
         let t = dol_sim::config::read_config_text(&file)
             .map_err(|e| bad("path", format!("cannot read {}: {e}", file.display())))?;
-        let made: dol_experiment::store::data::DataConfig = toml::from_str(&t).map_err(|e| {
+        let made = dol_experiment::store::data::DataConfig::from_toml(&t).map_err(|e| {
             bad(
                 "path",
                 format!("{}: {}", file.display(), dol_sim::config::toml_reason(&e)),

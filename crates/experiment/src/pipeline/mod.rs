@@ -181,9 +181,7 @@ impl ModelTrainer<'_> {
                 Purpose::Network.seed(seed),
             )),
         };
-        let mut train_config = config.train.clone();
-        train_config.seed = seed;
-        let trained = Trainer::new(family, n_g, &train_config)
+        let trained = Trainer::new(family, n_g, &config.train, seed)
             .observe(observe)
             .run(method, init, &train_ex, &val_ex)?;
         Ok((

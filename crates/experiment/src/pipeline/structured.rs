@@ -238,12 +238,6 @@ impl StructuredSetup<'_> {
             Some(e) => timed_landing_weights(c, e, dol_learn::uav_rows(&c.z)?.len()),
         }
     }
-
-    fn train_config(&self) -> dol_learn::TrainConfig {
-        let mut train_config = self.config.train.clone();
-        train_config.seed = self.seed;
-        train_config
-    }
 }
 
 /// The training and validation contexts' simulator oracles: each context's selections valued by
@@ -287,14 +281,14 @@ pub fn train_landing(
             .with_margin(setup.config.train.landing_reach_margin_m)?;
         init = init.with_reach(reach)?;
     }
-    let train_config = setup.train_config();
+    let train_config = (&setup.config.train, setup.seed);
     let Some(events) = setup.events else {
         let ce = train_landing_model(
             (setup.family, setup.n_g, setup.maximizer),
             init,
             &d.train_ce,
             &d.val,
-            &train_config,
+            train_config,
             observe,
         )?;
         return Ok(finish(Method::TwoStage, ce));
@@ -323,7 +317,8 @@ pub fn train_landing(
     .fit(
         &pairs(data.train, &train_times),
         &pairs(data.val, &val_times),
-        &train_config,
+        &setup.config.train,
+        setup.seed,
     )?
     .0;
     let init = TimedLanding::new(init, time, events.clone())?;
@@ -332,7 +327,7 @@ pub fn train_landing(
         init,
         &d.train_ce,
         &d.val,
-        &train_config,
+        train_config,
         observe,
     )?;
     Ok(finish(Method::TwoStage, ce))
@@ -360,8 +355,7 @@ pub fn train_landing_dol(
     let (oracles_train, oracles_val) = oracles_of(data);
     let w_true = setup.true_weights();
     let d = StructuredData::new(data, &oracles_train, &oracles_val, n_vertices, &w_true)?;
-    let train_config = setup.train_config();
-    let trainer = Trainer::new(setup.family, setup.n_g, &train_config)
+    let trainer = Trainer::new(setup.family, setup.n_g, &setup.config.train, setup.seed)
         .deciding_by(setup.maximizer)
         .observe(observe);
     match (&start.timed, setup.events) {

@@ -43,6 +43,29 @@ pub struct DataConfig {
 }
 
 impl DataConfig {
+    /// A folder's `config.toml`. One written before `train.seed` was removed (it never changed a
+    /// run: the cell's seed replaced it) still reads: that line is dropped.
+    ///
+    /// # Errors
+    /// A TOML error.
+    pub fn from_toml(text: &str) -> std::result::Result<Self, toml::de::Error> {
+        let first = toml::from_str(text);
+        let Ok(mut table) = toml::from_str::<toml::Table>(text) else {
+            return first;
+        };
+        let train = table
+            .get_mut("config")
+            .and_then(|c| c.as_table_mut())
+            .and_then(|c| c.get_mut("train"))
+            .and_then(|t| t.as_table_mut());
+        // `deny_unknown_fields`: a text with `train.seed` never parsed, so the fallback is taken
+        // only for such a text (any other error keeps the line and column of the text).
+        match train.and_then(|t| t.remove("seed")) {
+            Some(_) => Self::deserialize(table),
+            None => first,
+        }
+    }
+
     /// The folder's (n_a, n_g).
     pub fn setting(&self) -> Setting {
         Setting {
@@ -74,8 +97,8 @@ pub fn read_data_config(data: &Path) -> Result<(DataConfig, World)> {
             data.display()
         )
     })?;
-    let cfg: DataConfig =
-        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let cfg =
+        DataConfig::from_toml(&text).with_context(|| format!("parsing {}", path.display()))?;
     cfg.config.validate()?;
     cfg.config
         .check_setting(cfg.setting())
@@ -637,6 +660,27 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    #[test]
+    fn a_data_config_with_the_removed_train_seed_still_reads_and_other_errors_keep_their_line() {
+        let made = DataConfig {
+            n_a: 6,
+            n_g: 3,
+            seed: 4,
+            config: ReproConfig::default(),
+        };
+        let text = toml::to_string(&made).unwrap();
+        assert_eq!(DataConfig::from_toml(&text).unwrap(), made);
+        let old = text.replace("[config.train]\n", "[config.train]\nseed = 7\n");
+        assert_ne!(old, text, "the test must add the line");
+        assert_eq!(DataConfig::from_toml(&old).unwrap(), made);
+        let bad = text.replace("[config.train]\n", "[config.train]\nsead = 7\n");
+        let e = DataConfig::from_toml(&bad).unwrap_err().to_string();
+        assert!(
+            e.contains("unknown field `sead`") && e.contains("line"),
+            "{e}"
+        );
+    }
 
     /// A valid 2-D `f64` file, and a valid 3-D `i64` one, as bytes.
     fn valid() -> (Vec<u8>, Vec<u8>) {

@@ -7,7 +7,7 @@
 //! `f(S, ŵ)` is then the predicted expected number of UAVs whose landing vertex a selected tour
 //! visits. Trained two ways: by cross-entropy on the raw landings ([`train_landing_model`], the
 //! two-stage way) and, as any [`Predictor`](crate::Predictor), on a decision loss through the smoothed greedy
-//! ([`crate::train()`]).
+//! ([`crate::Trainer`]).
 //!
 //! [`CoverageFamily`]: dol_submod::CoverageFamily
 

@@ -25,7 +25,8 @@ impl PlaceModel for LandingModel {
 
 /// Trains `init`'s place network ([`PlaceModel`]: a landing model, or one
 /// deciding through a timed family) by cross-entropy on the training contexts' raw landings (Adam, batches of
-/// `config.batch` contexts, gradients summed in context order), keeping the epoch whose
+/// `config.batch` contexts, gradients summed in context order, in an order shuffled by the
+/// stream of `seed`), keeping the epoch whose
 /// validation decisions (`maximizer` on `family` with the predicted weights, choosing `k`) recharge
 /// most on average — the rule every method shares ([`EarlyStopping`](crate::EarlyStopping)). `observe` sees each
 /// epoch's log; its regret and MSE columns are those of the decisions and weights, as for the
@@ -38,7 +39,7 @@ pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
     init: M,
     train: &[LandingExample<'_>],
     val: &[Example<'_>],
-    config: &TrainConfig,
+    (config, seed): (&TrainConfig, u64),
     observe: &mut dyn FnMut(&EpochLog),
 ) -> Result<Trained<M>> {
     config.validate()?;
@@ -52,7 +53,7 @@ pub fn train_landing_model<F: LinearFamily, M: PlaceModel>(
     let lr = config.landing_lr;
     let mut adam = Adam::new(init.params().len(), lr);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut shuffle_rng = dol_streams::Purpose::Shuffle.rng(config.seed, 0);
+    let mut shuffle_rng = dol_streams::Purpose::Shuffle.rng(seed, 0);
     let n_params = init.params().len();
     let mut gradient = crate::train::BatchGradient::new(n_params, config.batch.min(order.len()));
     crate::train::fit_epochs(
