@@ -62,6 +62,9 @@ pub enum ExperimentError {
     /// A fit or a trainer failed (a divergence, a bad training option).
     #[error(transparent)]
     Learn(#[from] dol_learn::LearnError),
+    /// A vector that is not a context vector (its length).
+    #[error(transparent)]
+    Layout(#[from] dol_context::LayoutError),
     /// Inputs of one cell that do not belong together: a warm start trained on other contexts,
     /// more fits than contexts, a test context without rollouts.
     #[error("{0}")]

@@ -30,7 +30,8 @@ pub use fit::{
     fit_weights_normal, fit_weights_projected_gradient,
 };
 pub use landing::{
-    LandingExample, LandingModel, Landings, PlaceModel, UAV_FEATURES, train_landing_model, uav_rows,
+    LandingExample, LandingModel, Landings, PlaceModel, UAV_FEATURES, network_input,
+    train_landing_model, uav_rows,
 };
 pub use loss::Loss;
 pub use mlp::{Adam, Mlp, Predictor, Standardizer, softplus};

@@ -5,6 +5,7 @@
     reason = "a test fails loudly on an unexpected error"
 )]
 
+use dol_context::ContextVector;
 use dol_learn::{
     Example, LandingExample, LandingModel, Landings, Predictor, TrainConfig, train_landing_model,
 };
@@ -290,9 +291,12 @@ fn grid(side: usize) -> Vec<[f64; 2]> {
 fn reach_model(seed: u64, xy: Vec<[f64; 2]>) -> (LandingModel, Vec<Vec<f64>>) {
     let n_vertices = xy.len();
     let (m, contexts) = model(seed, n_vertices);
-    let discs = contexts
-        .iter()
-        .flat_map(|z| (0..z.len() / 3 - 1).map(move |u| ([z[3 * u], z[3 * u + 1]], z[3 * u + 2])));
+    let discs = contexts.iter().flat_map(|z| {
+        let v = ContextVector::new(z).unwrap();
+        v.circles()
+            .map(|c| (c.centre_m, c.radius_m))
+            .collect::<Vec<_>>()
+    });
     let reach = dol_learn::Reach::new(xy, discs).unwrap();
     (m.with_reach(reach).unwrap(), contexts)
 }
@@ -319,8 +323,9 @@ fn a_reach_over_every_vertex_is_the_dense_model() {
         sparse.accumulate_gradient(z, &upstream, &mut gs);
         dense.accumulate_gradient(z, &upstream, &mut gd);
         assert!(gs.iter().zip(&gd).all(|(a, b)| close(*a, *b)));
-        let z3 = &z[..3 * 3];
-        let z3: Vec<f64> = z3.iter().chain(&z[z.len() - 3..]).copied().collect();
+        // The first three UAVs of the context.
+        let v = ContextVector::new(z).unwrap();
+        let z3 = dol_context::encode(&v.circles().take(3).collect::<Vec<_>>(), v.wind());
         let (mut gs, mut gd) = (
             vec![0.0; dense.params().len()],
             vec![0.0; dense.params().len()],

@@ -66,7 +66,7 @@ pub fn simulate(
         });
     }
     let model = world.model();
-    let wind_unit = context.wind.unit();
+    let wind_unit = crate::uav::unit(&context.wind);
     // Each rollout writes its UAVs' landings into its own stretch of one buffer.
     let n_uavs = context.circles.len();
     let mut landings = vec![Landing::UNSET; n_rollouts * n_uavs];

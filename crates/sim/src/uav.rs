@@ -12,38 +12,18 @@ use crate::energy::{EnergyModel, Model, Polynomial};
 use crate::error::SimError;
 use crate::road::{RoadNetwork, distance};
 
-/// A UAV's task circle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Circle {
-    /// Centre `[x, y]` (m).
-    pub centre_m: [f64; 2],
-    /// Radius (m).
-    pub radius_m: f64,
+pub use dol_context::{Circle, Wind};
+
+/// The per-leg speed distribution of `wind`, `None` for invalid parameters (rejected by
+/// [`Context::validate`]). `rand_distr::Weibull::new` takes the scale first.
+fn speeds(wind: &Wind) -> Option<Weibull<f64>> {
+    Weibull::new(wind.scale_mps, wind.shape).ok()
 }
 
-/// A context's wind: per-leg speeds are Weibull(shape, scale), blowing toward `direction_rad`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Wind {
-    /// Weibull shape `a`.
-    pub shape: f64,
-    /// Weibull scale `b` (m/s).
-    pub scale_mps: f64,
-    /// Direction the wind blows toward, `ω_o` (rad).
-    pub direction_rad: f64,
-}
-
-impl Wind {
-    /// The per-leg speed distribution, `None` for invalid parameters (rejected by
-    /// [`Context::validate`]). `rand_distr::Weibull::new` takes the scale first.
-    fn speeds(&self) -> Option<Weibull<f64>> {
-        Weibull::new(self.scale_mps, self.shape).ok()
-    }
-
-    /// The unit vector `(cos ω_o, sin ω_o)` of the direction the wind blows toward.
-    pub(crate) fn unit(&self) -> [f64; 2] {
-        let (s, c) = self.direction_rad.sin_cos();
-        [c, s]
-    }
+/// The unit vector `(cos ω_o, sin ω_o)` of the direction `wind` blows toward.
+pub(crate) fn unit(wind: &Wind) -> [f64; 2] {
+    let (s, c) = wind.direction_rad.sin_cos();
+    [c, s]
 }
 
 /// Per-leg wind speeds: Weibull(shape, scale) by its inverse CDF, `scale · (−ln u)^{1/shape}` for
@@ -58,9 +38,9 @@ struct LegWinds {
 }
 
 impl LegWinds {
-    /// `None` where [`Wind::speeds`] is `None`.
+    /// `None` where [`speeds`] is `None`.
     fn new(wind: &Wind) -> Option<Self> {
-        wind.speeds().map(|_| Self {
+        speeds(wind).map(|_| Self {
             scale: wind.scale_mps,
             inv_shape: 1.0 / wind.shape,
         })
@@ -120,20 +100,11 @@ impl Context {
     }
 
     /// The context vector `z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω_o]` (the paper's
-    /// §Experiments), in metres, m/s and radians (standardise before feeding a network).
+    /// §Experiments; the layout is [`dol_context`]'s), in metres, m/s and radians (standardise
+    /// before feeding a network).
     #[must_use]
     pub fn features(&self) -> Vec<f64> {
-        let mut z: Vec<f64> = self
-            .circles
-            .iter()
-            .flat_map(|c| [c.centre_m[0], c.centre_m[1], c.radius_m])
-            .collect();
-        z.extend([
-            self.wind.shape,
-            self.wind.scale_mps,
-            self.wind.direction_rad,
-        ]);
-        z
+        dol_context::encode(&self.circles, self.wind)
     }
 }
 
@@ -501,7 +472,7 @@ mod tests {
                 scale_mps: scale,
                 direction_rad: 0.0,
             };
-            let (ours, crate_) = (LegWinds::new(&wind).unwrap(), wind.speeds().unwrap());
+            let (ours, crate_) = (LegWinds::new(&wind).unwrap(), speeds(&wind).unwrap());
             let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
             let mut worst: f64 = 0.0;
             for _ in 0..20_000 {

@@ -13,6 +13,7 @@ use crate::partition::{Partition, partition};
 use crate::road::{RoadNetwork, ShortestPaths, distance};
 use crate::tsp;
 use crate::uav::{Circle, Context, Wind};
+use dol_context::{ContextVector, Entry};
 
 /// Networks up to this size get all-pairs shortest paths (`V²` distances); larger ones get
 /// shortest-path trees from the tour stops only.
@@ -313,24 +314,20 @@ impl World {
         n_uavs: usize,
     ) -> std::result::Result<(), (usize, String)> {
         let (u, w) = (&self.config.uav, &self.config.wind);
-        let want = 3 * n_uavs + 3;
-        if z.len() != want {
-            return Err((
-                0,
-                format!(
-                    "{} entries, but a context of {n_uavs} UAVs has {want} (3 per UAV and 3 of wind)",
-                    z.len()
-                ),
-            ));
-        }
+        let v = ContextVector::with_uavs(z, n_uavs).map_err(|e| (0, e.to_string()))?;
         let a = self.area_m;
         let n = dol_text::number;
         // A little slack for the last bit of a value that went through a file.
         let slack = |x: f64| 1e-9 * x.abs().max(1.0);
-        let range = |i: usize, what: &str, v: f64, lo: f64, hi: f64, open_hi: bool| {
-            let inside = v.is_finite()
-                && v >= lo - slack(lo)
-                && if open_hi { v < hi } else { v <= hi + slack(hi) };
+        let range = |entry: Entry, what: &str, (lo, hi): (f64, f64), open_hi: bool| {
+            // Every entry named below exists (`v` has `n_uavs` UAVs); a missing one is refused.
+            let (i, x) = (
+                v.index(entry).unwrap_or(0),
+                v.get(entry).unwrap_or(f64::NAN),
+            );
+            let inside = x.is_finite()
+                && x >= lo - slack(lo)
+                && if open_hi { x < hi } else { x <= hi + slack(hi) };
             if inside {
                 Ok(())
             } else {
@@ -338,7 +335,7 @@ impl World {
                     i,
                     format!(
                         "{what} = {} is out of range [{}, {}{} (what this world draws)",
-                        n(v),
+                        n(x),
                         n(lo),
                         n(hi),
                         if open_hi { ")" } else { "]" }
@@ -347,31 +344,36 @@ impl World {
             }
         };
         for k in 0..n_uavs {
-            let (x, y, r) = (z[3 * k], z[3 * k + 1], z[3 * k + 2]);
             range(
-                3 * k,
+                Entry::CentreX(k),
                 &format!("UAV {k}'s centre x_m"),
-                x,
-                a[0],
-                a[2],
+                (a[0], a[2]),
                 false,
             )?;
             range(
-                3 * k + 1,
+                Entry::CentreY(k),
                 &format!("UAV {k}'s centre y_m"),
-                y,
-                a[1],
-                a[3],
+                (a[1], a[3]),
                 false,
             )?;
-            let (lo, hi) = (u.radius_min_m, u.radius_max_m);
-            range(3 * k + 2, &format!("UAV {k}'s radius_m"), r, lo, hi, false)?;
+            let radius = (u.radius_min_m, u.radius_max_m);
+            range(
+                Entry::Radius(k),
+                &format!("UAV {k}'s radius_m"),
+                radius,
+                false,
+            )?;
         }
-        let i = 3 * n_uavs;
-        range(i, "the wind's shape", z[i], w.shape_min, w.shape_max, false)?;
-        let (lo, hi) = (w.scale_min_mps, w.scale_max_mps);
-        range(i + 1, "the wind's scale_mps", z[i + 1], lo, hi, false)?;
-        range(i + 2, "the wind's direction_rad", z[i + 2], 0.0, TAU, true)
+        let shape = (w.shape_min, w.shape_max);
+        range(Entry::WindShape, "the wind's shape", shape, false)?;
+        let scale = (w.scale_min_mps, w.scale_max_mps);
+        range(Entry::WindScale, "the wind's scale_mps", scale, false)?;
+        range(
+            Entry::WindDirection,
+            "the wind's direction_rad",
+            (0.0, TAU),
+            true,
+        )
     }
 }
 

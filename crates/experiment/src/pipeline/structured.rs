@@ -5,6 +5,7 @@
 //! predicts when each UAV lands ([`LandingTimeModel`]).
 
 use crate::error::{ExperimentError, Result};
+use dol_context::ContextVector;
 use dol_learn::{
     EpochLog, Example, LandingExample, LandingModel, LandingTimeModel, Landings, Method,
     PlaceModel, Predictor, Reach, SelectionValue, TimeEvents, TimedLanding, Trainer, decide_with,
@@ -72,7 +73,7 @@ pub fn landing_weights(c: &Prepared, n_vertices: usize) -> Result<Vec<f64>> {
 }
 
 fn landings_of(c: &Prepared, n_vertices: usize) -> Result<Landings> {
-    let n_uavs = dol_learn::uav_rows(&c.z)?.len();
+    let n_uavs = ContextVector::new(&c.z)?.n_uavs();
     Ok(Landings::from_rollouts(&c.landings, n_uavs, n_vertices)?)
 }
 
@@ -235,7 +236,7 @@ impl StructuredSetup<'_> {
         let n = self.world.road().n_vertices();
         move |c: &Prepared| match self.events {
             None => landing_weights(c, n),
-            Some(e) => timed_landing_weights(c, e, dol_learn::uav_rows(&c.z)?.len()),
+            Some(e) => timed_landing_weights(c, e, ContextVector::new(&c.z)?.n_uavs()),
         }
     }
 }
@@ -274,7 +275,11 @@ pub fn train_landing(
     if setup.config.train.landing_reach {
         let mut discs = Vec::new();
         for z in &zs {
-            discs.extend(dol_learn::uav_rows(z)?.iter().map(|r| ([r[0], r[1]], r[2])));
+            discs.extend(
+                ContextVector::new(z)?
+                    .circles()
+                    .map(|c| (c.centre_m, c.radius_m)),
+            );
         }
         let reach = Reach::new(setup.world.road().xy().to_vec(), discs)
             .map_err(|e| ExperimentError::Data(format!("the landing model's reach: {e}")))?
@@ -298,7 +303,7 @@ pub fn train_landing(
     let times = |split: &[Prepared]| -> Result<Vec<dol_learn::LandingTimes>> {
         split
             .iter()
-            .map(|c| landing_times_of(c, dol_learn::uav_rows(&c.z)?.len()))
+            .map(|c| landing_times_of(c, ContextVector::new(&c.z)?.n_uavs()))
             .collect()
     };
     let (train_times, val_times) = (times(data.train)?, times(data.val)?);

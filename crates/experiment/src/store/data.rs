@@ -201,7 +201,7 @@ impl Shapes {
 
     /// The length of `z`: a circle (x, y, r) per UAV and the wind's three numbers.
     pub fn dz(&self) -> usize {
-        3 * self.n_a + 3
+        dol_context::len(self.n_a)
     }
 }
 

@@ -19,6 +19,6 @@ mod train;
 
 pub use data::{LandingExample, Landings};
 pub use model::LandingModel;
-pub use rows::{UAV_FEATURES, uav_rows};
+pub use rows::{UAV_FEATURES, network_input, uav_rows};
 pub(crate) use rows::{all_uav_rows, check_uav_standardizer};
 pub use train::{PlaceModel, train_landing_model};

@@ -1,39 +1,39 @@
 //! A context vector's per-UAV rows: what the landing model and the set network read.
 
+use dol_context::{ContextVector, UavRow};
+
 use crate::error::{LearnError, Result};
 use crate::mlp::Standardizer;
 
-/// Numbers describing one UAV in its context: its circle's centre and radius, and the wind's
-/// shape, scale, and direction as cosine and sine.
+/// Numbers describing one UAV to a per-UAV network: its circle's centre and radius, and the
+/// wind's shape, scale, and direction as cosine and sine.
 pub const UAV_FEATURES: usize = 7;
 
-/// The per-UAV rows of a context vector `z = [C_x¹, C_y¹, r¹, …, C_xⁿ, C_yⁿ, rⁿ, a, b, ω]`:
-/// `[C_x, C_y, r, a, b, cos ω, sin ω]` for each UAV.
+/// A per-UAV network's input for `row`: `[C_x, C_y, r, a, b, cos ω, sin ω]` (the direction as
+/// a point on the circle, so that 0 and 2π are one input).
+#[must_use]
+pub fn network_input(row: &UavRow) -> [f64; UAV_FEATURES] {
+    let (sin, cos) = row.wind.direction_rad.sin_cos();
+    let c = row.circle;
+    [
+        c.centre_m[0],
+        c.centre_m[1],
+        c.radius_m,
+        row.wind.shape,
+        row.wind.scale_mps,
+        cos,
+        sin,
+    ]
+}
+
+/// The per-UAV network inputs ([`network_input`]) of a context vector ([`dol_context`]'s
+/// layout), one per UAV.
 ///
 /// # Errors
 /// A `z` whose length is not `3 n + 3` for some `n ≥ 1`.
 pub fn uav_rows(z: &[f64]) -> Result<Vec<[f64; UAV_FEATURES]>> {
-    if z.len() < 6 || !z.len().is_multiple_of(3) {
-        return Err(LearnError::Data(format!(
-            "a context vector of {} numbers is not 3 per UAV and 3 for the wind",
-            z.len()
-        )));
-    }
-    let n = z.len() / 3 - 1;
-    let (a, b, omega) = (z[3 * n], z[3 * n + 1], z[3 * n + 2]);
-    Ok((0..n)
-        .map(|u| {
-            [
-                z[3 * u],
-                z[3 * u + 1],
-                z[3 * u + 2],
-                a,
-                b,
-                omega.cos(),
-                omega.sin(),
-            ]
-        })
-        .collect())
+    let v = ContextVector::new(z).map_err(|e| LearnError::Data(e.to_string()))?;
+    Ok(v.rows().iter().map(network_input).collect())
 }
 
 /// Every UAV row of `contexts` (raw context vectors): what a per-UAV network's inputs are
