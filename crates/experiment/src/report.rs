@@ -386,8 +386,8 @@ pub fn markdown(scenario: &str, tables: &[SettingTable], quick: bool) -> String 
             .map(|d| format!("{} − {} {}", d.a, d.b, signed(d)))
             .collect();
         let full = match (t.full_strength, t.best_full) {
-            (Some(how), Some(best)) => format!(
-                " The rows marked full strength, and the landing rows, decide by {how} (the others by the paper's greedy); their normalised regret is against the full-strength simulator oracle. Best at full strength by validation: {best}."
+            (Some(maximizer), Some(best)) => format!(
+                " The rows marked full strength, and the landing rows, decide by {maximizer} (the others by the paper's greedy); their normalised regret is against the full-strength simulator oracle. Best at full strength by validation: {best}."
             ),
             _ => String::new(),
         };

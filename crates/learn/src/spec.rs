@@ -296,7 +296,7 @@ pub fn decide<F: LinearFamily>(family: &F, k: usize, w: &[f64]) -> Result<Vec<us
     decide_with(family, k, w, Maximizer::Greedy)
 }
 
-/// The decision under weights `w` by the maximiser `how` (greedy, local search or exact).
+/// The decision under weights `w` by `maximizer` (greedy, local search or exact).
 ///
 /// # Errors
 /// If `w` is invalid for the family, or an exact enumeration is beyond its limit.
@@ -304,8 +304,8 @@ pub fn decide_with<F: LinearFamily>(
     family: &F,
     k: usize,
     w: &[f64],
-    how: Maximizer,
+    maximizer: Maximizer,
 ) -> Result<Vec<usize>> {
     let obj = family.with_weights(w)?;
-    Ok(maximize(&obj, &Cardinality::new(family.n_items(), k)?, how)?.items)
+    Ok(maximize(&obj, &Cardinality::new(family.n_items(), k)?, maximizer)?.items)
 }

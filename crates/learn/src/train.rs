@@ -55,7 +55,7 @@ pub(crate) struct Metrics {
     pub(crate) value: f64,
 }
 
-/// Mean regret, weight MSE and simulated value of `model`'s decisions (by `how`) on `examples`,
+/// Mean regret, weight MSE and simulated value of `model`'s decisions (by `maximizer`) on `examples`,
 /// against each example's `optimum`.
 pub(crate) fn metrics_of<F: LinearFamily, P: Predictor>(
     family: &F,
@@ -63,14 +63,14 @@ pub(crate) fn metrics_of<F: LinearFamily, P: Predictor>(
     model: &P,
     examples: &[&Example<'_>],
     optimum: &[f64],
-    how: Maximizer,
+    maximizer: Maximizer,
 ) -> Result<Metrics> {
     let per: Vec<(f64, f64, f64)> = examples
         .par_iter()
         .zip(optimum)
         .map(|(ex, &opt)| {
             let w_hat = model.predict(&ex.z);
-            let sel = decide_with(family, k, &w_hat, how)?;
+            let sel = decide_with(family, k, &w_hat, maximizer)?;
             let truth = family.with_weights(&ex.w_true)?;
             let regret = opt - truth.value(&sel)?;
             let mse = w_hat
@@ -350,7 +350,7 @@ impl<'a, F: LinearFamily> Trainer<'a, F> {
 
 /// The body of [`Trainer::run`].
 fn run_training<F: LinearFamily, P: Predictor>(
-    (family, k, how): (&F, usize, Maximizer),
+    (family, k, maximizer): (&F, usize, Maximizer),
     method: Method,
     init: P,
     (train, val): (&[Example<'_>], &[Example<'_>]),
@@ -378,7 +378,7 @@ fn run_training<F: LinearFamily, P: Predictor>(
     let (train_refs, val_refs): (Vec<&Example<'_>>, Vec<&Example<'_>>) =
         (train.iter().collect(), val.iter().collect());
     fit_epochs(
-        (family, k, how),
+        (family, k, maximizer),
         init,
         (&train_refs, &val_refs),
         config,
@@ -416,13 +416,13 @@ pub const TRAIN_DIAGNOSTIC_CONTEXTS: usize = 50;
 /// The epoch loop every trainer shares: up to `config.epochs` calls of `step` (one epoch's
 /// updates of the model, given the epoch's 1-based number), each followed by the metrics of the
 /// model's decisions on the first [`TRAIN_DIAGNOSTIC_CONTEXTS`] training contexts (by greedy:
-/// a diagnostic of the log) and on the validation ones (by `how`), the log's entry,
+/// a diagnostic of the log) and on the validation ones (by `maximizer`), the log's entry,
 /// `observe`, and the early-stopping rule.
 ///
 /// # Errors
 /// As `step`, or weights the family rejects.
 pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
-    (family, k, how): (&F, usize, Maximizer),
+    (family, k, maximizer): (&F, usize, Maximizer),
     init: P,
     (train, val): (&[&Example<'_>], &[&Example<'_>]),
     config: &TrainConfig,
@@ -434,10 +434,10 @@ pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
     let train = &train[..train.len().min(TRAIN_DIAGNOSTIC_CONTEXTS)];
     let (opt_train, opt_val) = (
         optima_of(family, k, train, Maximizer::Greedy)?,
-        optima_of(family, k, val, how)?,
+        optima_of(family, k, val, maximizer)?,
     );
     let mut model = init;
-    let initial = metrics_of(family, k, &model, val, &opt_val, how)?.value;
+    let initial = metrics_of(family, k, &model, val, &opt_val, maximizer)?.value;
     let mut stopping = EarlyStopping::new(config.patience, initial, &model);
     let mut log = Vec::with_capacity(config.epochs);
     for epoch in 1..=config.epochs {
@@ -446,7 +446,7 @@ pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
         let seconds = start.elapsed().as_secs_f64();
         let (tr, va) = (
             metrics_of(family, k, &model, train, &opt_train, Maximizer::Greedy)?,
-            metrics_of(family, k, &model, val, &opt_val, how)?,
+            metrics_of(family, k, &model, val, &opt_val, maximizer)?,
         );
         log.push(EpochLog {
             epoch,
@@ -478,13 +478,13 @@ pub(crate) fn optima_of<F: LinearFamily>(
     family: &F,
     k: usize,
     examples: &[&Example<'_>],
-    how: Maximizer,
+    maximizer: Maximizer,
 ) -> Result<Vec<f64>> {
     examples
         .par_iter()
         .map(|ex| {
             let truth = family.with_weights(&ex.w_true)?;
-            let sel = decide_with(family, k, &ex.w_true, how)?;
+            let sel = decide_with(family, k, &ex.w_true, maximizer)?;
             Ok(truth.value(&sel)?)
         })
         .collect()

@@ -439,7 +439,7 @@ fn tables_of(scenario: &Scenario, runs: &[SettingRuns]) -> Vec<SettingTable> {
     let c = &scenario.config;
     runs.iter()
         .map(|r| {
-            let how = c
+            let maximizer = c
                 .experiment
                 .decide
                 .maximizer(r.world.tours().len(), r.world.config().recharge.n_ugvs)
@@ -449,7 +449,7 @@ fn tables_of(scenario: &Scenario, runs: &[SettingRuns]) -> Vec<SettingTable> {
                 &r.cells,
                 c.experiment.test_contexts,
                 scenario.kind != ScenarioKind::Bundled(config::Scenario::Clustered),
-                how,
+                maximizer,
             )
         })
         .collect()

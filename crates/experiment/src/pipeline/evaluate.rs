@@ -128,17 +128,17 @@ pub fn evaluate(
         .map(|(c, t)| Ok(t.expected(&simulator_greedy(&[&c.fit_table], n_g)?)))
         .collect::<Result<_>>()?;
     rows.push((Row::OracleSimulator, simulator));
-    if let Some(how) = setup.full {
-        full_strength_rows(setup, how, models, landing, &eval, &mut rows)?;
+    if let Some(maximizer) = setup.full {
+        full_strength_rows(setup, maximizer, models, landing, &eval, &mut rows)?;
     }
     Ok(Evaluation { rows })
 }
 
-/// The full-strength rows: every network decided by `how`, the structured models, context-free
-/// and both oracles by `how`. Test contexts in parallel; the values are in context order.
+/// The full-strength rows: every network decided by `maximizer`, the structured models, context-free
+/// and both oracles by `maximizer`. Test contexts in parallel; the values are in context order.
 fn full_strength_rows(
     setup: &EvalSetup<'_>,
-    how: Maximizer,
+    maximizer: Maximizer,
     models: &[Model],
     landing: &[LandingTrained],
     eval: &[&RechargeTable],
@@ -155,23 +155,23 @@ fn full_strength_rows(
             .collect()
     };
     for m in models {
-        let values = per_context(&|c| Ok(decide_with(family, n_g, &m.predict(&c.z), how)?))?;
+        let values = per_context(&|c| Ok(decide_with(family, n_g, &m.predict(&c.z), maximizer)?))?;
         rows.push((Row::Full(m.method), values));
     }
     if let Some(landing_family) = setup.landing {
         for l in landing {
-            let values = per_context(&|c| l.decide(landing_family, n_g, &c.z, how))?;
+            let values = per_context(&|c| l.decide(landing_family, n_g, &c.z, maximizer))?;
             rows.push((Row::Landing(l.method), values));
         }
     }
-    let fixed = simulator_best(setup.train_tables, n_g, how)?;
+    let fixed = simulator_best(setup.train_tables, n_g, maximizer)?;
     rows.push((
         Row::ContextFreeFull,
         eval.iter().map(|t| t.expected(&fixed)).collect(),
     ));
-    let fitted = per_context(&|c| Ok(decide_with(family, n_g, &c.w_true, how)?))?;
+    let fitted = per_context(&|c| Ok(decide_with(family, n_g, &c.w_true, maximizer)?))?;
     rows.push((Row::OracleFittedWFull, fitted));
-    let simulator = per_context(&|c| simulator_best(&[&c.fit_table], n_g, how))?;
+    let simulator = per_context(&|c| simulator_best(&[&c.fit_table], n_g, maximizer))?;
     rows.push((Row::OracleSimulatorFull, simulator));
     Ok(())
 }
@@ -260,15 +260,19 @@ pub fn merged_coverage_of(tables: &[&RechargeTable]) -> Result<WeightedCoverage>
     Ok(WeightedCoverage::new(covers, weights)?)
 }
 
-/// The maximiser `how` on [`merged_coverage_of`]: the full-strength simulator oracle (one table)
+/// The maximiser `maximizer` on [`merged_coverage_of`]: the full-strength simulator oracle (one table)
 /// or context-free selection (the training tables).
 ///
 /// # Errors
 /// As [`merged_coverage_of`], `n_g` larger than the tours, or an enumeration too large.
-pub fn simulator_best(tables: &[&RechargeTable], n_g: usize, how: Maximizer) -> Result<Vec<usize>> {
+pub fn simulator_best(
+    tables: &[&RechargeTable],
+    n_g: usize,
+    maximizer: Maximizer,
+) -> Result<Vec<usize>> {
     let objective = merged_coverage_of(tables)?;
     let n_tours = tables.first().map_or(0, |t| t.n_tours());
-    Ok(maximize(&objective, &Cardinality::new(n_tours, n_g)?, how)?.items)
+    Ok(maximize(&objective, &Cardinality::new(n_tours, n_g)?, maximizer)?.items)
 }
 
 /// Lazy greedy on [`coverage_of`]: the simulator oracle's selection (one table) or the

@@ -197,7 +197,7 @@ impl ModelTrainer<'_> {
     }
 }
 
-/// The mean simulated value (fit rollouts) of `model`'s decisions by `how` on the validation
+/// The mean simulated value (fit rollouts) of `model`'s decisions by `maximizer` on the validation
 /// contexts.
 ///
 /// # Errors
@@ -207,13 +207,13 @@ pub fn validation_value(
     n_g: usize,
     val: &[Prepared],
     model: &Model,
-    how: Maximizer,
+    maximizer: Maximizer,
 ) -> Result<f64> {
     use rayon::prelude::*;
     let values: Vec<f64> = val
         .par_iter()
         .map(|c| {
-            let s = dol_learn::decide_with(family, n_g, &model.predict(&c.z), how)?;
+            let s = dol_learn::decide_with(family, n_g, &model.predict(&c.z), maximizer)?;
             Ok(c.fit_table.expected(&s))
         })
         .collect::<Result<_>>()?;
@@ -361,14 +361,14 @@ pub fn run_cell(
     let (models, mut training) =
         train_methods(family, setting.n_g, methods, cell.splits(), config, seed)?;
     let plan = CellPlan::new(config, world, setting.n_g, &cell.train)?;
-    if let Some(how) = plan.full() {
+    if let Some(maximizer) = plan.full() {
         for (record, model) in training.iter_mut().zip(&models) {
             record.val_value_full = Some(validation_value(
                 family,
                 setting.n_g,
                 &cell.val,
                 model,
-                how,
+                maximizer,
             )?);
         }
     }
@@ -507,7 +507,7 @@ mod tests {
         config.train.epochs = 2;
         let cell = PreparedCell::new(&config, &world, setting, 5).expect("cell");
         let cover = landing_family(&world).expect("family");
-        let how = Maximizer::Exact;
+        let maximizer = Maximizer::Exact;
         let setup = StructuredSetup {
             world: &world,
             family: &cover,
@@ -515,7 +515,7 @@ mod tests {
             n_g: setting.n_g,
             config: &config,
             seed: 5,
-            maximizer: how,
+            maximizer: maximizer,
         };
         let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
         let mut tiny = config.clone();

@@ -123,9 +123,9 @@ impl LandingTrained {
         family: &CoverageFamily,
         n_g: usize,
         z: &[f64],
-        how: Maximizer,
+        maximizer: Maximizer,
     ) -> Result<Vec<usize>> {
-        Ok(decide_with(family, n_g, &self.predict(z), how)?)
+        Ok(decide_with(family, n_g, &self.predict(z), maximizer)?)
     }
 }
 

@@ -140,17 +140,17 @@ impl Maximizer {
     }
 }
 
-/// Maximises `objective` under `constraint` as `how` says.
+/// Maximises `objective` under `constraint` as `maximizer` says.
 ///
 /// # Errors
 /// As [`lazy_greedy`], [`local_search`] or [`branch_and_bound`] ([`crate::Error::TooLarge`] for an
 /// enumeration beyond its limit).
-pub fn maximize<O, C>(objective: &O, constraint: &C, how: Maximizer) -> Result<Selection>
+pub fn maximize<O, C>(objective: &O, constraint: &C, maximizer: Maximizer) -> Result<Selection>
 where
     O: Objective + ?Sized,
     C: Constraint + ?Sized,
 {
-    match how {
+    match maximizer {
         Maximizer::Greedy => lazy_greedy(objective, constraint),
         Maximizer::LocalSearch => local_search(objective, constraint),
         Maximizer::Exact => branch_and_bound(objective, constraint),
