@@ -515,7 +515,7 @@ mod tests {
             n_g: setting.n_g,
             config: &config,
             seed: 5,
-            maximizer: maximizer,
+            maximizer,
         };
         let (lm, _) = train_landing(&setup, cell.splits(), &mut |_| {}).expect("trains");
         let mut tiny = config.clone();
