@@ -7,6 +7,15 @@ use serde::{Deserialize, Serialize};
 
 /// A differentiable map from a context vector to nonnegative weights.
 pub trait Predictor: Clone + Send + Sync {
+    /// Whether `z` is an input this predictor reads: its length (a flat network's inputs, or a
+    /// context vector of whole UAVs for the per-UAV ones) and finite entries. The trainers check
+    /// every training and validation context with it before the first epoch; the passes below
+    /// take its word (on an input it refuses their output is unspecified, though they do not
+    /// panic).
+    ///
+    /// # Errors
+    /// [`LearnError::Data`] saying what is wrong with `z`.
+    fn check_input(&self, z: &[f64]) -> Result<()>;
     /// `ŵ = g_θ(z)`.
     fn predict(&self, z: &[f64]) -> Vec<f64>;
     /// Adds `∂(u · g_θ(z)) / ∂θ` to `grad` for the upstream gradient `u = ∂L/∂ŵ`.
@@ -32,6 +41,20 @@ pub trait Predictor: Clone + Send + Sync {
     fn params(&self) -> &[f64];
     /// The parameters θ, flat and mutable.
     fn params_mut(&mut self) -> &mut [f64];
+}
+
+/// `Ok` if every entry of `z` is finite, else the first that is not.
+///
+/// # Errors
+/// [`LearnError::Data`] naming the entry.
+pub(crate) fn finite_input(z: &[f64]) -> Result<()> {
+    match z.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(LearnError::Data(format!(
+            "entry {i} of the input is {}",
+            z[i]
+        ))),
+    }
 }
 
 /// `z → W₂ relu(W₁ z + b₁) + b₂ → softplus`: the paper's network (one hidden layer of 64 ReLU
@@ -224,6 +247,17 @@ impl Mlp {
 }
 
 impl Predictor for Mlp {
+    fn check_input(&self, z: &[f64]) -> Result<()> {
+        if z.len() != self.inputs {
+            return Err(LearnError::Data(format!(
+                "an input of {} numbers for a network of {} inputs",
+                z.len(),
+                self.inputs
+            )));
+        }
+        finite_input(z)
+    }
+
     fn predict(&self, z: &[f64]) -> Vec<f64> {
         self.forward(z).1.into_iter().map(softplus).collect()
     }

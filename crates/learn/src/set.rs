@@ -142,6 +142,10 @@ struct Forward {
 }
 
 impl Predictor for SetEncoder {
+    fn check_input(&self, z: &[f64]) -> Result<()> {
+        crate::landing::check_context_input(z)
+    }
+
     fn predict(&self, z: &[f64]) -> Vec<f64> {
         self.forward(z).out.into_iter().map(softplus).collect()
     }
@@ -232,6 +236,13 @@ impl Network {
 }
 
 impl Predictor for Network {
+    fn check_input(&self, z: &[f64]) -> Result<()> {
+        match self {
+            Self::Mlp(m) => m.check_input(z),
+            Self::Set(s) => s.check_input(z),
+        }
+    }
+
     fn predict(&self, z: &[f64]) -> Vec<f64> {
         match self {
             Self::Mlp(m) => m.predict(z),

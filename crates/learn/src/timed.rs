@@ -456,6 +456,10 @@ impl TimedLanding {
 }
 
 impl Predictor for TimedLanding {
+    fn check_input(&self, z: &[f64]) -> Result<()> {
+        self.place.check_input(z)
+    }
+
     fn predict(&self, z: &[f64]) -> Vec<f64> {
         timed_weights(&self.place, &self.time, &self.events, z)
     }

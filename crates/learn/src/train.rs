@@ -420,7 +420,8 @@ pub const TRAIN_DIAGNOSTIC_CONTEXTS: usize = 50;
 /// `observe`, and the early-stopping rule.
 ///
 /// # Errors
-/// As `step`, or weights the family rejects.
+/// A context the model cannot read ([`Predictor::check_input`], naming it), as `step`, or
+/// weights the family rejects.
 pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
     (family, k, maximizer): (&F, usize, Maximizer),
     init: P,
@@ -429,6 +430,12 @@ pub(crate) fn fit_epochs<F: LinearFamily, P: Predictor>(
     observe: &mut dyn FnMut(&EpochLog),
     step: &mut dyn FnMut(&mut P, usize) -> Result<()>,
 ) -> Result<Trained<P>> {
+    for (split, examples) in [("training", train), ("validation", val)] {
+        for (i, ex) in examples.iter().enumerate() {
+            init.check_input(&ex.z)
+                .map_err(|e| LearnError::Data(format!("{split} context {i}: {e}")))?;
+        }
+    }
     // The log's training columns are a diagnostic: its first contexts suffice, and every epoch
     // would otherwise predict the whole training set once more than it trains on it.
     let train = &train[..train.len().min(TRAIN_DIAGNOSTIC_CONTEXTS)];

@@ -429,3 +429,16 @@ fn a_model_with_a_reach_reads_back_from_json_and_predicts_the_same_bits() {
     let reach = dol_learn::Reach::new(grid(4), [([0.0, 0.0], 10.0)]).unwrap();
     assert!(model(8, 5).0.with_reach(reach).is_err());
 }
+
+#[test]
+fn the_per_uav_models_read_only_whole_finite_context_vectors() {
+    let (m, contexts) = model(3, 6);
+    let z = &contexts[0];
+    assert!(m.check_input(z).is_ok());
+    let e = m.check_input(&z[1..]).unwrap_err().to_string();
+    assert!(e.contains("not 3 per UAV and 3 for the wind"), "{e}");
+    let mut bad = z.clone();
+    bad[4] = f64::INFINITY;
+    let e = m.check_input(&bad).unwrap_err().to_string();
+    assert!(e.contains("entry 4"), "{e}");
+}

@@ -220,6 +220,55 @@ fn dol_decision_loss_falls_on_a_synthetic_problem() {
 }
 
 #[test]
+fn a_context_the_network_cannot_read_is_refused_before_training_naming_it() {
+    let counts = vec![vec![1, 0], vec![0, 1], vec![1, 1]];
+    let fam = DecayFamily::new(&counts, &[0.5, 1.0]).unwrap();
+    let d = fam.n_params();
+    let w = vec![1.0; d];
+    let oracle: Oracle = {
+        let fam = fam.clone();
+        let w = w.clone();
+        Box::new(move |s: &[usize]| fam.with_weights(&w).unwrap().value(s).unwrap())
+    };
+    let example = |z: Vec<f64>| Example {
+        z,
+        w_true: w.clone(),
+        oracle: &oracle,
+    };
+    let config = TrainConfig {
+        epochs: 1,
+        ..TrainConfig::default()
+    };
+    let run = |train: &[Example<'_>], val: &[Example<'_>]| {
+        Trainer::new(&fam, 1, &config, 0)
+            .run(Method::TwoStage, Mlp::new(2, 4, d, 0), train, val)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let good = [example(vec![0.1, 0.2]), example(vec![0.3, 0.4])];
+    let short = [example(vec![0.1, 0.2]), example(vec![0.3])];
+    let e = run(&good, &short);
+    assert!(
+        e.contains("validation context 1")
+            && e.contains("an input of 1 numbers for a network of 2"),
+        "{e}"
+    );
+    let nan = [example(vec![f64::NAN, 0.2])];
+    let e = run(&nan, &good);
+    assert!(
+        e.contains("training context 0") && e.contains("entry 0"),
+        "{e}"
+    );
+    // What passes the check trains.
+    assert!(
+        Trainer::new(&fam, 1, &config, 0)
+            .run(Method::TwoStage, Mlp::new(2, 4, d, 0), &good, &good)
+            .is_ok()
+    );
+}
+
+#[test]
 fn the_normal_equations_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     // Random nonnegative designs of every shape and density, and the decay family's real rows.
     let mut rng = ChaCha8Rng::seed_from_u64(11);

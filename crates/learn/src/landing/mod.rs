@@ -20,5 +20,5 @@ mod train;
 pub use data::{LandingExample, Landings};
 pub use model::LandingModel;
 pub use rows::{UAV_FEATURES, network_input, uav_rows};
-pub(crate) use rows::{all_uav_rows, check_uav_standardizer};
+pub(crate) use rows::{all_uav_rows, check_context_input, check_uav_standardizer};
 pub use train::{PlaceModel, train_landing_model};

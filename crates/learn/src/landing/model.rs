@@ -144,7 +144,8 @@ impl LandingModel {
     }
 
     /// The standardised UAV rows of a raw context vector (an empty matrix if it is malformed,
-    /// which the pipeline never gives: it checks `z` when it reads it).
+    /// which [`Predictor::check_input`] refuses before training, and the pipeline before it
+    /// reads a `z`).
     fn inputs(&self, z: &[f64]) -> Array2<f64> {
         let rows = uav_rows(z).unwrap_or_default();
         let mut x = Array2::zeros((rows.len(), UAV_FEATURES));
@@ -380,6 +381,10 @@ impl LandingModel {
 }
 
 impl Predictor for LandingModel {
+    fn check_input(&self, z: &[f64]) -> Result<()> {
+        super::rows::check_context_input(z)
+    }
+
     fn predict(&self, z: &[f64]) -> Vec<f64> {
         match &self.reach {
             None => self.vertex_sums(&self.forward(z).probs),

@@ -36,6 +36,16 @@ pub fn uav_rows(z: &[f64]) -> Result<Vec<[f64; UAV_FEATURES]>> {
     Ok(v.rows().iter().map(network_input).collect())
 }
 
+/// A context vector a per-UAV network reads: whole UAVs and the wind ([`dol_context`]'s
+/// layout), every entry finite.
+///
+/// # Errors
+/// [`LearnError::Data`] saying what is wrong.
+pub(crate) fn check_context_input(z: &[f64]) -> Result<()> {
+    ContextVector::new(z).map_err(|e| LearnError::Data(e.to_string()))?;
+    crate::mlp::finite_input(z)
+}
+
 /// Every UAV row of `contexts` (raw context vectors): what a per-UAV network's inputs are
 /// standardised over.
 ///
