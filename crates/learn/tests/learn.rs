@@ -377,3 +377,63 @@ fn the_dual_fit_agrees_with_the_nnls_crate_to_1e_8_in_objective() {
     // `fit_weights_dual` itself: no fallback on the primal.
     agrees_with_the_nnls_crate(&cases, "dual", fit_weights_dual);
 }
+
+/// The largest violation of the fit's optimality conditions (`g = Φᵀ(Φw − f) + ξw` zero where
+/// `w > 0`, nonnegative where `w = 0`), relative to `‖Φᵀf‖∞`.
+fn kkt_residual(rows: &[Vec<f64>], values: &[f64], xi: f64, w: &[f64]) -> f64 {
+    let mut g: Vec<f64> = w.iter().map(|x| xi * x).collect();
+    let mut scale = vec![0.0; w.len()];
+    for (r, f) in rows.iter().zip(values) {
+        let e = r.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() - f;
+        for ((gj, sj), &a) in g.iter_mut().zip(&mut scale).zip(r) {
+            *gj += a * e;
+            *sj += a * f;
+        }
+    }
+    let norm = scale
+        .iter()
+        .fold(0.0_f64, |m, s| m.max(s.abs()))
+        .max(1e-300);
+    g.iter()
+        .zip(w)
+        .map(|(&gj, &wj)| if wj > 0.0 { gj.abs() } else { (-gj).max(0.0) })
+        .fold(0.0, f64::max)
+        / norm
+}
+
+#[test]
+fn an_ill_conditioned_dual_fit_refines_its_last_step_to_tolerance() {
+    // `dol bench fit`'s per-vertex instance at 300 tours × 1000 vertices (a tour touches a
+    // vertex with probability 0.2; 20 selections of 10 tours besides the singles; ξ = 0.01): the
+    // Newton system is ill-conditioned enough that the step which settles the active set leaves
+    // a relative residual of about 3e-8, above the dual's 1e-9; it used to end there (and
+    // `fit_weights` fell back on the primal, some 300 times slower).
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let counts: Vec<Vec<u32>> = (0..300)
+        .map(|_| {
+            (0..1000)
+                .map(|_| u32::from(rng.random_range(0.0..1.0) < 0.2))
+                .collect()
+        })
+        .collect();
+    let fam = DecayFamily::new(&counts, &[0.001, 0.5, 1.0]).unwrap();
+    let ones = vec![1.0; fam.n_params()];
+    let f = fam.with_weights(&ones).unwrap();
+    let mut rows: Vec<Vec<f64>> = (0..300).map(|u| f.features(&[u]).unwrap()).collect();
+    for _ in 0..20 {
+        let s = rand::seq::index::sample(&mut rng, 300, 10).into_vec();
+        rows.push(f.features(&s).unwrap());
+    }
+    let w_true: Vec<f64> = (0..fam.n_params())
+        .map(|_| rng.random_range(0.0..0.2))
+        .collect();
+    let values: Vec<f64> = rows
+        .iter()
+        .map(|r| {
+            r.iter().zip(&w_true).map(|(a, b)| a * b).sum::<f64>() + rng.random_range(-0.3..0.3)
+        })
+        .collect();
+    let fit = fit_weights_dual(&rows, &values, 0.01).unwrap();
+    let kkt = kkt_residual(&rows, &values, 0.01, &fit.w);
+    assert!(kkt <= 1e-9, "relative KKT residual {kkt:e}");
+}

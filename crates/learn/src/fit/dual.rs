@@ -15,21 +15,23 @@ use super::triangular::{Dense, backward, forward};
 /// quadratic `θ(α) = ½‖α‖² + ‖max(Φᵀα, 0)‖²/(2ξ) − fᵀα` over `m` variables. Semismooth Newton
 /// solves it: the step solves `(I + Φ_A Φ_Aᵀ/ξ) Δ = −F` for the columns `A` with `(Φᵀα)_j > 0`
 /// (an `m × m` system, built from each column's nonzeros, `O(Σ_j nnz(φ_j)²)`), with a backtracking
-/// line search on `θ`; once `A` stops changing, a full step solves the problem exactly. Φ is
-/// read column by column through its nonzeros (a tour touches a few dozen of the vertices).
+/// line search on `θ`; once `A` stops changing, a full step solves the problem on it, up to the
+/// rounding of the solve. When `J` is ill-conditioned (a small `ξ` against large features) that
+/// rounding can leave the residual above its `1e-9` tolerance, so the iteration goes on with the
+/// same `A` — a step of iterative refinement each — until it is below. Φ is read column by column
+/// through its nonzeros (a tour touches a few dozen of the vertices).
 ///
 /// # Errors
-/// As [`fit_weights`](crate::fit::fit_weights), and [`LearnError::Data`] for `ξ = 0` (the dual needs `ξ > 0`) or an
-/// iteration that does not settle within 200 steps (not seen; [`fit_weights`](crate::fit::fit_weights) then solves the
-/// primal).
+/// As [`fit_weights`](crate::fit::fit_weights), and [`LearnError::Data`] for `ξ = 0` (the dual
+/// needs `ξ > 0`), a Newton system that is not positive definite in floating point, or an
+/// iteration whose residual is not below `1e-9` of its terms within 200 steps, with that
+/// residual ([`fit_weights`](crate::fit::fit_weights) then solves the primal).
 pub fn fit_weights_dual(features: &[Vec<f64>], values: &[f64], xi: f64) -> Result<Fit> {
     let d = check(features, values, xi)?;
     if xi == 0.0 {
         return Err(LearnError::Data("the dual fit needs a ridge ξ > 0".into()));
     }
-    let w = dual_newton(features, values, xi, d).ok_or_else(|| {
-        LearnError::Data("the dual fit's Newton iteration did not settle in 200 steps".into())
-    })?;
+    let w = dual_newton(features, values, xi, d).map_err(LearnError::Data)?;
     Ok(quality(features, values, w))
 }
 
@@ -147,9 +149,17 @@ impl Dual<'_> {
     }
 }
 
-/// Semismooth Newton on the dual of [`fit_weights_dual`]; `None` if it does not settle within its
-/// iteration budget or a system is not positive definite.
-fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Option<Vec<f64>> {
+/// The relative residual `‖F(α)‖ / (‖α − f‖ + ‖Φw‖)` the dual's answer must reach.
+const TOLERANCE: f64 = 1e-9;
+
+/// Semismooth Newton on the dual of [`fit_weights_dual`]: `w`, or why there is none (a system
+/// that is not positive definite, or a residual above [`TOLERANCE`] after the iteration budget).
+fn dual_newton(
+    features: &[Vec<f64>],
+    values: &[f64],
+    xi: f64,
+    d: usize,
+) -> std::result::Result<Vec<f64>, String> {
     let m = values.len();
     let dual = Dual {
         cols: columns(features, d),
@@ -163,14 +173,18 @@ fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Opti
     let mut gram_a = vec![0.0; m * m];
     let mut jac = vec![0.0; m * m];
     let mut settled = false;
-    for _ in 0..200 {
+    for _ in 0..STEPS {
         let (g, size) = dual.residual(&alpha, &u);
         let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if settled || norm <= 1e-15 * size {
+        // Settled and within tolerance, or exact to rounding: done. Settled but above the
+        // tolerance (an ill-conditioned `J`): refine with another step on the same `A`.
+        if (settled && norm <= TOLERANCE * size) || norm <= 1e-15 * size {
             break;
         }
         dual.jacobian(&u, &mut active, &mut gram_a, &mut jac);
-        let step = cholesky_solve(&mut jac, m, &g)?;
+        let step = cholesky_solve(&mut jac, m, &g).ok_or_else(|| {
+            "the dual fit's Newton system is not positive definite in floating point".to_string()
+        })?;
         let (next, next_u, t) = dual.line_search(&alpha, &u, &g, &step);
         alpha = next;
         u = next_u;
@@ -179,8 +193,18 @@ fn dual_newton(features: &[Vec<f64>], values: &[f64], xi: f64, d: usize) -> Opti
     }
     let (g, size) = dual.residual(&alpha, &u);
     let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-    (norm <= 1e-9 * size).then(|| u.iter().map(|&x| x.max(0.0) * dual.inv_xi).collect())
+    if norm <= TOLERANCE * size {
+        Ok(u.iter().map(|&x| x.max(0.0) * dual.inv_xi).collect())
+    } else {
+        Err(format!(
+            "after {STEPS} steps the dual fit's Newton iteration has a relative residual of {:.1e}, above {TOLERANCE:.0e}",
+            norm / size
+        ))
+    }
 }
+
+/// The Newton steps [`dual_newton`] takes at most.
+const STEPS: usize = 200;
 
 /// Solves `A x = b` for a symmetric positive definite `A` (`n × n`, row-major, overwritten by its
 /// lower Cholesky factor); `None` if a pivot is not positive.

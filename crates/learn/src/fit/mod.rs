@@ -36,7 +36,8 @@ pub fn fit_weights(features: &[Vec<f64>], values: &[f64], xi: f64) -> Result<Fit
     if d < NORMAL_EQUATIONS_FROM || xi == 0.0 {
         fit_weights_augmented(features, values, xi)
     } else if d > features.len() {
-        // The dual's Newton iteration has always settled; should it not, the primal.
+        // Should the dual's Newton iteration not reach its tolerance (not seen on the
+        // experiment's fits), the primal.
         fit_weights_dual(features, values, xi).or_else(|_| fit_weights_normal(features, values, xi))
     } else {
         fit_weights_normal(features, values, xi)
